@@ -1,0 +1,226 @@
+//! `cairn bench`: times each stage alone (its input made beforehand) and prints one JSON line per
+//! stage in the format of the OpenCV peer (`../shared/peers/README.md`), with the same stage ids
+//! where the work is the same, so `compare.py` can put the two side by side.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::Context;
+use cairn::image::resize::BilinearResizer;
+use cairn::image::{LoadLimits, Plane, RgbPlanes, load_rgb};
+use cairn::preprocess::equalise_rgb_into;
+use cairn::saliency::{
+    FeatureMaps, ModelKind, RudinacModel, RudinacParams, SaliencyModel, SpectralModel, SpectralParams, WorkingWidth,
+};
+use cairn::segment::{BinaryMap, BlobFinder, BlobLimits, ThresholdMode, threshold_into};
+use cairn::{FrameResult, Pipeline, Preset};
+use clap::Args;
+use serde_json::json;
+
+/// Arguments of `cairn bench`.
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    /// An image, or a folder of images (each is benchmarked).
+    #[arg(long)]
+    pub input: PathBuf,
+    /// Timed runs per stage.
+    #[arg(long, default_value_t = 20)]
+    pub runs: usize,
+    /// Untimed runs before timing.
+    #[arg(long, default_value_t = 3)]
+    pub warmup: usize,
+    /// Worker threads (a rayon pool of this size runs every stage).
+    #[arg(long, default_value_t = 1)]
+    pub threads: usize,
+    /// Also append the JSON lines to this file.
+    #[arg(long)]
+    pub json_out: Option<PathBuf>,
+}
+
+/// Median, min, mean and 90th percentile in ms, as the peer computes them.
+fn time_stage(runs: usize, warmup: usize, mut f: impl FnMut()) -> serde_json::Value {
+    for _ in 0..warmup {
+        f();
+    }
+    let mut ts: Vec<f64> = (0..runs.max(1))
+        .map(|_| {
+            let t = Instant::now();
+            f();
+            t.elapsed().as_secs_f64() * 1e3
+        })
+        .collect();
+    ts.sort_by(f64::total_cmp);
+    let n = ts.len();
+    let median = if n % 2 == 1 { ts[n / 2] } else { (ts[n / 2 - 1] + ts[n / 2]) / 2.0 };
+    let r4 = |v: f64| (v * 1e4).round() / 1e4;
+    json!({
+        "median_ms": r4(median),
+        "min_ms": r4(ts[0]),
+        "mean_ms": r4(ts.iter().sum::<f64>() / n as f64),
+        "p90_ms": r4(ts[(n - 1).min(9 * n / 10)]),
+    })
+}
+
+/// The peer calls its synthetic pairs "synthetic"; real images go by their stem.
+fn input_name(path: &Path) -> String {
+    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    if stem.starts_with("synthetic_") && stem.ends_with("_left") { "synthetic".into() } else { stem }
+}
+
+/// Saliency at a working width, to a full-size map: features, combination, upsampling.
+struct FullMap {
+    maps: FeatureMaps,
+    working: Plane,
+    up: BilinearResizer,
+}
+
+impl FullMap {
+    fn new() -> Self {
+        Self { maps: FeatureMaps::default(), working: Plane::default(), up: BilinearResizer::default() }
+    }
+
+    fn compute(&mut self, model: &mut dyn SaliencyModel, img: &RgbPlanes, out: &mut Plane) -> Result<(), String> {
+        model.features(img, false, &mut self.maps)?;
+        model.combine(&self.maps, &mut self.working);
+        let src = (self.working.width(), self.working.height());
+        let dst = (img.width(), img.height());
+        if !self.up.fits(src, dst) {
+            self.up = BilinearResizer::new(src.0, src.1, dst.0, dst.1);
+        }
+        self.up.resize(&self.working, out);
+        Ok(())
+    }
+}
+
+/// `cairn bench`.
+pub fn bench(args: &BenchArgs) -> anyhow::Result<ExitCode> {
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads.max(1)).build()?;
+    let files = cairn::input::list_images(&args.input)?;
+    let files: Vec<PathBuf> = files.into_iter().filter(|p| !input_name(p).ends_with("_right")).collect();
+    let mut lines = Vec::new();
+    for path in &files {
+        let img = load_rgb(path, LoadLimits::default())?;
+        pool.install(|| bench_image(args, &input_name(path), &img.rgb, &mut lines))
+            .with_context(|| format!("{}: benchmark failed", path.display()))?;
+    }
+    if let Some(out) = &args.json_out {
+        let mut text = String::new();
+        for l in &lines {
+            text.push_str(l);
+            text.push('\n');
+        }
+        std::fs::write(out, text).with_context(|| format!("{}: cannot write", out.display()))?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn bench_image(args: &BenchArgs, name: &str, img: &RgbPlanes, lines: &mut Vec<String>) -> anyhow::Result<()> {
+    let (w, h) = (img.width(), img.height());
+    let load1 = std::fs::read_to_string("/proc/loadavg")
+        .ok()
+        .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse::<f64>().ok()))
+        .unwrap_or(-1.0);
+    let mut emit = |stage: &str, imp: &str, stats: serde_json::Value, params: serde_json::Value| {
+        let mut obj = json!({
+            "type": "stage", "harness": "cairn", "input": name, "width": w, "height": h,
+            "threads": args.threads, "runs": args.runs, "warmup": args.warmup, "load1_at_start": load1,
+            "stage": stage, "impl": imp, "params": params,
+        });
+        if let (Some(o), Some(s)) = (obj.as_object_mut(), stats.as_object()) {
+            o.extend(s.clone());
+        }
+        let line = obj.to_string();
+        println!("{line}");
+        lines.push(line);
+    };
+    let (runs, warm) = (args.runs, args.warmup);
+
+    let mut eq = RgbPlanes::default();
+    let mut bins = Vec::new();
+    equalise_rgb_into(img, None, &mut eq, &mut bins);
+    emit(
+        "equalize_rgb",
+        "per-channel 256-bin equalisation, planar f32",
+        time_stage(runs, warm, || equalise_rgb_into(img, None, &mut eq, &mut bins)),
+        json!({}),
+    );
+
+    let widths: Vec<WorkingWidth> = [64u32, 128, 256]
+        .into_iter()
+        .filter(|&n| n as usize <= w)
+        .map(WorkingWidth::Px)
+        .chain([WorkingWidth::Full])
+        .collect();
+    let mut full = FullMap::new();
+    let mut sr_w64 = Plane::default();
+    let mut out = Plane::default();
+    for ww in &widths {
+        let (ew, eh) = ww.size_for(w, h).map_err(anyhow::Error::msg)?;
+        let mut sr = SpectralModel::new(SpectralParams { working_width: *ww, ..SpectralParams::default() });
+        full.compute(&mut sr, &eq, &mut out).map_err(anyhow::Error::msg)?;
+        if *ww == WorkingWidth::Px(64) {
+            sr_w64 = out.clone();
+        }
+        let t = time_stage(runs, warm, || {
+            let _ = full.compute(&mut sr, &eq, &mut out);
+        });
+        emit(&format!("saliency_sr_{}", ww.tag()), "spectral residual, realfft", t, json!({"work_w": ew, "work_h": eh}));
+
+        let mut rud = RudinacModel::new(RudinacParams { working_width: *ww, ..RudinacParams::default() });
+        let t = time_stage(runs, warm, || {
+            let _ = full.compute(&mut rud, &eq, &mut out);
+        });
+        emit(
+            &format!("saliency_rudinac_{}", ww.tag()),
+            "3-channel spectral residual, realfft",
+            t,
+            json!({"work_w": ew, "work_h": eh, "weights": vec![1.0 / 3.0; 3]}),
+        );
+    }
+    if sr_w64.is_empty() {
+        sr_w64 = out.clone();
+    }
+
+    let mut binary = BinaryMap::default();
+    threshold_into(&sr_w64, ThresholdMode::Otsu, None, &mut binary);
+    emit(
+        "otsu_u8",
+        "256-bin Otsu on the [0,1] map + binary map",
+        time_stage(runs, warm, || {
+            threshold_into(&sr_w64, ThresholdMode::Otsu, None, &mut binary);
+        }),
+        json!({"saliency": "sr_w64"}),
+    );
+
+    // The peer keeps components of area >= 0.05 % of the image.
+    let min_area = ((0.0005 * (w * h) as f64) as u32).max(1);
+    let limits = BlobLimits { min_area_px: min_area, max_area_px: None };
+    let mut finder = BlobFinder::default();
+    let mut blobs = Vec::new();
+    finder.find(&binary, &sr_w64, &limits, &mut blobs);
+    let n_components = blobs.len();
+    emit(
+        "connected_components",
+        "run-length 8-connected labelling + per-blob stats",
+        time_stage(runs, warm, || finder.find(&binary, &sr_w64, &limits, &mut blobs)),
+        json!({"components": n_components}),
+    );
+
+    for (stage, model) in [("detect_total", ModelKind::SpectralResidual), ("detect_total_rudinac_w64", ModelKind::Rudinac)] {
+        let preset = Preset { model, equalise: true, blobs: limits.clone(), ..Preset::default() };
+        let mut pipeline = Pipeline::new(preset);
+        let mut result = FrameResult::default();
+        let t = time_stage(runs, warm, || {
+            let _ = pipeline.run(img, false, &mut result);
+        });
+        let kept = result.kept_blobs().count();
+        emit(
+            stage,
+            "equalise + saliency w64 + otsu + blobs (Pipeline::run)",
+            t,
+            json!({"saliency": format!("{}_w64", model.id()), "boxes": kept, "min_area": min_area}),
+        );
+    }
+    Ok(())
+}

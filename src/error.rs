@@ -1,0 +1,86 @@
+//! The engine's error type. Every variant names the file (when there is one) and what is wrong,
+//! so the CLI can print it as one line.
+
+use std::path::{Path, PathBuf};
+
+/// Everything the engine can fail at.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// The file could not be read or written at the OS level.
+    #[error("{}: {action}: {source}", path.display())]
+    Io {
+        /// The file or folder.
+        path: PathBuf,
+        /// What was being done ("cannot read", "cannot write" …).
+        action: &'static str,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// The bytes are not an image cairn can decode.
+    #[error("{}: not a readable image: {reason}", path.display())]
+    Decode {
+        /// The file.
+        path: PathBuf,
+        /// The decoder's explanation.
+        reason: String,
+    },
+    /// The image header claims more pixels than the decoding limits allow.
+    #[error(
+        "{}: image header claims {width}x{height} pixels, over the limit of {max_side} px a side / {max_megapixels} megapixels; refused before decoding",
+        path.display()
+    )]
+    TooLarge {
+        /// The file.
+        path: PathBuf,
+        /// Claimed width.
+        width: u32,
+        /// Claimed height.
+        height: u32,
+        /// Largest side allowed.
+        max_side: u32,
+        /// Largest area allowed, in megapixels.
+        max_megapixels: u64,
+    },
+    /// A preset could not be parsed or holds a value outside its range.
+    #[error("{}{}: {message}", path.display(), location.map(|(l, c)| format!(":{l}:{c}")).unwrap_or_default())]
+    Preset {
+        /// The preset file.
+        path: PathBuf,
+        /// Line and column (1-based) where the problem is, when known.
+        location: Option<(usize, usize)>,
+        /// What is wrong.
+        message: String,
+    },
+    /// A parameter does not fit the frame it is applied to (say a working width wider than the
+    /// image).
+    #[error("{}: {message}", path.display())]
+    Frame {
+        /// The image the frame came from.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+    /// A file that cairn reads (ground truth, predictions) has the wrong content.
+    #[error("{}: {message}", path.display())]
+    BadInput {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+impl Error {
+    /// An I/O error on `path`.
+    pub fn io(path: impl AsRef<Path>, action: &'static str, source: std::io::Error) -> Self {
+        Self::Io { path: path.as_ref().to_path_buf(), action, source }
+    }
+
+    /// A content error on `path`.
+    pub fn bad_input(path: impl AsRef<Path>, message: impl Into<String>) -> Self {
+        Self::BadInput { path: path.as_ref().to_path_buf(), message: message.into() }
+    }
+}
+
+/// The engine's result type.
+pub type Result<T, E = Error> = std::result::Result<T, E>;

@@ -1,0 +1,220 @@
+//! Gaussian smoothing with replicated borders: a direct separable kernel for small sigma, and
+//! the recursive filter of Young & van Vliet (1995) for large sigma, whose cost does not grow
+//! with sigma.
+
+use super::Plane;
+
+/// Above this sigma the recursive filter is used; below it the direct kernel is both exact and
+/// cheap (at most 2 * ceil(2 * 4) + 1 = 17 taps).
+const RECURSIVE_FROM_SIGMA: f32 = 4.0;
+
+/// A Gaussian blur with its scratch buffers, reused from call to call.
+#[derive(Clone, Debug, Default)]
+pub struct GaussianBlur {
+    kernel: Vec<f32>,
+    kernel_sigma: f32,
+    padded: Vec<f32>,
+    tmp: Plane,
+    state: Vec<f32>,
+}
+
+impl GaussianBlur {
+    /// Blurs `img` in place with standard deviation `sigma` pixels. A kernel truncated at
+    /// 2 sigma (2 * ceil(2 sigma) + 1 taps) matches Hou & Zhang's released code; larger sigma
+    /// use the recursive approximation, within about 1 % of the truncated kernel.
+    pub fn apply(&mut self, img: &mut Plane, sigma: f32) {
+        if !(sigma > 0.0 && sigma.is_finite()) || img.is_empty() {
+            return;
+        }
+        if sigma < RECURSIVE_FROM_SIGMA {
+            self.direct(img, sigma);
+        } else {
+            self.recursive(img, sigma);
+        }
+    }
+
+    fn direct(&mut self, img: &mut Plane, sigma: f32) {
+        if self.kernel_sigma != sigma || self.kernel.is_empty() {
+            let radius = (2.0 * sigma).ceil() as usize;
+            let k: Vec<f32> = (0..=2 * radius)
+                .map(|i| {
+                    let d = i as f32 - radius as f32;
+                    (-d * d / (2.0 * sigma * sigma)).exp()
+                })
+                .collect();
+            let sum: f32 = k.iter().sum();
+            self.kernel = k.into_iter().map(|v| v / sum).collect();
+            self.kernel_sigma = sigma;
+        }
+        let r = self.kernel.len() / 2;
+        let (w, h) = (img.width(), img.height());
+
+        // Horizontal: pad each row by replication, then accumulate tap by tap so the inner
+        // loop runs along x and vectorises.
+        self.padded.resize(w + 2 * r, 0.0);
+        for y in 0..h {
+            let row = img.row_mut(y);
+            let (first, last) = (row[0], row[w - 1]);
+            self.padded[..r].fill(first);
+            self.padded[r..r + w].copy_from_slice(row);
+            self.padded[r + w..].fill(last);
+            row.fill(0.0);
+            for (j, &kj) in self.kernel.iter().enumerate() {
+                for (d, &s) in row.iter_mut().zip(&self.padded[j..j + w]) {
+                    *d += kj * s;
+                }
+            }
+        }
+
+        // Vertical: each output row is a weighted sum of clamped input rows.
+        self.tmp.reshape(w, h);
+        for y in 0..h {
+            let out = self.tmp.row_mut(y);
+            out.fill(0.0);
+            for (j, &kj) in self.kernel.iter().enumerate() {
+                let sy = (y + j).saturating_sub(r).min(h - 1);
+                for (d, &s) in out.iter_mut().zip(img.row(sy)) {
+                    *d += kj * s;
+                }
+            }
+        }
+        std::mem::swap(img, &mut self.tmp);
+    }
+
+    fn recursive(&mut self, img: &mut Plane, sigma: f32) {
+        let c = YvvCoefficients::new(sigma);
+        recursive_columns(img, &c, &mut self.state);
+        transpose(img, &mut self.tmp);
+        recursive_columns(&mut self.tmp, &c, &mut self.state);
+        transpose(&self.tmp, img);
+    }
+}
+
+/// Young & van Vliet 1995, eq. 11-13 (q from sigma) and eq. 8 (b0..b3).
+#[derive(Clone, Copy, Debug)]
+struct YvvCoefficients {
+    gain: f32,
+    a1: f32,
+    a2: f32,
+    a3: f32,
+}
+
+impl YvvCoefficients {
+    fn new(sigma: f32) -> Self {
+        let s = f64::from(sigma);
+        let q = if s >= 2.5 { 0.98711 * s - 0.96330 } else { 3.97156 - 4.14554 * (1.0 - 0.26891 * s).sqrt() };
+        let (q2, q3) = (q * q, q * q * q);
+        let b0 = 1.57825 + 2.44413 * q + 1.4281 * q2 + 0.422_205 * q3;
+        let b1 = 2.44413 * q + 2.85619 * q2 + 1.26661 * q3;
+        let b2 = -(1.4281 * q2 + 1.26661 * q3);
+        let b3 = 0.422_205 * q3;
+        let gain = 1.0 - (b1 + b2 + b3) / b0;
+        Self { gain: gain as f32, a1: (b1 / b0) as f32, a2: (b2 / b0) as f32, a3: (b3 / b0) as f32 }
+    }
+}
+
+/// Runs the causal then the anti-causal recursion down every column at once (rows are
+/// contiguous, so each step is a vectorisable pass over one row). Borders are initialised with
+/// the steady state of a replicated edge.
+fn recursive_columns(img: &mut Plane, c: &YvvCoefficients, state: &mut Vec<f32>) {
+    let (w, h) = (img.width(), img.height());
+    state.resize(3 * w, 0.0);
+    let (p1, rest) = state.split_at_mut(w);
+    let (p2, p3) = rest.split_at_mut(w);
+    p1.copy_from_slice(img.row(0));
+    p2.copy_from_slice(img.row(0));
+    p3.copy_from_slice(img.row(0));
+    for y in 0..h {
+        let row = img.row_mut(y);
+        for x in 0..w {
+            let v = c.gain * row[x] + c.a1 * p1[x] + c.a2 * p2[x] + c.a3 * p3[x];
+            p3[x] = p2[x];
+            p2[x] = p1[x];
+            p1[x] = v;
+            row[x] = v;
+        }
+    }
+    p1.copy_from_slice(img.row(h - 1));
+    p2.copy_from_slice(img.row(h - 1));
+    p3.copy_from_slice(img.row(h - 1));
+    for y in (0..h).rev() {
+        let row = img.row_mut(y);
+        for x in 0..w {
+            let v = c.gain * row[x] + c.a1 * p1[x] + c.a2 * p2[x] + c.a3 * p3[x];
+            p3[x] = p2[x];
+            p2[x] = p1[x];
+            p1[x] = v;
+            row[x] = v;
+        }
+    }
+}
+
+/// Writes the transpose of `src` into `dst`, in cache-sized tiles.
+pub fn transpose(src: &Plane, dst: &mut Plane) {
+    const TILE: usize = 32;
+    let (w, h) = (src.width(), src.height());
+    dst.reshape(h, w);
+    let s = src.data();
+    let d = dst.data_mut();
+    for ty in (0..h).step_by(TILE) {
+        for tx in (0..w).step_by(TILE) {
+            for y in ty..(ty + TILE).min(h) {
+                for x in tx..(tx + TILE).min(w) {
+                    d[x * h + y] = s[y * w + x];
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn impulse(w: usize, h: usize) -> Plane {
+        Plane::from_fn(w, h, |x, y| if x == w / 2 && y == h / 2 { 1.0 } else { 0.0 })
+    }
+
+    #[test]
+    fn direct_blur_keeps_the_mass_of_an_impulse() {
+        let mut p = impulse(31, 31);
+        GaussianBlur::default().apply(&mut p, 2.5);
+        let sum: f32 = p.data().iter().sum();
+        assert!((sum - 1.0).abs() < 1e-4, "{sum}");
+        assert!(p.get(15, 15) > p.get(16, 15) && p.get(16, 15) > p.get(17, 15));
+    }
+
+    #[test]
+    fn recursive_blur_matches_the_gaussian_it_approximates() {
+        let sigma = 8.0;
+        let mut p = impulse(129, 129);
+        GaussianBlur::default().apply(&mut p, sigma);
+        let sum: f32 = p.data().iter().sum();
+        assert!((sum - 1.0).abs() < 0.01, "mass {sum}");
+        // A 2D Gaussian's profile through the centre.
+        let peak = 1.0 / (2.0 * std::f32::consts::PI * sigma * sigma);
+        for d in [0usize, 4, 8, 16] {
+            let want = peak * (-((d * d) as f32) / (2.0 * sigma * sigma)).exp();
+            let got = p.get(64 + d, 64).unwrap_or(0.0);
+            assert!((got - want).abs() < 0.03 * peak, "d={d}: {got} vs {want}");
+        }
+    }
+
+    #[test]
+    fn blurring_a_constant_leaves_it_constant() {
+        for sigma in [1.0, 2.5, 6.0, 25.0] {
+            let mut p = Plane::filled(40, 23, 0.7);
+            GaussianBlur::default().apply(&mut p, sigma);
+            assert!(p.data().iter().all(|v| (v - 0.7).abs() < 1e-4), "sigma {sigma}");
+        }
+    }
+
+    #[test]
+    fn transpose_swaps_axes() {
+        let p = Plane::from_fn(3, 2, |x, y| (x + 10 * y) as f32);
+        let mut t = Plane::default();
+        transpose(&p, &mut t);
+        assert_eq!((t.width(), t.height()), (2, 3));
+        assert_eq!(t.get(1, 2), Some(12.0));
+    }
+}

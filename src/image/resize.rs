@@ -1,0 +1,252 @@
+//! Area-averaging downsampling (OpenCV `INTER_AREA`) and bilinear upsampling (`INTER_LINEAR`,
+//! pixel centres at integer coordinates plus one half), both separable and allocation-free once
+//! warmed up.
+
+use super::Plane;
+
+/// The working size for a requested width with the aspect ratio kept: `round(h * w' / w)`, at
+/// least one row.
+#[must_use]
+pub fn working_size(width: usize, height: usize, work_width: usize) -> (usize, usize) {
+    if work_width >= width || width == 0 {
+        return (width, height);
+    }
+    let h = ((height as f64) * (work_width as f64) / (width as f64)).round() as usize;
+    (work_width.max(1), h.max(1))
+}
+
+/// One output sample of an area filter: the first input index and the weights from there on.
+#[derive(Clone, Debug, Default)]
+struct Taps {
+    start: Vec<usize>,
+    len: Vec<usize>,
+    weights: Vec<f32>,
+    offsets: Vec<usize>,
+}
+
+impl Taps {
+    /// Box-coverage weights for mapping `n_in` samples to `n_out <= n_in` samples.
+    fn area(n_in: usize, n_out: usize) -> Self {
+        let mut t = Taps::default();
+        let scale = n_in as f64 / n_out as f64;
+        for o in 0..n_out {
+            let lo = o as f64 * scale;
+            let hi = ((o + 1) as f64 * scale).min(n_in as f64);
+            let first = lo.floor() as usize;
+            let last = (hi.ceil() as usize).min(n_in).max(first + 1);
+            t.start.push(first);
+            t.offsets.push(t.weights.len());
+            t.len.push(last - first);
+            for i in first..last {
+                let cover = (hi.min((i + 1) as f64) - lo.max(i as f64)).max(0.0);
+                t.weights.push((cover / scale) as f32);
+            }
+        }
+        t
+    }
+
+    fn weights(&self, o: usize) -> &[f32] {
+        &self.weights[self.offsets[o]..self.offsets[o] + self.len[o]]
+    }
+}
+
+/// A reusable area-averaging resampler from `src` size to a smaller `dst` size.
+///
+/// Rows are fed one at a time through [`AreaResizer::push_row`], so a caller can compute a
+/// derived channel (grey, colour opponency) row by row and never store it at full size.
+#[derive(Clone, Debug, Default)]
+pub struct AreaResizer {
+    src: (usize, usize),
+    dst: (usize, usize),
+    h: Taps,
+    v: Taps,
+}
+
+impl AreaResizer {
+    /// A resampler from `src_w` x `src_h` to `dst_w` x `dst_h` (each no larger than the source).
+    #[must_use]
+    pub fn new(src_w: usize, src_h: usize, dst_w: usize, dst_h: usize) -> Self {
+        let dst_w = dst_w.clamp(1, src_w.max(1));
+        let dst_h = dst_h.clamp(1, src_h.max(1));
+        Self { src: (src_w, src_h), dst: (dst_w, dst_h), h: Taps::area(src_w, dst_w), v: Taps::area(src_h, dst_h) }
+    }
+
+    /// True when this resampler maps `src` to `dst`.
+    #[must_use]
+    pub fn fits(&self, src: (usize, usize), dst: (usize, usize)) -> bool {
+        self.src == src && self.dst == dst
+    }
+
+    /// Output size.
+    #[must_use]
+    pub fn dst_size(&self) -> (usize, usize) {
+        self.dst
+    }
+
+    /// Sizes `tmp` to hold the horizontally reduced rows (`dst_w` x `src_h`).
+    pub fn begin(&self, tmp: &mut Plane) {
+        tmp.reshape(self.dst.0, self.src.1);
+    }
+
+    /// Reduces one source row horizontally into row `y` of `tmp`.
+    pub fn push_row(&self, y: usize, row: &[f32], tmp: &mut Plane) {
+        let out = tmp.row_mut(y);
+        if self.dst.0 == self.src.0 {
+            out.copy_from_slice(row);
+            return;
+        }
+        for (o, d) in out.iter_mut().enumerate() {
+            let s = self.h.start[o];
+            let w = self.h.weights(o);
+            *d = row[s..s + w.len()].iter().zip(w).map(|(a, b)| a * b).sum();
+        }
+    }
+
+    /// Reduces `tmp` vertically into `dst`.
+    pub fn finish(&self, tmp: &Plane, dst: &mut Plane) {
+        let (dw, dh) = self.dst;
+        dst.reshape(dw, dh);
+        if dh == self.src.1 {
+            dst.data_mut().copy_from_slice(tmp.data());
+            return;
+        }
+        for o in 0..dh {
+            let s = self.v.start[o];
+            let w = self.v.weights(o);
+            let out = dst.row_mut(o);
+            out.fill(0.0);
+            for (k, &wk) in w.iter().enumerate() {
+                for (d, &v) in out.iter_mut().zip(tmp.row(s + k)) {
+                    *d += wk * v;
+                }
+            }
+        }
+    }
+
+    /// Resamples a whole plane.
+    pub fn resize(&self, src: &Plane, tmp: &mut Plane, dst: &mut Plane) {
+        self.begin(tmp);
+        for y in 0..src.height() {
+            self.push_row(y, src.row(y), tmp);
+        }
+        self.finish(tmp, dst);
+    }
+}
+
+/// A reusable bilinear resampler (half-pixel centres, edge samples clamped).
+#[derive(Clone, Debug, Default)]
+pub struct BilinearResizer {
+    src: (usize, usize),
+    dst: (usize, usize),
+    x0: Vec<usize>,
+    x1: Vec<usize>,
+    fx: Vec<f32>,
+    y0: Vec<usize>,
+    y1: Vec<usize>,
+    fy: Vec<f32>,
+    /// Each source row expanded to the output width.
+    expanded: Vec<f32>,
+}
+
+fn bilinear_axis(n_in: usize, n_out: usize) -> (Vec<usize>, Vec<usize>, Vec<f32>) {
+    let scale = n_in as f64 / n_out as f64;
+    let last = n_in.saturating_sub(1);
+    let mut i0 = Vec::with_capacity(n_out);
+    let mut i1 = Vec::with_capacity(n_out);
+    let mut f = Vec::with_capacity(n_out);
+    for o in 0..n_out {
+        let s = ((o as f64 + 0.5) * scale - 0.5).clamp(0.0, last as f64);
+        let a = (s.floor() as usize).min(last);
+        i0.push(a);
+        i1.push((a + 1).min(last));
+        f.push((s - a as f64) as f32);
+    }
+    (i0, i1, f)
+}
+
+impl BilinearResizer {
+    /// A resampler from `src_w` x `src_h` to `dst_w` x `dst_h`.
+    #[must_use]
+    pub fn new(src_w: usize, src_h: usize, dst_w: usize, dst_h: usize) -> Self {
+        let (x0, x1, fx) = bilinear_axis(src_w, dst_w);
+        let (y0, y1, fy) = bilinear_axis(src_h, dst_h);
+        Self { src: (src_w, src_h), dst: (dst_w, dst_h), x0, x1, fx, y0, y1, fy, expanded: Vec::new() }
+    }
+
+    /// True when this resampler maps `src` to `dst`.
+    #[must_use]
+    pub fn fits(&self, src: (usize, usize), dst: (usize, usize)) -> bool {
+        self.src == src && self.dst == dst
+    }
+
+    /// Resamples `src` into `dst`.
+    pub fn resize(&mut self, src: &Plane, dst: &mut Plane) {
+        let (dw, dh) = self.dst;
+        dst.reshape(dw, dh);
+        if (src.width(), src.height()) == (dw, dh) {
+            dst.data_mut().copy_from_slice(src.data());
+            return;
+        }
+        // Expand every source row to the output width once; each output row is then a
+        // vectorisable blend of two expanded rows.
+        self.expanded.resize(dw * src.height(), 0.0);
+        for y in 0..src.height() {
+            let row = src.row(y);
+            let out = &mut self.expanded[y * dw..(y + 1) * dw];
+            for (o, d) in out.iter_mut().enumerate() {
+                let (a, b, f) = (row[self.x0[o]], row[self.x1[o]], self.fx[o]);
+                *d = a + (b - a) * f;
+            }
+        }
+        for o in 0..dh {
+            let (a, b, f) = (self.y0[o], self.y1[o], self.fy[o]);
+            let ra = &self.expanded[a * dw..(a + 1) * dw];
+            let rb = &self.expanded[b * dw..(b + 1) * dw];
+            for ((d, &p), &q) in dst.row_mut(o).iter_mut().zip(ra).zip(rb) {
+                *d = p + (q - p) * f;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn working_size_keeps_aspect_ratio() {
+        assert_eq!(working_size(640, 480, 64), (64, 48));
+        assert_eq!(working_size(560, 500, 64), (64, 57));
+        assert_eq!(working_size(640, 480, 640), (640, 480));
+        assert_eq!(working_size(10000, 1, 64), (64, 1));
+    }
+
+    #[test]
+    fn area_resize_averages_exact_blocks() {
+        let src = Plane::from_fn(4, 2, |x, _| x as f32);
+        let r = AreaResizer::new(4, 2, 2, 1);
+        let (mut tmp, mut dst) = (Plane::default(), Plane::default());
+        r.resize(&src, &mut tmp, &mut dst);
+        assert_eq!(dst.data(), &[0.5, 2.5]);
+    }
+
+    #[test]
+    fn area_resize_preserves_the_mean_for_fractional_factors() {
+        let src = Plane::from_fn(7, 5, |x, y| (x * 3 + y * 5) as f32 % 4.0);
+        let r = AreaResizer::new(7, 5, 3, 2);
+        let (mut tmp, mut dst) = (Plane::default(), Plane::default());
+        r.resize(&src, &mut tmp, &mut dst);
+        let mean_src: f32 = src.data().iter().sum::<f32>() / 35.0;
+        let mean_dst: f32 = dst.data().iter().sum::<f32>() / 6.0;
+        assert!((mean_src - mean_dst).abs() < 1e-5, "{mean_src} vs {mean_dst}");
+    }
+
+    #[test]
+    fn bilinear_upsampling_of_a_ramp_stays_a_ramp_inside() {
+        let src = Plane::from_fn(2, 1, |x, _| x as f32);
+        let mut r = BilinearResizer::new(2, 1, 4, 1);
+        let mut dst = Plane::default();
+        r.resize(&src, &mut dst);
+        assert_eq!(dst.data(), &[0.0, 0.25, 0.75, 1.0]);
+    }
+}

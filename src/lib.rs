@@ -1,0 +1,22 @@
+//! cairn: saliency-based rock hazard detection for planetary rover images.
+//!
+//! The engine follows the pipeline of Yeomans, Shaukat & Gao (ASTRA 2015): pre-processing
+//! ([`preprocess`]: fixed-region masks, per-channel histogram equalisation), a saliency model
+//! ([`saliency`]: Hou & Zhang spectral residual, Rudinac & Jonker), segmentation ([`segment`]:
+//! Otsu, 8-connected blobs). [`Pipeline::run`] takes one frame through all of it into a
+//! [`FrameResult`]; a [`Preset`] holds every parameter. Nothing here depends on a GUI.
+
+pub mod error;
+pub mod eval;
+pub mod image;
+pub mod input;
+pub mod output;
+pub mod pipeline;
+pub mod preprocess;
+pub mod preset;
+pub mod saliency;
+pub mod segment;
+
+pub use error::{Error, Result};
+pub use pipeline::{FrameResult, Pipeline, Timings};
+pub use preset::{Overwrite, PRESET_VERSION, Preset};

@@ -1,0 +1,306 @@
+//! `Pipeline::run`: one frame through every stage, into a `FrameResult` that holds every
+//! intermediate map, so the CLI, the workbench and the viewers read it and nobody recomputes.
+//!
+//! The stages can also be re-entered part way: `recombine` after a weight change reuses the
+//! feature maps, `rethreshold` after a threshold or blob-limit change reuses the final map.
+
+use std::time::Instant;
+
+use crate::image::resize::BilinearResizer;
+use crate::image::{Plane, RgbPlanes};
+use crate::preprocess::{Mask, equalise_rgb_into};
+use crate::preset::Preset;
+use crate::saliency::{FeatureMaps, ModelKind, RudinacModel, SaliencyModel, SpectralModel};
+use crate::segment::{BinaryMap, Blob, BlobFinder, threshold_into};
+
+/// Stage ids, as they appear in `timings_ms`.
+pub mod stage {
+    /// Per-channel histogram equalisation.
+    pub const EQUALISE: &str = "equalise";
+    /// The model's feature maps (resize to working size, transforms).
+    pub const FEATURES: &str = "saliency_features";
+    /// Weighted combination of the feature maps.
+    pub const COMBINE: &str = "saliency_combine";
+    /// Upsampling to full size, masking and normalisation.
+    pub const UPSAMPLE: &str = "saliency_upsample";
+    /// Otsu and the binary map.
+    pub const THRESHOLD: &str = "threshold";
+    /// Connected components and blob statistics.
+    pub const BLOBS: &str = "blobs";
+}
+
+/// How long each stage took on one frame, in milliseconds, in pipeline order.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Timings(pub Vec<(&'static str, f64)>);
+
+impl Timings {
+    fn set(&mut self, stage: &'static str, since: Instant) {
+        let ms = since.elapsed().as_secs_f64() * 1e3;
+        match self.0.iter_mut().find(|(s, _)| *s == stage) {
+            Some(entry) => entry.1 = ms,
+            None => self.0.push((stage, ms)),
+        }
+    }
+
+    /// Sum of all stages.
+    #[must_use]
+    pub fn total_ms(&self) -> f64 {
+        self.0.iter().map(|(_, ms)| ms).sum()
+    }
+}
+
+/// Everything the pipeline made from one frame.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct FrameResult {
+    /// Frame width in pixels.
+    pub width: usize,
+    /// Frame height in pixels.
+    pub height: usize,
+    /// True when the frame had no colour, so colour channels fell back to intensity.
+    pub is_grey: bool,
+    /// The equalised input (empty when equalisation is off).
+    pub equalised: RgbPlanes,
+    /// The model's named feature maps at working resolution.
+    pub features: FeatureMaps,
+    /// The combined map at working resolution.
+    pub working_map: Plane,
+    /// The final saliency map at full resolution in [0, 1]; masked pixels are 0.
+    pub saliency: Plane,
+    /// The threshold applied to `saliency` (map units).
+    pub threshold: f32,
+    /// The binary map at full resolution.
+    pub binary: BinaryMap,
+    /// Every blob, kept or filtered, with its status.
+    pub blobs: Vec<Blob>,
+    /// Per-stage timings of the last (re)computation.
+    pub timings: Timings,
+}
+
+impl FrameResult {
+    /// The blobs that passed the filters.
+    pub fn kept_blobs(&self) -> impl Iterator<Item = &Blob> {
+        self.blobs.iter().filter(|b| b.status == crate::segment::BlobStatus::Kept)
+    }
+}
+
+/// The detector: a preset and the buffers and FFT plans its stages reuse from frame to frame.
+#[derive(Debug)]
+pub struct Pipeline {
+    preset: Preset,
+    spectral: SpectralModel,
+    rudinac: RudinacModel,
+    mask: Mask,
+    upsample: BilinearResizer,
+    blob_finder: BlobFinder,
+    bins: Vec<u8>,
+}
+
+impl Pipeline {
+    /// A pipeline running `preset`.
+    #[must_use]
+    pub fn new(preset: Preset) -> Self {
+        let mut p = Self {
+            preset: Preset::default(),
+            spectral: SpectralModel::default(),
+            rudinac: RudinacModel::default(),
+            mask: Mask::default(),
+            upsample: BilinearResizer::default(),
+            blob_finder: BlobFinder::default(),
+            bins: Vec::new(),
+        };
+        p.set_preset(preset);
+        p
+    }
+
+    /// The preset in use.
+    #[must_use]
+    pub fn preset(&self) -> &Preset {
+        &self.preset
+    }
+
+    /// Switches to another preset, keeping buffers and plans.
+    pub fn set_preset(&mut self, preset: Preset) {
+        if preset.masks != self.preset.masks {
+            self.mask = Mask::default();
+        }
+        self.spectral.params = preset.spectral.clone();
+        self.rudinac.params = preset.rudinac.clone();
+        self.preset = preset;
+    }
+
+    fn model(&mut self) -> &mut dyn SaliencyModel {
+        match self.preset.model {
+            ModelKind::SpectralResidual => &mut self.spectral,
+            ModelKind::Rudinac => &mut self.rudinac,
+        }
+    }
+
+    fn mask_for(&mut self, w: usize, h: usize) -> Option<&Mask> {
+        if self.preset.masks.is_empty() {
+            return None;
+        }
+        if self.mask.size() != (w, h) {
+            self.mask = Mask::rasterise(&self.preset.masks, w, h);
+        }
+        Some(&self.mask)
+    }
+
+    /// Runs every stage on `img`; the error says what in the preset does not fit the frame.
+    pub fn run(&mut self, img: &RgbPlanes, is_grey: bool, out: &mut FrameResult) -> Result<(), String> {
+        let (w, h) = (img.width(), img.height());
+        if w == 0 || h == 0 {
+            return Err("image has no pixels".into());
+        }
+        out.width = w;
+        out.height = h;
+        out.is_grey = is_grey;
+        out.timings.0.clear();
+
+        let t = Instant::now();
+        if self.preset.equalise {
+            let mask = self.mask_for(w, h).cloned();
+            equalise_rgb_into(img, mask.as_ref(), &mut out.equalised, &mut self.bins);
+            out.timings.set(stage::EQUALISE, t);
+        } else {
+            out.equalised.reshape(0, 0);
+        }
+        let src = if self.preset.equalise { &out.equalised } else { img };
+
+        let t = Instant::now();
+        self.model().features(src, is_grey, &mut out.features)?;
+        out.timings.set(stage::FEATURES, t);
+        self.recombine(out);
+        Ok(())
+    }
+
+    /// Recomputes from the feature maps on: after a weight change.
+    pub fn recombine(&mut self, out: &mut FrameResult) {
+        let t = Instant::now();
+        let model: &dyn SaliencyModel = match self.preset.model {
+            ModelKind::SpectralResidual => &self.spectral,
+            ModelKind::Rudinac => &self.rudinac,
+        };
+        model.combine(&out.features, &mut out.working_map);
+        out.timings.set(stage::COMBINE, t);
+
+        let t = Instant::now();
+        let (w, h) = (out.width, out.height);
+        let src = (out.working_map.width(), out.working_map.height());
+        if !self.upsample.fits(src, (w, h)) {
+            self.upsample = BilinearResizer::new(src.0, src.1, w, h);
+        }
+        self.upsample.resize(&out.working_map, &mut out.saliency);
+        if let Some(mask) = self.mask_for(w, h) {
+            normalise_outside_mask(&mut out.saliency, mask);
+        }
+        out.timings.set(stage::UPSAMPLE, t);
+        self.rethreshold(out);
+    }
+
+    /// Recomputes the binary map and blobs: after a threshold or blob-limit change.
+    pub fn rethreshold(&mut self, out: &mut FrameResult) {
+        let t = Instant::now();
+        let (w, h) = (out.width, out.height);
+        let mode = self.preset.threshold;
+        let mask = self.mask_for(w, h).cloned();
+        out.threshold = threshold_into(&out.saliency, mode, mask.as_ref(), &mut out.binary);
+        out.timings.set(stage::THRESHOLD, t);
+
+        let t = Instant::now();
+        self.blob_finder.find(&out.binary, &out.saliency, &self.preset.blobs, &mut out.blobs);
+        out.timings.set(stage::BLOBS, t);
+    }
+}
+
+/// Rescales the map to [0, 1] over the pixels outside the mask and zeroes the masked ones, so
+/// the rover's own equipment neither sets the range nor becomes salient.
+fn normalise_outside_mask(map: &mut Plane, mask: &Mask) {
+    let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+    for (&v, &ex) in map.data().iter().zip(mask.excluded()) {
+        if !ex {
+            lo = lo.min(v);
+            hi = hi.max(v);
+        }
+    }
+    if lo > hi {
+        map.data_mut().fill(0.0);
+        return;
+    }
+    crate::image::plane_normalise_with(map.data_mut(), lo, hi);
+    for (v, &ex) in map.data_mut().iter_mut().zip(mask.excluded()) {
+        if ex {
+            *v = 0.0;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::preprocess::Region;
+    use crate::segment::BlobStatus;
+
+    fn rock_scene() -> RgbPlanes {
+        // Sandy ground with a darker, redder disc at (200, 150), radius 20.
+        RgbPlanes::from_fn(320, 240, |x, y| {
+            let n = (((x * 7919 + y * 104_729) % 97) as f32 / 97.0 - 0.5) * 0.04;
+            let (dx, dy) = (x as f32 - 200.0, y as f32 - 150.0);
+            if dx * dx + dy * dy < 400.0 { [0.35 + n, 0.2 + n, 0.15 + n] } else { [0.6 + n, 0.5 + n, 0.4 + n] }
+        })
+    }
+
+    #[test]
+    fn a_disc_on_sand_becomes_one_kept_blob_around_it() {
+        for model in [ModelKind::Rudinac, ModelKind::SpectralResidual] {
+            let mut p = Pipeline::new(Preset { model, equalise: false, ..Preset::default() });
+            let mut out = FrameResult::default();
+            assert!(p.run(&rock_scene(), false, &mut out).is_ok());
+            let kept: Vec<_> = out.kept_blobs().collect();
+            assert!(!kept.is_empty(), "{model:?}: no blob");
+            let b = kept[0];
+            let [x, y, w, h] = b.bbox;
+            assert!(x <= 185 && x + w >= 215 && y <= 135 && y + h >= 165, "{model:?}: box {:?}", b.bbox);
+            assert!(w < 120 && h < 120, "{model:?}: box {:?} too large", b.bbox);
+            assert_eq!((out.binary.width(), out.binary.height()), (320, 240));
+        }
+    }
+
+    #[test]
+    fn a_mask_over_the_rock_removes_it() {
+        let masks = vec![Region::Rect { x0: 0.5, y0: 0.4, x1: 0.8, y1: 0.9 }];
+        let mut p = Pipeline::new(Preset { masks, ..Preset::default() });
+        let mut out = FrameResult::default();
+        assert!(p.run(&rock_scene(), false, &mut out).is_ok());
+        // No salient pixel under the mask.
+        let m = Mask::rasterise(&p.preset().masks, 320, 240);
+        assert!(out.binary.data().iter().zip(m.excluded()).all(|(&b, &ex)| !(ex && b == 1)));
+        assert!(out.blobs.iter().filter(|b| b.status == BlobStatus::Kept).all(|b| {
+            let [x, y, w, h] = b.bbox;
+            !(x <= 185 && x + w >= 215 && y <= 135 && y + h >= 165)
+        }));
+    }
+
+    #[test]
+    fn recombining_after_a_weight_change_matches_a_fresh_run() {
+        let img = rock_scene();
+        let mut p = Pipeline::new(Preset::default());
+        let mut out = FrameResult::default();
+        assert!(p.run(&img, false, &mut out).is_ok());
+        let mut preset = p.preset().clone();
+        preset.rudinac.w_rg = 0.9;
+        p.set_preset(preset.clone());
+        p.recombine(&mut out);
+        let mut fresh = FrameResult::default();
+        assert!(Pipeline::new(preset).run(&img, false, &mut fresh).is_ok());
+        assert_eq!(out.saliency, fresh.saliency);
+        assert_eq!(out.blobs, fresh.blobs);
+    }
+
+    #[test]
+    fn a_working_width_wider_than_the_image_is_an_error_not_a_panic() {
+        let mut preset = Preset::default();
+        preset.rudinac.working_width = crate::saliency::WorkingWidth::Px(1000);
+        let err = Pipeline::new(preset).run(&rock_scene(), false, &mut FrameResult::default());
+        assert_eq!(err, Err("working width 1000 px is wider than the 320x240 image".into()));
+    }
+}

@@ -1,0 +1,134 @@
+//! The command-line contract: `cairn run` output format, maps, bad frames, `bench` lines, `eval`.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn cairn() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_cairn"))
+}
+
+fn assets() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/marsdata")
+}
+
+fn first_image() -> PathBuf {
+    let mut v: Vec<_> = std::fs::read_dir(assets().join("images")).unwrap().map(|e| e.unwrap().path()).collect();
+    v.sort();
+    v[0].clone()
+}
+
+#[test]
+fn run_writes_one_json_line_per_frame_and_the_maps() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("h.jsonl");
+    let maps = dir.path().join("maps");
+    let st = cairn()
+        .args(["run", "--input"])
+        .arg(assets().join("images"))
+        .arg("--out")
+        .arg(&out)
+        .arg("--save-maps")
+        .arg(&maps)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&st.stderr);
+    assert!(st.status.success(), "{stderr}");
+    assert!(stderr.contains("4 frames, 0 failed"), "{stderr}");
+    let text = std::fs::read_to_string(&out).unwrap();
+    let lines: Vec<serde_json::Value> = text.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(lines.len(), 4);
+    for (i, l) in lines.iter().enumerate() {
+        assert_eq!(l["frame"], i);
+        assert_eq!((l["width"].as_u64(), l["height"].as_u64()), (Some(560), Some(500)));
+        let image = l["image"].as_str().unwrap();
+        assert!(image.ends_with(".jpg"));
+        let hazards = l["hazards"].as_array().unwrap();
+        assert!(!hazards.is_empty(), "no hazard in {image}");
+        for h in hazards {
+            let b: Vec<u64> = h["bbox"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap()).collect();
+            let c: Vec<f64> = h["centre_px"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+            assert!(c[0] >= b[0] as f64 && c[0] <= (b[0] + b[2]) as f64);
+            assert!(c[1] >= b[1] as f64 && c[1] <= (b[1] + b[3]) as f64);
+            assert!(h["area_px"].as_u64().unwrap() <= b[2] * b[3]);
+            let s = h["saliency"].as_f64().unwrap();
+            assert!((0.0..=1.0).contains(&s));
+        }
+        assert!(l["timings_ms"].as_object().unwrap().contains_key("saliency_features"));
+        let stem = image.trim_end_matches(".jpg");
+        for kind in ["saliency", "binary"] {
+            let p = maps.join(format!("{stem}_{kind}.png"));
+            let img = image::open(&p).unwrap();
+            assert_eq!((img.width(), img.height()), (560, 500), "{}", p.display());
+        }
+        let bin = image::open(maps.join(format!("{stem}_binary.png"))).unwrap().to_luma8();
+        assert!(bin.pixels().all(|p| p.0[0] == 0 || p.0[0] == 255));
+    }
+    assert!(!dir.path().join("h.jsonl.partial").exists());
+}
+
+#[test]
+fn a_bad_frame_is_reported_skipped_and_counted() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::copy(first_image(), dir.path().join("a.jpg")).unwrap();
+    std::fs::write(dir.path().join("b.png"), b"this is not a PNG").unwrap();
+    std::fs::copy(first_image(), dir.path().join("c.jpg")).unwrap();
+    let out = dir.path().join("h.jsonl");
+    let st = cairn().args(["run", "--input"]).arg(dir.path()).arg("--out").arg(&out).output().unwrap();
+    let stderr = String::from_utf8_lossy(&st.stderr);
+    assert!(!st.status.success());
+    let bad: Vec<&str> = stderr.lines().filter(|l| l.contains("b.png")).collect();
+    assert_eq!(bad.len(), 1, "{stderr}");
+    assert!(bad[0].contains("not a readable image"), "{stderr}");
+    assert!(stderr.contains("3 frames, 1 failed"), "{stderr}");
+    let text = std::fs::read_to_string(&out).unwrap();
+    let frames: Vec<String> = text
+        .lines()
+        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap()["image"].as_str().unwrap().to_string())
+        .collect();
+    assert_eq!(frames, ["a.jpg", "c.jpg"]);
+}
+
+#[test]
+fn a_bad_preset_is_one_line_naming_file_line_and_column() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("bad.ron");
+    std::fs::write(&p, "(\n  rudinac: (w_rg: -1.0),\n)\n").unwrap();
+    let st = cairn().args(["run", "--input"]).arg(first_image()).arg("--preset").arg(&p).output().unwrap();
+    assert!(!st.status.success());
+    let stderr = String::from_utf8_lossy(&st.stderr);
+    assert_eq!(stderr.lines().count(), 1, "{stderr}");
+    assert!(stderr.contains("bad.ron:2:14: weight w_rg must be a finite number >= 0"), "{stderr}");
+}
+
+#[test]
+fn bench_prints_peer_compatible_stage_lines() {
+    let st = cairn().args(["bench", "--runs", "2", "--warmup", "0", "--input"]).arg(first_image()).output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let stdout = String::from_utf8_lossy(&st.stdout);
+    let lines: Vec<serde_json::Value> = stdout.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    let stages: Vec<&str> = lines.iter().map(|l| l["stage"].as_str().unwrap()).collect();
+    for want in ["equalize_rgb", "saliency_sr_w64", "saliency_sr_full", "saliency_rudinac_w64", "otsu_u8", "connected_components", "detect_total"] {
+        assert!(stages.contains(&want), "missing {want} in {stages:?}");
+    }
+    for l in &lines {
+        assert_eq!(l["type"], "stage");
+        assert_eq!(l["harness"], "cairn");
+        assert_eq!((l["width"].as_u64(), l["height"].as_u64(), l["threads"].as_u64()), (Some(560), Some(500), Some(1)));
+        assert!(l["median_ms"].as_f64().unwrap() >= 0.0);
+    }
+}
+
+#[test]
+fn eval_scores_saved_maps_and_ends_with_the_summary_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let maps = dir.path().join("maps");
+    let st = cairn().args(["run", "--input"]).arg(assets().join("images")).arg("--save-maps").arg(&maps).output().unwrap();
+    assert!(st.status.success());
+    let st = cairn().args(["eval", "--truth"]).arg(assets().join("masks")).arg("--predictions").arg(&maps).output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let stdout = String::from_utf8_lossy(&st.stdout);
+    let last = stdout.lines().last().unwrap();
+    assert!(last.starts_with("F1_pix="), "{last}");
+    let f1: f64 = last.split_whitespace().next().unwrap().trim_start_matches("F1_pix=").parse().unwrap();
+    assert!(f1 > 0.0 && f1 <= 1.0);
+}
