@@ -7,7 +7,7 @@
 use std::time::Instant;
 
 use crate::image::resize::BilinearResizer;
-use crate::image::{Plane, RgbPlanes};
+use crate::image::{Plane, RgbBytes, RgbPlanes, RgbSource};
 use crate::preprocess::{Mask, equalise_rgb_into};
 use crate::preset::Preset;
 use crate::saliency::{FeatureMaps, ModelKind, RudinacModel, SaliencyModel, SpectralModel};
@@ -58,8 +58,8 @@ pub struct FrameResult {
     pub height: usize,
     /// True when the frame had no colour, so colour channels fell back to intensity.
     pub is_grey: bool,
-    /// The equalised input (empty when equalisation is off).
-    pub equalised: RgbPlanes,
+    /// The equalised input, 8 bits per channel (empty when equalisation is off).
+    pub equalised: RgbBytes,
     /// The model's named feature maps at working resolution.
     pub features: FeatureMaps,
     /// The combined map at working resolution.
@@ -92,7 +92,6 @@ pub struct Pipeline {
     mask: Mask,
     upsample: BilinearResizer,
     blob_finder: BlobFinder,
-    bins: Vec<u8>,
 }
 
 impl Pipeline {
@@ -106,7 +105,6 @@ impl Pipeline {
             mask: Mask::default(),
             upsample: BilinearResizer::default(),
             blob_finder: BlobFinder::default(),
-            bins: Vec::new(),
         };
         p.set_preset(preset);
         p
@@ -159,12 +157,12 @@ impl Pipeline {
         let t = Instant::now();
         if self.preset.equalise {
             let mask = self.mask_for(w, h).cloned();
-            equalise_rgb_into(img, mask.as_ref(), &mut out.equalised, &mut self.bins);
+            equalise_rgb_into(img, mask.as_ref(), &mut out.equalised);
             out.timings.set(stage::EQUALISE, t);
         } else {
             out.equalised.reshape(0, 0);
         }
-        let src = if self.preset.equalise { &out.equalised } else { img };
+        let src: &dyn RgbSource = if self.preset.equalise { &out.equalised } else { img };
 
         let t = Instant::now();
         self.model().features(src, is_grey, &mut out.features)?;

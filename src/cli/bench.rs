@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use anyhow::Context;
 use cairn::image::resize::BilinearResizer;
-use cairn::image::{LoadLimits, Plane, RgbPlanes, load_rgb};
+use cairn::image::{LoadLimits, Plane, RgbBytes, RgbPlanes, RgbSource, load_rgb};
 use cairn::preprocess::equalise_rgb_into;
 use cairn::saliency::{
     FeatureMaps, ModelKind, RudinacModel, RudinacParams, SaliencyModel, SpectralModel, SpectralParams, WorkingWidth,
@@ -33,13 +33,25 @@ pub struct BenchArgs {
     /// Worker threads (a rayon pool of this size runs every stage).
     #[arg(long, default_value_t = 1)]
     pub threads: usize,
-    /// Also append the JSON lines to this file.
+    /// Also write the JSON lines to this file.
     #[arg(long)]
     pub json_out: Option<PathBuf>,
+    /// Time only the stages whose id starts with one of these (comma-separated).
+    #[arg(long, value_delimiter = ',')]
+    pub only: Vec<String>,
+}
+
+impl BenchArgs {
+    fn wants(&self, stage: &str) -> bool {
+        self.only.is_empty() || self.only.iter().any(|p| stage.starts_with(p.as_str()))
+    }
 }
 
 /// Median, min, mean and 90th percentile in ms, as the peer computes them.
 fn time_stage(runs: usize, warmup: usize, mut f: impl FnMut()) -> serde_json::Value {
+    if runs == 0 {
+        return json!({});
+    }
     for _ in 0..warmup {
         f();
     }
@@ -80,11 +92,11 @@ impl FullMap {
         Self { maps: FeatureMaps::default(), working: Plane::default(), up: BilinearResizer::default() }
     }
 
-    fn compute(&mut self, model: &mut dyn SaliencyModel, img: &RgbPlanes, out: &mut Plane) -> Result<(), String> {
+    fn compute(&mut self, model: &mut dyn SaliencyModel, img: &dyn RgbSource, out: &mut Plane) -> Result<(), String> {
         model.features(img, false, &mut self.maps)?;
         model.combine(&self.maps, &mut self.working);
         let src = (self.working.width(), self.working.height());
-        let dst = (img.width(), img.height());
+        let dst = img.size();
         if !self.up.fits(src, dst) {
             self.up = BilinearResizer::new(src.0, src.1, dst.0, dst.1);
         }
@@ -122,6 +134,9 @@ fn bench_image(args: &BenchArgs, name: &str, img: &RgbPlanes, lines: &mut Vec<St
         .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse::<f64>().ok()))
         .unwrap_or(-1.0);
     let mut emit = |stage: &str, imp: &str, stats: serde_json::Value, params: serde_json::Value| {
+        if stats.as_object().is_none_or(serde_json::Map::is_empty) {
+            return;
+        }
         let mut obj = json!({
             "type": "stage", "harness": "cairn", "input": name, "width": w, "height": h,
             "threads": args.threads, "runs": args.runs, "warmup": args.warmup, "load1_at_start": load1,
@@ -134,15 +149,16 @@ fn bench_image(args: &BenchArgs, name: &str, img: &RgbPlanes, lines: &mut Vec<St
         println!("{line}");
         lines.push(line);
     };
-    let (runs, warm) = (args.runs, args.warmup);
+    let warm = args.warmup;
+    // A stage left out by --only is run zero times and not printed.
+    let runs = |stage: &str| if args.wants(stage) { args.runs.max(1) } else { 0 };
 
-    let mut eq = RgbPlanes::default();
-    let mut bins = Vec::new();
-    equalise_rgb_into(img, None, &mut eq, &mut bins);
+    let mut eq = RgbBytes::default();
+    equalise_rgb_into(img, None, &mut eq);
     emit(
         "equalize_rgb",
-        "per-channel 256-bin equalisation, planar f32",
-        time_stage(runs, warm, || equalise_rgb_into(img, None, &mut eq, &mut bins)),
+        "per-channel 256-bin equalisation, f32 planes in, 8-bit planes out",
+        time_stage(runs("equalize_rgb"), warm, || equalise_rgb_into(img, None, &mut eq)),
         json!({}),
     );
 
@@ -162,17 +178,19 @@ fn bench_image(args: &BenchArgs, name: &str, img: &RgbPlanes, lines: &mut Vec<St
         if *ww == WorkingWidth::Px(64) {
             sr_w64 = out.clone();
         }
-        let t = time_stage(runs, warm, || {
+        let id = format!("saliency_sr_{}", ww.tag());
+        let t = time_stage(runs(&id), warm, || {
             let _ = full.compute(&mut sr, &eq, &mut out);
         });
-        emit(&format!("saliency_sr_{}", ww.tag()), "spectral residual, realfft", t, json!({"work_w": ew, "work_h": eh}));
+        emit(&id, "spectral residual, realfft", t, json!({"work_w": ew, "work_h": eh}));
 
         let mut rud = RudinacModel::new(RudinacParams { working_width: *ww, ..RudinacParams::default() });
-        let t = time_stage(runs, warm, || {
+        let id = format!("saliency_rudinac_{}", ww.tag());
+        let t = time_stage(runs(&id), warm, || {
             let _ = full.compute(&mut rud, &eq, &mut out);
         });
         emit(
-            &format!("saliency_rudinac_{}", ww.tag()),
+            &id,
             "3-channel spectral residual, realfft",
             t,
             json!({"work_w": ew, "work_h": eh, "weights": vec![1.0 / 3.0; 3]}),
@@ -187,7 +205,7 @@ fn bench_image(args: &BenchArgs, name: &str, img: &RgbPlanes, lines: &mut Vec<St
     emit(
         "otsu_u8",
         "256-bin Otsu on the [0,1] map + binary map",
-        time_stage(runs, warm, || {
+        time_stage(runs("otsu_u8"), warm, || {
             threshold_into(&sr_w64, ThresholdMode::Otsu, None, &mut binary);
         }),
         json!({"saliency": "sr_w64"}),
@@ -203,7 +221,7 @@ fn bench_image(args: &BenchArgs, name: &str, img: &RgbPlanes, lines: &mut Vec<St
     emit(
         "connected_components",
         "run-length 8-connected labelling + per-blob stats",
-        time_stage(runs, warm, || finder.find(&binary, &sr_w64, &limits, &mut blobs)),
+        time_stage(runs("connected_components"), warm, || finder.find(&binary, &sr_w64, &limits, &mut blobs)),
         json!({"components": n_components}),
     );
 
@@ -211,7 +229,7 @@ fn bench_image(args: &BenchArgs, name: &str, img: &RgbPlanes, lines: &mut Vec<St
         let preset = Preset { model, equalise: true, blobs: limits.clone(), ..Preset::default() };
         let mut pipeline = Pipeline::new(preset);
         let mut result = FrameResult::default();
-        let t = time_stage(runs, warm, || {
+        let t = time_stage(runs(stage), warm, || {
             let _ = pipeline.run(img, false, &mut result);
         });
         let kept = result.kept_blobs().count();

@@ -113,38 +113,33 @@ impl YvvCoefficients {
     }
 }
 
-/// Runs the causal then the anti-causal recursion down every column at once (rows are
-/// contiguous, so each step is a vectorisable pass over one row). Borders are initialised with
-/// the steady state of a replicated edge.
-fn recursive_columns(img: &mut Plane, c: &YvvCoefficients, state: &mut Vec<f32>) {
+/// Runs the causal then the anti-causal recursion down every column at once: each step is a
+/// vectorisable pass over one row that reads the three rows already filtered. Borders start
+/// from the steady state of a replicated edge.
+fn recursive_columns(img: &mut Plane, c: &YvvCoefficients, edge: &mut Vec<f32>) {
     let (w, h) = (img.width(), img.height());
-    state.resize(3 * w, 0.0);
-    let (p1, rest) = state.split_at_mut(w);
-    let (p2, p3) = rest.split_at_mut(w);
-    p1.copy_from_slice(img.row(0));
-    p2.copy_from_slice(img.row(0));
-    p3.copy_from_slice(img.row(0));
+    let YvvCoefficients { gain, a1, a2, a3 } = *c;
+    let data = img.data_mut();
+    edge.clear();
+    edge.extend_from_slice(&data[..w]);
     for y in 0..h {
-        let row = img.row_mut(y);
-        for x in 0..w {
-            let v = c.gain * row[x] + c.a1 * p1[x] + c.a2 * p2[x] + c.a3 * p3[x];
-            p3[x] = p2[x];
-            p2[x] = p1[x];
-            p1[x] = v;
-            row[x] = v;
+        let (done, rest) = data.split_at_mut(y * w);
+        let row = &mut rest[..w];
+        let prev = |k: usize| if y >= k { &done[(y - k) * w..(y - k + 1) * w] } else { &edge[..] };
+        let (p1, p2, p3) = (prev(1), prev(2), prev(3));
+        for (((v, &q1), &q2), &q3) in row.iter_mut().zip(p1).zip(p2).zip(p3) {
+            *v = gain * *v + a1 * q1 + a2 * q2 + a3 * q3;
         }
     }
-    p1.copy_from_slice(img.row(h - 1));
-    p2.copy_from_slice(img.row(h - 1));
-    p3.copy_from_slice(img.row(h - 1));
+    edge.clear();
+    edge.extend_from_slice(&data[(h - 1) * w..]);
     for y in (0..h).rev() {
-        let row = img.row_mut(y);
-        for x in 0..w {
-            let v = c.gain * row[x] + c.a1 * p1[x] + c.a2 * p2[x] + c.a3 * p3[x];
-            p3[x] = p2[x];
-            p2[x] = p1[x];
-            p1[x] = v;
-            row[x] = v;
+        let (head, done) = data.split_at_mut((y + 1) * w);
+        let row = &mut head[y * w..];
+        let next = |k: usize| if y + k < h { &done[(k - 1) * w..k * w] } else { &edge[..] };
+        let (n1, n2, n3) = (next(1), next(2), next(3));
+        for (((v, &q1), &q2), &q3) in row.iter_mut().zip(n1).zip(n2).zip(n3) {
+            *v = gain * *v + a1 * q1 + a2 * q2 + a3 * q3;
         }
     }
 }

@@ -22,6 +22,11 @@ struct Taps {
     len: Vec<usize>,
     weights: Vec<f32>,
     offsets: Vec<usize>,
+    /// The longest tap list, and every list padded to it (zero weights), with starts moved left
+    /// where needed so each window stays inside the input: a fixed-length inner loop.
+    max_len: usize,
+    padded: Vec<f32>,
+    padded_start: Vec<usize>,
 }
 
 impl Taps {
@@ -42,6 +47,15 @@ impl Taps {
                 t.weights.push((cover / scale) as f32);
             }
         }
+        t.max_len = t.len.iter().copied().max().unwrap_or(1);
+        for o in 0..n_out {
+            let start = t.start[o].min(n_in.saturating_sub(t.max_len));
+            let lead = t.start[o] - start;
+            t.padded_start.push(start);
+            let mut wts = vec![0.0f32; t.max_len];
+            wts[lead..lead + t.len[o]].copy_from_slice(t.weights(o));
+            t.padded.extend(wts);
+        }
         t
     }
 
@@ -53,13 +67,16 @@ impl Taps {
 /// A reusable area-averaging resampler from `src` size to a smaller `dst` size.
 ///
 /// Rows are fed one at a time through [`AreaResizer::push_row`], so a caller can compute a
-/// derived channel (grey, colour opponency) row by row and never store it at full size.
+/// derived channel (grey, colour opponency) row by row and never store it at full size. Each
+/// row is first added, weighted, into the output rows it covers (a pass along x that
+/// vectorises); the short horizontal reduction runs once per output row at the end.
 #[derive(Clone, Debug, Default)]
 pub struct AreaResizer {
     src: (usize, usize),
     dst: (usize, usize),
     h: Taps,
-    v: Taps,
+    /// For each source row, the (output row, weight) pairs it contributes to.
+    v_by_src: Vec<Vec<(usize, f32)>>,
 }
 
 impl AreaResizer {
@@ -68,7 +85,16 @@ impl AreaResizer {
     pub fn new(src_w: usize, src_h: usize, dst_w: usize, dst_h: usize) -> Self {
         let dst_w = dst_w.clamp(1, src_w.max(1));
         let dst_h = dst_h.clamp(1, src_h.max(1));
-        Self { src: (src_w, src_h), dst: (dst_w, dst_h), h: Taps::area(src_w, dst_w), v: Taps::area(src_h, dst_h) }
+        let v = Taps::area(src_h, dst_h);
+        let mut v_by_src = vec![Vec::new(); src_h];
+        for o in 0..dst_h {
+            for (k, &w) in v.weights(o).iter().enumerate() {
+                if w > 0.0 {
+                    v_by_src[v.start[o] + k].push((o, w));
+                }
+            }
+        }
+        Self { src: (src_w, src_h), dst: (dst_w, dst_h), h: Taps::area(src_w, dst_w), v_by_src }
     }
 
     /// True when this resampler maps `src` to `dst`.
@@ -83,53 +109,73 @@ impl AreaResizer {
         self.dst
     }
 
-    /// Sizes `tmp` to hold the horizontally reduced rows (`dst_w` x `src_h`).
-    pub fn begin(&self, tmp: &mut Plane) {
-        tmp.reshape(self.dst.0, self.src.1);
+    /// Clears `acc`, which collects the vertically reduced rows (`src_w` x `dst_h`).
+    pub fn begin(&self, acc: &mut Plane) {
+        acc.reshape(self.src.0, self.dst.1);
+        acc.data_mut().fill(0.0);
     }
 
-    /// Reduces one source row horizontally into row `y` of `tmp`.
-    pub fn push_row(&self, y: usize, row: &[f32], tmp: &mut Plane) {
-        let out = tmp.row_mut(y);
-        if self.dst.0 == self.src.0 {
-            out.copy_from_slice(row);
-            return;
-        }
-        for (o, d) in out.iter_mut().enumerate() {
-            let s = self.h.start[o];
-            let w = self.h.weights(o);
-            *d = row[s..s + w.len()].iter().zip(w).map(|(a, b)| a * b).sum();
+    /// Adds source row `y` into the output rows it covers.
+    pub fn push_row(&self, y: usize, row: &[f32], acc: &mut Plane) {
+        for &(o, w) in &self.v_by_src[y] {
+            for (a, &v) in acc.row_mut(o).iter_mut().zip(row) {
+                *a += w * v;
+            }
         }
     }
 
-    /// Reduces `tmp` vertically into `dst`.
-    pub fn finish(&self, tmp: &Plane, dst: &mut Plane) {
+    /// Reduces `acc` horizontally into `dst`.
+    pub fn finish(&self, acc: &Plane, dst: &mut Plane) {
         let (dw, dh) = self.dst;
         dst.reshape(dw, dh);
-        if dh == self.src.1 {
-            dst.data_mut().copy_from_slice(tmp.data());
+        if dw == self.src.0 {
+            dst.data_mut().copy_from_slice(acc.data());
             return;
         }
-        for o in 0..dh {
-            let s = self.v.start[o];
-            let w = self.v.weights(o);
-            let out = dst.row_mut(o);
-            out.fill(0.0);
-            for (k, &wk) in w.iter().enumerate() {
-                for (d, &v) in out.iter_mut().zip(tmp.row(s + k)) {
-                    *d += wk * v;
+        match self.h.max_len {
+            1 => self.finish_fixed::<1>(acc, dst),
+            2 => self.finish_fixed::<2>(acc, dst),
+            3 => self.finish_fixed::<3>(acc, dst),
+            4 => self.finish_fixed::<4>(acc, dst),
+            5 => self.finish_fixed::<5>(acc, dst),
+            6 => self.finish_fixed::<6>(acc, dst),
+            7 => self.finish_fixed::<7>(acc, dst),
+            8 => self.finish_fixed::<8>(acc, dst),
+            k => {
+                for o in 0..dh {
+                    let row = acc.row(o);
+                    let taps = self.h.padded_start.iter().zip(self.h.padded.chunks_exact(k));
+                    for (d, (&s, w)) in dst.row_mut(o).iter_mut().zip(taps) {
+                        *d = row[s..s + k].iter().zip(w).map(|(a, b)| a * b).sum();
+                    }
                 }
             }
         }
     }
 
-    /// Resamples a whole plane.
-    pub fn resize(&self, src: &Plane, tmp: &mut Plane, dst: &mut Plane) {
-        self.begin(tmp);
-        for y in 0..src.height() {
-            self.push_row(y, src.row(y), tmp);
+    /// The horizontal reduction with the tap count known at compile time.
+    fn finish_fixed<const K: usize>(&self, acc: &Plane, dst: &mut Plane) {
+        for o in 0..self.dst.1 {
+            let row = acc.row(o);
+            let taps = self.h.padded_start.iter().zip(self.h.padded.chunks_exact(K));
+            for (d, (&s, w)) in dst.row_mut(o).iter_mut().zip(taps) {
+                let win = &row[s..s + K];
+                let mut sum = 0.0;
+                for k in 0..K {
+                    sum += win[k] * w[k];
+                }
+                *d = sum;
+            }
         }
-        self.finish(tmp, dst);
+    }
+
+    /// Resamples a whole plane.
+    pub fn resize(&self, src: &Plane, acc: &mut Plane, dst: &mut Plane) {
+        self.begin(acc);
+        for y in 0..src.height() {
+            self.push_row(y, src.row(y), acc);
+        }
+        self.finish(acc, dst);
     }
 }
 

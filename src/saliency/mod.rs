@@ -2,6 +2,7 @@
 //! part) and combines them with its weights into a map at working resolution (the cheap part),
 //! so a weight change only recombines.
 
+mod fastmath;
 mod rudinac;
 pub mod spectral;
 mod sr_model;
@@ -12,7 +13,7 @@ pub use rudinac::{RudinacModel, RudinacParams, rudinac_channels};
 pub use spectral::SpectralResidual;
 pub use sr_model::{SpectralModel, SpectralParams};
 
-use crate::image::{Plane, RgbPlanes};
+use crate::image::{Plane, RgbSource};
 
 /// Which model turns the image into a saliency map.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -142,7 +143,7 @@ pub trait SaliencyModel {
 
     /// Computes the feature maps of `img` (already pre-processed). `is_grey` tells the model the
     /// image has no colour, so colour channels may be skipped.
-    fn features(&mut self, img: &RgbPlanes, is_grey: bool, maps: &mut FeatureMaps) -> Result<(), String>;
+    fn features(&mut self, img: &dyn RgbSource, is_grey: bool, maps: &mut FeatureMaps) -> Result<(), String>;
 
     /// Combines the feature maps with the model's weights into a map in [0, 1] at working
     /// resolution.

@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 use super::spectral::{SIGMA_AT_64_PX, SpectralResidual};
 use super::{FeatureMaps, ModelKind, SaliencyModel, WorkingWidth};
 use crate::image::resize::AreaResizer;
-use crate::image::{Plane, RgbPlanes};
+use crate::image::{Plane, RgbSource, RowScratch};
 
 /// Below this max(r, g, b) the opponency channels are zero: hue is noise in the dark (as in
 /// Walther & Koch's SaliencyToolbox).
@@ -64,6 +64,7 @@ pub struct RudinacModel {
     sr: SpectralResidual,
     resizer: AreaResizer,
     rows: [Vec<f32>; 3],
+    scratch: RowScratch,
     tmp: [Plane; 3],
     small: [Plane; 3],
 }
@@ -81,8 +82,8 @@ impl SaliencyModel for RudinacModel {
         ModelKind::Rudinac
     }
 
-    fn features(&mut self, img: &RgbPlanes, is_grey: bool, maps: &mut FeatureMaps) -> Result<(), String> {
-        let (w, h) = (img.width(), img.height());
+    fn features(&mut self, img: &dyn RgbSource, is_grey: bool, maps: &mut FeatureMaps) -> Result<(), String> {
+        let (w, h) = img.size();
         let (ww, wh) = self.params.working_width.size_for(w, h)?;
         if !self.resizer.fits((w, h), (ww, wh)) {
             self.resizer = AreaResizer::new(w, h, ww, wh);
@@ -95,11 +96,13 @@ impl SaliencyModel for RudinacModel {
             self.resizer.begin(&mut self.tmp[k]);
         }
         for y in 0..h {
-            let (rr, gr, br) = (img.r.row(y), img.g.row(y), img.b.row(y));
+            let [rr, gr, br] = img.rows(y, &mut self.scratch);
             let [ri, rrg, rby] = &mut self.rows;
             if is_grey {
                 ri.copy_from_slice(rr);
             } else {
+                let (ri, rrg, rby) = (&mut ri[..w], &mut rrg[..w], &mut rby[..w]);
+                let (rr, gr, br) = (&rr[..w], &gr[..w], &br[..w]);
                 for x in 0..w {
                     let [i, rg, by] = rudinac_channels(rr[x], gr[x], br[x], floor);
                     ri[x] = i;
@@ -169,7 +172,7 @@ mod tests {
 
     #[test]
     fn a_red_patch_on_grey_ground_is_found_through_the_colour_channel() {
-        let img = RgbPlanes::from_fn(128, 96, |x, y| {
+        let img = crate::image::RgbPlanes::from_fn(128, 96, |x, y| {
             if (80..90).contains(&x) && (30..40).contains(&y) { [0.6, 0.3, 0.3] } else { [0.4, 0.4, 0.4] }
         });
         let mut m = RudinacModel::new(RudinacParams { w_i: 0.0, w_rg: 1.0, w_by: 0.0, ..RudinacParams::default() });

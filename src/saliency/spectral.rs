@@ -12,6 +12,7 @@ use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
 use rustfft::num_complex::Complex32;
 use rustfft::{Fft, FftPlanner};
 
+use super::fastmath;
 use crate::image::{GaussianBlur, Plane};
 
 /// The Gaussian sigma of Hou & Zhang's released code, in pixels at a 64-pixel working width.
@@ -126,7 +127,7 @@ impl SpectralResidual {
         let wc = w / 2 + 1;
         self.log_amp.resize(wc * h, 0.0);
         for (l, f) in self.log_amp.iter_mut().zip(&self.spec_t) {
-            *l = 0.5 * (f.norm_sqr() + POWER_FLOOR).ln();
+            *l = 0.5 * fastmath::ln(f.norm_sqr() + POWER_FLOOR);
         }
         // Vertical (ky) three-sums with replicated ends, per kx line.
         self.col_sum.resize(wc * h, 0.0);
@@ -154,18 +155,19 @@ impl SpectralResidual {
         }
         let ninth = 1.0 / 9.0;
         for c in 0..wc {
-            let left = c.saturating_sub(1);
-            for ky in 0..h {
-                let right = if c + 1 < wc {
-                    self.col_sum[(c + 1) * h + ky]
-                } else if has_mirror {
-                    self.mirror_sum[ky]
-                } else {
-                    // kx = w - 1 is the last column: replicated.
-                    self.col_sum[c * h + ky]
-                };
-                let mean = (self.col_sum[left * h + ky] + self.col_sum[c * h + ky] + right) * ninth;
-                self.spec_t[c * h + ky] *= (-mean).exp();
+            let left = &self.col_sum[c.saturating_sub(1) * h..(c.saturating_sub(1) + 1) * h];
+            let mid = &self.col_sum[c * h..(c + 1) * h];
+            let right = if c + 1 < wc {
+                &self.col_sum[(c + 1) * h..(c + 2) * h]
+            } else if has_mirror {
+                &self.mirror_sum[..h]
+            } else {
+                // kx = w - 1 is the last column: replicated.
+                mid
+            };
+            let spec = &mut self.spec_t[c * h..(c + 1) * h];
+            for (((f, &a), &b), &d) in spec.iter_mut().zip(left).zip(mid).zip(right) {
+                *f *= fastmath::exp(-(a + b + d) * ninth);
             }
         }
     }

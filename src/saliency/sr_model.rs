@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 use super::spectral::{SIGMA_AT_64_PX, SpectralResidual};
 use super::{FeatureMaps, ModelKind, SaliencyModel, WorkingWidth};
 use crate::image::resize::AreaResizer;
-use crate::image::{Plane, RgbPlanes};
+use crate::image::{Plane, RgbSource, RowScratch};
 
 /// Parameters of the grey spectral residual model.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -32,6 +32,7 @@ pub struct SpectralModel {
     sr: SpectralResidual,
     resizer: AreaResizer,
     row: Vec<f32>,
+    scratch: RowScratch,
     tmp: Plane,
     small: Plane,
 }
@@ -52,8 +53,8 @@ impl SaliencyModel for SpectralModel {
         ModelKind::SpectralResidual
     }
 
-    fn features(&mut self, img: &RgbPlanes, _is_grey: bool, maps: &mut FeatureMaps) -> Result<(), String> {
-        let (w, h) = (img.width(), img.height());
+    fn features(&mut self, img: &dyn RgbSource, _is_grey: bool, maps: &mut FeatureMaps) -> Result<(), String> {
+        let (w, h) = img.size();
         let (ww, wh) = self.params.working_width.size_for(w, h)?;
         if !self.resizer.fits((w, h), (ww, wh)) {
             self.resizer = AreaResizer::new(w, h, ww, wh);
@@ -61,11 +62,8 @@ impl SaliencyModel for SpectralModel {
         // Grey row by row, reduced as it is made: the full-size grey image is never stored.
         self.row.resize(w, 0.0);
         self.resizer.begin(&mut self.tmp);
-        let third = 1.0 / 3.0;
         for y in 0..h {
-            for (((d, &r), &g), &b) in self.row.iter_mut().zip(img.r.row(y)).zip(img.g.row(y)).zip(img.b.row(y)) {
-                *d = (r + g + b) * third;
-            }
+            img.grey_row(y, &mut self.scratch, &mut self.row);
             self.resizer.push_row(y, &self.row, &mut self.tmp);
         }
         self.resizer.finish(&self.tmp, &mut self.small);

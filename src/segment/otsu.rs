@@ -5,6 +5,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::image::Plane;
 use crate::preprocess::Mask;
+use crate::preprocess::equalise::{histogram_u8, quantise_u8};
 
 /// How the final map becomes a binary map. A pixel is salient when its value is at or above
 /// the threshold.
@@ -82,37 +83,6 @@ impl BinaryMap {
     }
 }
 
-/// 256-bin histogram of a [0, 1] map, values rounded to the nearest of 256 levels (as an 8-bit
-/// conversion does), masked pixels left out.
-fn histogram(map: &Plane, mask: Option<&Mask>) -> [u64; 256] {
-    let mut h = [[0u32; 256]; 4];
-    let bin = |v: f32| (v * 255.0 + 0.5) as u8 as usize;
-    match mask {
-        Some(m) if !m.is_empty() => {
-            for (&v, &ex) in map.data().iter().zip(m.excluded()) {
-                h[0][bin(v)] += u32::from(!ex);
-            }
-        }
-        _ => {
-            let mut chunks = map.data().chunks_exact(4);
-            for c in &mut chunks {
-                h[0][bin(c[0])] += 1;
-                h[1][bin(c[1])] += 1;
-                h[2][bin(c[2])] += 1;
-                h[3][bin(c[3])] += 1;
-            }
-            for &v in chunks.remainder() {
-                h[0][bin(v)] += 1;
-            }
-        }
-    }
-    let mut out = [0u64; 256];
-    for (k, o) in out.iter_mut().enumerate() {
-        *o = h.iter().map(|hh| u64::from(hh[k])).sum();
-    }
-    out
-}
-
 /// Otsu's threshold on a 256-bin histogram: the bin t such that bins <= t form the background.
 /// When several levels tie (an empty valley), the middle of the tied run is returned. `None`
 /// when the histogram has fewer than two occupied bins.
@@ -148,27 +118,50 @@ pub fn otsu_threshold(hist: &[u64; 256]) -> Option<u8> {
 /// Thresholds `map` into `dst` and returns the level used (map units). Masked pixels are never
 /// set and do not count in Otsu's histogram. A map with a single level sets nothing.
 pub fn threshold_into(map: &Plane, mode: ThresholdMode, mask: Option<&Mask>, dst: &mut BinaryMap) -> f32 {
+    dst.reshape(map.width(), map.height());
+    let mask = mask.filter(|m| !m.is_empty() && m.size() == (map.width(), map.height()));
     let level = match mode {
-        ThresholdMode::Manual(v) => v,
+        ThresholdMode::Manual(v) => {
+            binarise_f32(map, v, dst);
+            v
+        }
         ThresholdMode::Otsu | ThresholdMode::OtsuOffset(_) => {
+            // The 8-bit levels go into the output buffer first, as an 8-bit conversion would.
+            quantise_u8(map.data(), &mut dst.data);
+            let t = otsu_threshold(&histogram_u8(&dst.data, mask.map(Mask::excluded)));
             let offset = if let ThresholdMode::OtsuOffset(o) = mode { o } else { 0.0 };
-            match otsu_threshold(&histogram(map, mask)) {
-                // Bins above t are salient: v rounds above t exactly when v >= (t + 0.5) / 255.
-                Some(t) => (f32::from(t) + 0.5) / 255.0 + offset,
-                None => f32::INFINITY,
+            match t {
+                // Levels above t are salient: v rounds above t exactly when v >= (t + 0.5) / 255.
+                Some(t) if offset == 0.0 => {
+                    for d in &mut dst.data {
+                        *d = u8::from(*d > t);
+                    }
+                    (f32::from(t) + 0.5) / 255.0
+                }
+                Some(t) => {
+                    let level = (f32::from(t) + 0.5) / 255.0 + offset;
+                    binarise_f32(map, level, dst);
+                    level
+                }
+                None => {
+                    dst.data.fill(0);
+                    f32::INFINITY
+                }
             }
         }
     };
-    dst.reshape(map.width(), map.height());
-    for (d, &v) in dst.data.iter_mut().zip(map.data()) {
-        *d = u8::from(v >= level);
-    }
-    if let Some(m) = mask.filter(|m| !m.is_empty()) {
+    if let Some(m) = mask {
         for (d, &ex) in dst.data.iter_mut().zip(m.excluded()) {
             *d &= u8::from(!ex);
         }
     }
     level
+}
+
+fn binarise_f32(map: &Plane, level: f32, dst: &mut BinaryMap) {
+    for (d, &v) in dst.data.iter_mut().zip(map.data()) {
+        *d = u8::from(v >= level);
+    }
 }
 
 #[cfg(test)]
