@@ -238,13 +238,15 @@ mod tests {
     use crate::preprocess::Region;
     use crate::segment::BlobStatus;
 
+    /// Sandy ground with a darker, redder disc at (200, 150), radius 20.
+    fn rock_scene_pixel(x: usize, y: usize) -> [f32; 3] {
+        let n = (((x * 7919 + y * 104_729) % 97) as f32 / 97.0 - 0.5) * 0.04;
+        let (dx, dy) = (x as f32 - 200.0, y as f32 - 150.0);
+        if dx * dx + dy * dy < 400.0 { [0.35 + n, 0.2 + n, 0.15 + n] } else { [0.6 + n, 0.5 + n, 0.4 + n] }
+    }
+
     fn rock_scene() -> RgbPlanes {
-        // Sandy ground with a darker, redder disc at (200, 150), radius 20.
-        RgbPlanes::from_fn(320, 240, |x, y| {
-            let n = (((x * 7919 + y * 104_729) % 97) as f32 / 97.0 - 0.5) * 0.04;
-            let (dx, dy) = (x as f32 - 200.0, y as f32 - 150.0);
-            if dx * dx + dy * dy < 400.0 { [0.35 + n, 0.2 + n, 0.15 + n] } else { [0.6 + n, 0.5 + n, 0.4 + n] }
-        })
+        RgbPlanes::from_fn(320, 240, rock_scene_pixel)
     }
 
     #[test]
@@ -264,17 +266,29 @@ mod tests {
     }
 
     #[test]
-    fn a_mask_over_the_rock_removes_it() {
-        let masks = vec![Region::Rect { x0: 0.5, y0: 0.4, x1: 0.8, y1: 0.9 }];
-        let mut p = Pipeline::new(Preset { masks, ..Preset::default() });
+    fn masked_pixels_are_never_salient_and_do_not_set_the_range() {
+        // A very bright patch (rover equipment) in the lower left, masked with a margin.
+        let img = RgbPlanes::from_fn(320, 240, |x, y| {
+            let base = rock_scene_pixel(x, y);
+            if x < 60 && y > 200 { [1.0, 1.0, 1.0] } else { base }
+        });
+        let masks = vec![Region::Rect { x0: 0.0, y0: 0.75, x1: 0.3, y1: 1.0 }];
+        let mut p = Pipeline::new(Preset { masks, equalise: false, ..Preset::default() });
         let mut out = FrameResult::default();
-        assert!(p.run(&rock_scene(), false, &mut out).is_ok());
-        // No salient pixel under the mask.
+        assert!(p.run(&img, false, &mut out).is_ok());
         let m = Mask::rasterise(&p.preset().masks, 320, 240);
-        assert!(out.binary.data().iter().zip(m.excluded()).all(|(&b, &ex)| !(ex && b == 1)));
-        assert!(out.blobs.iter().filter(|b| b.status == BlobStatus::Kept).all(|b| {
+        for ((&b, &s), &ex) in out.binary.data().iter().zip(out.saliency.data()).zip(m.excluded()) {
+            if ex {
+                assert_eq!((b, s), (0, 0.0));
+            }
+        }
+        // The range is set by the unmasked pixels: the map still reaches 1 outside the mask.
+        let top = out.saliency.data().iter().zip(m.excluded()).filter(|(_, ex)| !**ex).fold(0.0f32, |a, (v, _)| a.max(*v));
+        assert_eq!(top, 1.0);
+        // And the rock is still found.
+        assert!(out.kept_blobs().any(|b| {
             let [x, y, w, h] = b.bbox;
-            !(x <= 185 && x + w >= 215 && y <= 135 && y + h >= 165)
+            x <= 185 && x + w >= 215 && y <= 135 && y + h >= 165
         }));
     }
 

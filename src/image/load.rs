@@ -152,6 +152,17 @@ mod tests {
         assert!(msg.starts_with("notes.png: not a readable image"), "{msg}");
     }
 
+    fn crc32(bytes: &[u8]) -> u32 {
+        let mut c = 0xffff_ffffu32;
+        for &b in bytes {
+            c ^= u32::from(b);
+            for _ in 0..8 {
+                c = if c & 1 != 0 { 0xedb8_8320 ^ (c >> 1) } else { c >> 1 };
+            }
+        }
+        !c
+    }
+
     #[test]
     fn header_claiming_huge_size_is_refused_before_decoding() {
         let small = png_bytes(&DynamicImage::new_luma8(1, 1));
@@ -159,6 +170,9 @@ mod tests {
         let mut bomb = small.clone();
         bomb[16..20].copy_from_slice(&100_000u32.to_be_bytes());
         bomb[20..24].copy_from_slice(&100_000u32.to_be_bytes());
+        // Fix the chunk's CRC (over type and data, bytes 12..29) so only the size is wrong.
+        let crc = crc32(&bomb[12..29]);
+        bomb[29..33].copy_from_slice(&crc.to_be_bytes());
         let err = decode_rgb(Path::new("bomb.png"), &bomb, LoadLimits::default());
         assert!(matches!(err, Err(Error::TooLarge { width: 100_000, height: 100_000, .. })), "{err:?}");
     }

@@ -18,6 +18,9 @@ use crate::image::{GaussianBlur, Plane};
 /// The Gaussian sigma of Hou & Zhang's released code, in pixels at a 64-pixel working width.
 pub const SIGMA_AT_64_PX: f32 = 2.5;
 
+/// A channel whose values span less than this is flat (a fortieth of one 8-bit level).
+const FLAT_RANGE: f32 = 1e-4;
+
 /// Floor under |F|^2 before the log, so a zero bin (a flat image) never gives log(0).
 const POWER_FLOOR: f32 = 1e-20;
 
@@ -69,6 +72,12 @@ impl SpectralResidual {
         let (w, h) = (src.width(), src.height());
         dst.reshape(w, h);
         if w == 0 || h == 0 {
+            return;
+        }
+        // A flat channel has no structure: its residual would be whitened rounding noise.
+        let (lo, hi) = src.min_max();
+        if hi - lo < FLAT_RANGE {
+            dst.data_mut().fill(0.0);
             return;
         }
         let wc = w / 2 + 1;
@@ -205,6 +214,75 @@ fn transpose_complex(src: &[Complex32], rows: usize, cols: usize, dst: &mut [Com
 mod tests {
     use super::*;
 
+    /// The spectral residual by the book: a full complex DFT in f64, log amplitude, 3x3 mean
+    /// with replicated borders over the whole spectrum, inverse DFT, squared magnitude.
+    fn reference_before_blur(src: &Plane) -> Plane {
+        use std::f64::consts::PI;
+        let (w, h) = (src.width(), src.height());
+        let dft = |input: &[(f64, f64)], sign: f64| -> Vec<(f64, f64)> {
+            let mut out = vec![(0.0, 0.0); w * h];
+            for v in 0..h {
+                for u in 0..w {
+                    let mut acc = (0.0, 0.0);
+                    for y in 0..h {
+                        for x in 0..w {
+                            let a = sign * 2.0 * PI * ((u * x) as f64 / w as f64 + (v * y) as f64 / h as f64);
+                            let (c, s) = (a.cos(), a.sin());
+                            let (re, im) = input[y * w + x];
+                            acc.0 += re * c - im * s;
+                            acc.1 += re * s + im * c;
+                        }
+                    }
+                    out[v * w + u] = acc;
+                }
+            }
+            out
+        };
+        let f = dft(&src.data().iter().map(|&v| (f64::from(v), 0.0)).collect::<Vec<_>>(), -1.0);
+        let l: Vec<f64> = f.iter().map(|(re, im)| (re.hypot(*im)).max(1e-30).ln()).collect();
+        let mut g = vec![(0.0, 0.0); w * h];
+        for v in 0..h {
+            for u in 0..w {
+                let mut m = 0.0;
+                for dv in [-1i64, 0, 1] {
+                    for du in [-1i64, 0, 1] {
+                        let vv = (v as i64 + dv).clamp(0, h as i64 - 1) as usize;
+                        let uu = (u as i64 + du).clamp(0, w as i64 - 1) as usize;
+                        m += l[vv * w + uu];
+                    }
+                }
+                let gain = (-m / 9.0).exp();
+                g[v * w + u] = (f[v * w + u].0 * gain, f[v * w + u].1 * gain);
+            }
+        }
+        let back = dft(&g, 1.0);
+        Plane::from_fn(w, h, |x, y| {
+            let (re, im) = back[y * w + x];
+            (re * re + im * im) as f32
+        })
+    }
+
+    #[test]
+    fn half_spectrum_transform_matches_the_textbook_definition() {
+        for (w, h) in [(16, 12), (15, 11), (33, 25)] {
+            // Pseudo-random texture (no exact spectral zeros, where the log floor would decide).
+            let mut seed = 12345u32;
+            let src = Plane::from_fn(w, h, |x, y| {
+                seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                let n = (seed >> 8) as f32 / (1u32 << 24) as f32 * 0.3;
+                n + if (4..8).contains(&x) && (3..6).contains(&y) { 0.5 } else { 0.0 }
+            });
+            let mut want = reference_before_blur(&src);
+            GaussianBlur::default().apply(&mut want, 1.0);
+            want.normalise();
+            let mut got = Plane::default();
+            SpectralResidual::default().compute(&src, 1.0, &mut got);
+            let worst = got.data().iter().zip(want.data()).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+            // The half spectrum treats the replicated border's tiny asymmetry as Hermitian.
+            assert!(worst < 0.03, "{w}x{h}: worst difference {worst}");
+        }
+    }
+
     fn arg_max(p: &Plane) -> (usize, usize) {
         let (i, _) = p.data().iter().enumerate().fold((0, f32::MIN), |a, (i, &v)| if v > a.1 { (i, v) } else { a });
         (i % p.width(), i / p.width())
@@ -213,7 +291,12 @@ mod tests {
     #[test]
     fn spectral_residual_of_a_uniform_image_with_a_small_square_peaks_on_the_square() {
         for (w, h) in [(64, 48), (63, 47), (80, 80)] {
-            let src = Plane::from_fn(w, h, |x, y| if (40..44).contains(&x) && (20..24).contains(&y) { 1.0 } else { 0.2 });
+            // Mild texture: a noise-free background has exact spectral zeros whose log dominates
+            // the residual (the MATLAB reference then peaks on the border too).
+            let src = Plane::from_fn(w, h, |x, y| {
+                let n = ((x * 7919 + y * 104_729) % 101) as f32 / 101.0 * 0.1;
+                if (40..44).contains(&x) && (20..24).contains(&y) { 1.0 } else { 0.2 + n }
+            });
             let mut sr = SpectralResidual::default();
             let mut out = Plane::default();
             sr.compute(&src, SIGMA_AT_64_PX, &mut out);

@@ -180,8 +180,8 @@ mod tests {
         }
         let t = otsu_threshold(&h);
         assert!(t.is_some_and(|t| (90..160).contains(&t)), "{t:?}");
-        // The middle of the empty valley.
-        assert_eq!(t, Some(125));
+        // Every t in 90..=159 splits the same way; the middle of that run is returned.
+        assert_eq!(t, Some(124));
     }
 
     #[test]
