@@ -236,7 +236,6 @@ fn normalise_outside_mask(map: &mut Plane, mask: &Mask) {
 mod tests {
     use super::*;
     use crate::preprocess::Region;
-    use crate::segment::BlobStatus;
 
     /// Sandy ground with a darker, redder disc at (200, 150), radius 20.
     fn rock_scene_pixel(x: usize, y: usize) -> [f32; 3] {
@@ -283,7 +282,8 @@ mod tests {
             }
         }
         // The range is set by the unmasked pixels: the map still reaches 1 outside the mask.
-        let top = out.saliency.data().iter().zip(m.excluded()).filter(|(_, ex)| !**ex).fold(0.0f32, |a, (v, _)| a.max(*v));
+        let top =
+            out.saliency.data().iter().zip(m.excluded()).filter(|(_, ex)| !**ex).fold(0.0f32, |a, (v, _)| a.max(*v));
         assert_eq!(top, 1.0);
         // And the rock is still found.
         assert!(out.kept_blobs().any(|b| {

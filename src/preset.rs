@@ -123,18 +123,24 @@ impl Preset {
         if self.version > PRESET_VERSION {
             return bad(
                 "version",
-                format!("preset version {} is newer than this cairn reads ({PRESET_VERSION}); upgrade cairn", self.version),
+                format!(
+                    "preset version {} is newer than this cairn reads ({PRESET_VERSION}); upgrade cairn",
+                    self.version
+                ),
             );
         }
         if self.version == 0 {
             return bad("version", "preset version 0 does not exist; the first version is 1".into());
         }
-        for (key, ww) in [("working_width", self.spectral.working_width), ("working_width", self.rudinac.working_width)] {
+        for (key, ww) in [("working_width", self.spectral.working_width), ("working_width", self.rudinac.working_width)]
+        {
             if ww == WorkingWidth::Px(0) {
                 return bad(key, "working width must be at least 1 px (or Full)".into());
             }
         }
-        for (key, sigma) in [("sigma_at_64_px", self.spectral.sigma_at_64_px), ("sigma_at_64_px", self.rudinac.sigma_at_64_px)] {
+        for (key, sigma) in
+            [("sigma_at_64_px", self.spectral.sigma_at_64_px), ("sigma_at_64_px", self.rudinac.sigma_at_64_px)]
+        {
             if !(sigma.is_finite() && sigma > 0.0 && sigma <= 64.0) {
                 return bad(key, format!("sigma_at_64_px must be in (0, 64] px, got {sigma}"));
             }
@@ -154,9 +160,13 @@ impl Preset {
         match self.threshold {
             ThresholdMode::Otsu => {}
             ThresholdMode::OtsuOffset(o) if o.is_finite() && (-1.0..=1.0).contains(&o) => {}
-            ThresholdMode::OtsuOffset(o) => return bad("threshold", format!("Otsu offset must be in [-1, 1], got {o}")),
+            ThresholdMode::OtsuOffset(o) => {
+                return bad("threshold", format!("Otsu offset must be in [-1, 1], got {o}"));
+            }
             ThresholdMode::Manual(v) if v.is_finite() && (0.0..=1.0).contains(&v) => {}
-            ThresholdMode::Manual(v) => return bad("threshold", format!("manual threshold must be in [0, 1], got {v}")),
+            ThresholdMode::Manual(v) => {
+                return bad("threshold", format!("manual threshold must be in [0, 1], got {v}"));
+            }
         }
         if let Some(max) = self.blobs.max_area_px
             && max < self.blobs.min_area_px
@@ -179,7 +189,8 @@ fn locate_key(text: &str, key: &str) -> Option<(usize, usize)> {
         let mut from = 0;
         while let Some(pos) = line[from..].find(key) {
             let at = from + pos;
-            let before_ok = at == 0 || !line.as_bytes()[at - 1].is_ascii_alphanumeric() && line.as_bytes()[at - 1] != b'_';
+            let before_ok =
+                at == 0 || !line.as_bytes()[at - 1].is_ascii_alphanumeric() && line.as_bytes()[at - 1] != b'_';
             let after = line[at + key.len()..].trim_start();
             if before_ok && after.starts_with(':') {
                 return Some((i + 1, at + 1));
@@ -197,14 +208,17 @@ pub fn write_atomic(path: &Path, bytes: &[u8], overwrite: Overwrite) -> Result<(
         return Err(Error::io(
             path,
             "will not overwrite",
-            std::io::Error::new(std::io::ErrorKind::AlreadyExists, "the file exists (choose another name or allow overwriting)"),
+            std::io::Error::new(
+                std::io::ErrorKind::AlreadyExists,
+                "the file exists (choose another name or allow overwriting)",
+            ),
         ));
     }
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
         _ => PathBuf::from("."),
     };
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into());
+    let name = path.file_name().map_or_else(|| "out".into(), |n| n.to_string_lossy().into_owned());
     let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
     let write = || -> std::io::Result<()> {
         let mut f = std::fs::File::create(&tmp)?;
@@ -296,7 +310,7 @@ mod tests {
         assert_eq!(Preset::load(&path).unwrap(), p);
         changed.save(&path, Overwrite::Yes).unwrap();
         assert_eq!(Preset::load(&path).unwrap(), changed);
-        let leftovers: Vec<_> = std::fs::read_dir(dir.path()).unwrap().filter_map(|e| e.ok()).collect();
+        let leftovers: Vec<_> = std::fs::read_dir(dir.path()).unwrap().filter_map(std::result::Result::ok).collect();
         assert_eq!(leftovers.len(), 1, "temporary files left behind");
     }
 }

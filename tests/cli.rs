@@ -1,4 +1,5 @@
 //! The command-line contract: `cairn run` output format, maps, bad frames, `bench` lines, `eval`.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::case_sensitive_file_extension_comparisons)]
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -107,7 +108,15 @@ fn bench_prints_peer_compatible_stage_lines() {
     let stdout = String::from_utf8_lossy(&st.stdout);
     let lines: Vec<serde_json::Value> = stdout.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
     let stages: Vec<&str> = lines.iter().map(|l| l["stage"].as_str().unwrap()).collect();
-    for want in ["equalize_rgb", "saliency_sr_w64", "saliency_sr_full", "saliency_rudinac_w64", "otsu_u8", "connected_components", "detect_total"] {
+    for want in [
+        "equalize_rgb",
+        "saliency_sr_w64",
+        "saliency_sr_full",
+        "saliency_rudinac_w64",
+        "otsu_u8",
+        "connected_components",
+        "detect_total",
+    ] {
         assert!(stages.contains(&want), "missing {want} in {stages:?}");
     }
     for l in &lines {
@@ -122,9 +131,11 @@ fn bench_prints_peer_compatible_stage_lines() {
 fn eval_scores_saved_maps_and_ends_with_the_summary_line() {
     let dir = tempfile::tempdir().unwrap();
     let maps = dir.path().join("maps");
-    let st = cairn().args(["run", "--input"]).arg(assets().join("images")).arg("--save-maps").arg(&maps).output().unwrap();
+    let st =
+        cairn().args(["run", "--input"]).arg(assets().join("images")).arg("--save-maps").arg(&maps).output().unwrap();
     assert!(st.status.success());
-    let st = cairn().args(["eval", "--truth"]).arg(assets().join("masks")).arg("--predictions").arg(&maps).output().unwrap();
+    let st =
+        cairn().args(["eval", "--truth"]).arg(assets().join("masks")).arg("--predictions").arg(&maps).output().unwrap();
     assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
     let stdout = String::from_utf8_lossy(&st.stdout);
     let last = stdout.lines().last().unwrap();

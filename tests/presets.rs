@@ -1,4 +1,5 @@
 //! Every preset shipped in `presets/` loads through the engine's own loader.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::case_sensitive_file_extension_comparisons)]
 
 use std::path::Path;
 

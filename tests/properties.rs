@@ -1,4 +1,5 @@
 //! Property tests: no image size and no pixel content makes the pipeline panic or produce NaN.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::case_sensitive_file_extension_comparisons)]
 
 use cairn::image::{Plane, RgbPlanes};
 use cairn::saliency::{ModelKind, WorkingWidth};
@@ -37,14 +38,7 @@ fn content() -> impl Strategy<Value = Content> {
 }
 
 fn size() -> impl Strategy<Value = (usize, usize)> {
-    prop_oneof![
-        Just((1, 1)),
-        Just((1, 7)),
-        Just((7, 1)),
-        Just((2000, 3)),
-        Just((3, 900)),
-        (1usize..200, 1usize..160),
-    ]
+    prop_oneof![Just((1, 1)), Just((1, 7)), Just((7, 1)), Just((2000, 3)), Just((3, 900)), (1usize..200, 1usize..160),]
 }
 
 proptest! {

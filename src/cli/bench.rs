@@ -64,7 +64,7 @@ fn time_stage(runs: usize, warmup: usize, mut f: impl FnMut()) -> serde_json::Va
         .collect();
     ts.sort_by(f64::total_cmp);
     let n = ts.len();
-    let median = if n % 2 == 1 { ts[n / 2] } else { (ts[n / 2 - 1] + ts[n / 2]) / 2.0 };
+    let median = if n % 2 == 1 { ts[n / 2] } else { f64::midpoint(ts[n / 2 - 1], ts[n / 2]) };
     let r4 = |v: f64| (v * 1e4).round() / 1e4;
     json!({
         "median_ms": r4(median),
@@ -225,7 +225,9 @@ fn bench_image(args: &BenchArgs, name: &str, img: &RgbPlanes, lines: &mut Vec<St
         json!({"components": n_components}),
     );
 
-    for (stage, model) in [("detect_total", ModelKind::SpectralResidual), ("detect_total_rudinac_w64", ModelKind::Rudinac)] {
+    for (stage, model) in
+        [("detect_total", ModelKind::SpectralResidual), ("detect_total_rudinac_w64", ModelKind::Rudinac)]
+    {
         let preset = Preset { model, equalise: true, blobs: limits.clone(), ..Preset::default() };
         let mut pipeline = Pipeline::new(preset);
         let mut result = FrameResult::default();

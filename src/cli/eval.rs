@@ -55,8 +55,19 @@ pub fn eval(args: &EvalArgs) -> anyhow::Result<ExitCode> {
     println!();
     println!("{}", line(&format!("pooled over {} images", ev.images.len()), &ev.pooled));
     println!("{}", line("reference: whole image marked rock", &ev.all_rock));
-    println!("{}", line("reference: nothing marked", &PixelCounts { fn_: ev.all_rock.tp, tn: ev.all_rock.fp, ..PixelCounts::default() }));
-    println!("mean per-image F1={:.3}  mean AUC={}  mean MAE={}", ev.mean_f1(), fmt_opt(ev.mean_auc()), fmt_opt(ev.mean_mae()));
+    println!(
+        "{}",
+        line(
+            "reference: nothing marked",
+            &PixelCounts { fn_: ev.all_rock.tp, tn: ev.all_rock.fp, ..PixelCounts::default() }
+        )
+    );
+    println!(
+        "mean per-image F1={:.3}  mean AUC={}  mean MAE={}",
+        ev.mean_f1(),
+        fmt_opt(ev.mean_auc()),
+        fmt_opt(ev.mean_mae())
+    );
     if let Some(path) = &args.json {
         let text = serde_json::to_string_pretty(&ev)?;
         write_atomic(path, text.as_bytes(), Overwrite::Yes)?;

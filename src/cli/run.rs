@@ -70,10 +70,7 @@ fn print_summary(s: &Summary, out: Option<&Path>, maps: Option<&Path>) {
     if let Some(m) = maps {
         eprintln!("cairn: maps written to {}", m.display());
     }
-    eprintln!(
-        "cairn: {} frames, {} failed, {} hazards, {fps:.1} frames/s",
-        s.frames, s.failed, s.hazards
-    );
+    eprintln!("cairn: {} frames, {} failed, {} hazards, {fps:.1} frames/s", s.frames, s.failed, s.hazards);
 }
 
 fn detect(preset: &Preset, input: &Path, out: Option<&Path>, maps: Option<&Path>) -> anyhow::Result<Summary> {
@@ -84,7 +81,8 @@ fn detect(preset: &Preset, input: &Path, out: Option<&Path>, maps: Option<&Path>
     if let Some(o) = out
         && let Some(parent) = o.parent().filter(|p| !p.as_os_str().is_empty())
     {
-        std::fs::create_dir_all(parent).with_context(|| format!("{}: cannot create the output folder", parent.display()))?;
+        std::fs::create_dir_all(parent)
+            .with_context(|| format!("{}: cannot create the output folder", parent.display()))?;
     }
     let mut writer = out.map(JsonlWriter::create).transpose()?;
 

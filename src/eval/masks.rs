@@ -167,7 +167,8 @@ fn mean(it: impl Iterator<Item = f64>) -> f64 {
 /// as white).
 fn read_grey(path: &Path) -> Result<(usize, usize, Vec<u8>)> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, "cannot read", e))?;
-    let img = ::image::load_from_memory(&bytes).map_err(|e| Error::Decode { path: path.to_path_buf(), reason: e.to_string() })?;
+    let img = ::image::load_from_memory(&bytes)
+        .map_err(|e| Error::Decode { path: path.to_path_buf(), reason: e.to_string() })?;
     let rgb = img.to_rgb8();
     let (w, h) = (rgb.width() as usize, rgb.height() as usize);
     let px = rgb.pixels().map(|p| p.0[0].max(p.0[1]).max(p.0[2])).collect();

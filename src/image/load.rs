@@ -49,9 +49,8 @@ pub fn decode_rgb(path: &Path, bytes: &[u8], limits: LoadLimits) -> Result<Loade
         return Err(decode_err("the file is empty".into()));
     }
     let reader = || -> Result<ImageReader<Cursor<&[u8]>>> {
-        let mut r = ImageReader::new(Cursor::new(bytes))
-            .with_guessed_format()
-            .map_err(|e| decode_err(e.to_string()))?;
+        let mut r =
+            ImageReader::new(Cursor::new(bytes)).with_guessed_format().map_err(|e| decode_err(e.to_string()))?;
         if r.format().is_none() {
             // Unknown magic bytes: let the extension choose the decoder, whose message
             // ("invalid PNG signature") says more than "unknown format".

@@ -50,7 +50,12 @@ impl FrameRecord {
     pub fn new(frame: usize, image: &str, result: &FrameResult) -> Self {
         let hazards = result
             .kept_blobs()
-            .map(|b| HazardRecord { bbox: b.bbox, centre_px: b.centre_px, area_px: b.area_px, saliency: round4(b.saliency) })
+            .map(|b| HazardRecord {
+                bbox: b.bbox,
+                centre_px: b.centre_px,
+                area_px: b.area_px,
+                saliency: round4(b.saliency),
+            })
             .collect();
         let timings_ms = result
             .timings

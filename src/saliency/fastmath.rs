@@ -25,11 +25,11 @@ pub fn ln(x: f32) -> f32 {
 #[inline]
 #[must_use]
 pub fn exp(x: f32) -> f32 {
-    let x = x.clamp(-87.0, 88.0);
-    let y = x * std::f32::consts::LOG2_E;
     // Round to nearest by the 1.5 * 2^23 trick: the sum's low mantissa bits then hold
     // 0x40_0000 + n, so n comes out with integer arithmetic, which vectorises.
     const ROUND: f32 = 12_582_912.0;
+    let x = x.clamp(-87.0, 88.0);
+    let y = x * std::f32::consts::LOG2_E;
     let shifted = y + ROUND;
     let n = shifted - ROUND;
     let n_int = (shifted.to_bits() as i32).wrapping_sub(0x4b40_0000);
@@ -37,7 +37,8 @@ pub fn exp(x: f32) -> f32 {
     // e^f by its Taylor series to f^7 (error < 2e-8 on the interval).
     let p = 1.0
         + f * (1.0
-            + f * (0.5 + f * (1.0 / 6.0 + f * (1.0 / 24.0 + f * (1.0 / 120.0 + f * (1.0 / 720.0 + f * (1.0 / 5040.0)))))));
+            + f * (0.5
+                + f * (1.0 / 6.0 + f * (1.0 / 24.0 + f * (1.0 / 120.0 + f * (1.0 / 720.0 + f * (1.0 / 5040.0)))))));
     let scale = f32::from_bits((n_int.wrapping_add(127) as u32) << 23);
     p * scale
 }

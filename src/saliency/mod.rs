@@ -112,7 +112,6 @@ impl FeatureMaps {
     }
 
     /// The maps in the order the model made them.
-    #[must_use]
     pub fn iter(&self) -> std::slice::Iter<'_, NamedMap> {
         self.maps[..self.len].iter()
     }
@@ -133,6 +132,15 @@ impl FeatureMaps {
     #[must_use]
     pub fn is_empty(&self) -> bool {
         self.len == 0
+    }
+}
+
+impl<'a> IntoIterator for &'a FeatureMaps {
+    type Item = &'a NamedMap;
+    type IntoIter = std::slice::Iter<'a, NamedMap>;
+
+    fn into_iter(self) -> Self::IntoIter {
+        self.iter()
     }
 }
 

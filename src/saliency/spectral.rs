@@ -50,7 +50,9 @@ pub struct SpectralResidual {
 
 impl std::fmt::Debug for SpectralResidual {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("SpectralResidual").field("plans", &self.plans.keys().collect::<Vec<_>>()).finish()
+        f.debug_struct("SpectralResidual")
+            .field("plans", &self.plans.keys().collect::<Vec<_>>())
+            .finish_non_exhaustive()
     }
 }
 

@@ -112,7 +112,7 @@ pub fn otsu_threshold(hist: &[u64; 256]) -> Option<u8> {
             last = t;
         }
     }
-    first.map(|f| ((f + last) / 2) as u8)
+    first.map(|f| usize::midpoint(f, last) as u8)
 }
 
 /// Thresholds `map` into `dst` and returns the level used (map units). Masked pixels are never
