@@ -43,6 +43,13 @@ impl RgbBytes {
         self.width * self.height == 0
     }
 
+    /// Row `y` of each plane.
+    #[must_use]
+    pub fn rows(&self, y: usize) -> [&[u8]; 3] {
+        let span = y * self.width..(y + 1) * self.width;
+        [&self.planes[0][span.clone()], &self.planes[1][span.clone()], &self.planes[2][span]]
+    }
+
     /// The image as `f32` planes in [0, 1].
     #[must_use]
     pub fn to_planes(&self) -> RgbPlanes {
@@ -70,6 +77,11 @@ pub trait RgbSource {
     /// Row `y` of R, G and B. Planar `f32` images lend their own rows; others convert into
     /// `scratch`.
     fn rows<'a>(&'a self, y: usize, scratch: &'a mut RowScratch) -> [&'a [f32]; 3];
+
+    /// The 8-bit planes, when the image is stored that way (stages may then work on integers).
+    fn as_bytes(&self) -> Option<&RgbBytes> {
+        None
+    }
 
     /// Row `y` of the intensity (r + g + b) / 3, written into `out` (`width` long).
     fn grey_row(&self, y: usize, scratch: &mut RowScratch, out: &mut [f32]) {
@@ -105,6 +117,10 @@ impl RgbSource for RgbBytes {
         }
         let [r, g, b] = &scratch.rows;
         [r, g, b]
+    }
+
+    fn as_bytes(&self) -> Option<&RgbBytes> {
+        Some(self)
     }
 
     fn grey_row(&self, y: usize, _scratch: &mut RowScratch, out: &mut [f32]) {

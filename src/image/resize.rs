@@ -115,6 +115,48 @@ impl AreaResizer {
         acc.data_mut().fill(0.0);
     }
 
+    /// Adds the grey level r + g + b (0..765) of source row `y` of an 8-bit image into the
+    /// output rows it covers: rows that lie wholly inside one output row are summed as 16-bit
+    /// integers in `int_acc` (eight lanes per instruction instead of four), the rest as `f32`.
+    /// [`AreaResizer::fold_int`] then adds the integer sums into `acc`.
+    pub fn push_grey_bytes(&self, y: usize, rgb: [&[u8]; 3], acc: &mut Plane, int_acc: &mut Vec<u16>) {
+        let w = self.src.0;
+        let whole = 1.0 / (self.src.1 as f64 / self.dst.1 as f64);
+        int_acc.resize(w * self.dst.1, 0);
+        let [r, g, b] = rgb;
+        match self.v_by_src[y].as_slice() {
+            &[(o, wt)] if self.int_rows_fit() && (f64::from(wt) - whole).abs() < 1e-6 => {
+                let row = &mut int_acc[o * w..(o + 1) * w];
+                for (((a, &r), &g), &b) in row.iter_mut().zip(r).zip(g).zip(b) {
+                    *a += u16::from(r) + u16::from(g) + u16::from(b);
+                }
+            }
+            contributions => {
+                for &(o, wt) in contributions {
+                    let k = wt / 765.0;
+                    for (((a, &r), &g), &b) in acc.row_mut(o).iter_mut().zip(r).zip(g).zip(b) {
+                        *a += k * f32::from(u16::from(r) + u16::from(g) + u16::from(b));
+                    }
+                }
+            }
+        }
+    }
+
+    /// True when the most source rows one output row can hold, times 765, fits in 16 bits.
+    fn int_rows_fit(&self) -> bool {
+        (self.src.1 as f64 / self.dst.1 as f64).ceil() * 765.0 <= f64::from(u16::MAX)
+    }
+
+    /// Adds the integer sums of [`AreaResizer::push_grey_bytes`] into `acc`, scaled to the
+    /// mean of r, g, b in [0, 1], and clears them.
+    pub fn fold_int(&self, int_acc: &mut [u16], acc: &mut Plane) {
+        let whole = (1.0 / (self.src.1 as f64 / self.dst.1 as f64) / 765.0) as f32;
+        for (a, i) in acc.data_mut().iter_mut().zip(int_acc.iter_mut()) {
+            *a += whole * f32::from(*i);
+            *i = 0;
+        }
+    }
+
     /// Adds source row `y` into the output rows it covers.
     pub fn push_row(&self, y: usize, row: &[f32], acc: &mut Plane) {
         for &(o, w) in &self.v_by_src[y] {

@@ -33,6 +33,7 @@ pub struct SpectralModel {
     resizer: AreaResizer,
     row: Vec<f32>,
     scratch: RowScratch,
+    int_acc: Vec<u16>,
     tmp: Plane,
     small: Plane,
 }
@@ -62,9 +63,16 @@ impl SaliencyModel for SpectralModel {
         // Grey row by row, reduced as it is made: the full-size grey image is never stored.
         self.row.resize(w, 0.0);
         self.resizer.begin(&mut self.tmp);
-        for y in 0..h {
-            img.grey_row(y, &mut self.scratch, &mut self.row);
-            self.resizer.push_row(y, &self.row, &mut self.tmp);
+        if let Some(bytes) = img.as_bytes() {
+            for y in 0..h {
+                self.resizer.push_grey_bytes(y, bytes.rows(y), &mut self.tmp, &mut self.int_acc);
+            }
+            self.resizer.fold_int(&mut self.int_acc, &mut self.tmp);
+        } else {
+            for y in 0..h {
+                img.grey_row(y, &mut self.scratch, &mut self.row);
+                self.resizer.push_row(y, &self.row, &mut self.tmp);
+            }
         }
         self.resizer.finish(&self.tmp, &mut self.small);
         maps.clear();
