@@ -84,9 +84,7 @@ impl GaussianBlur {
     fn recursive(&mut self, img: &mut Plane, sigma: f32) {
         let c = YvvCoefficients::new(sigma);
         recursive_columns(img, &c, &mut self.state);
-        transpose(img, &mut self.tmp);
-        recursive_columns(&mut self.tmp, &c, &mut self.state);
-        transpose(&self.tmp, img);
+        recursive_rows(img, &c);
     }
 }
 
@@ -145,22 +143,55 @@ fn recursive_columns(img: &mut Plane, c: &YvvCoefficients, edge: &mut Vec<f32>) 
     }
 }
 
-/// Writes the transpose of `src` into `dst`, in cache-sized tiles.
-pub fn transpose(src: &Plane, dst: &mut Plane) {
-    const TILE: usize = 32;
-    let (w, h) = (src.width(), src.height());
-    dst.reshape(h, w);
-    let s = src.data();
-    let d = dst.data_mut();
-    for ty in (0..h).step_by(TILE) {
-        for tx in (0..w).step_by(TILE) {
-            for y in ty..(ty + TILE).min(h) {
-                for x in tx..(tx + TILE).min(w) {
-                    d[x * h + y] = s[y * w + x];
-                }
+/// The same recursion along every row. Rows are taken four at a time so that four independent
+/// dependency chains keep the floating-point units busy (a single row's recursion waits on its
+/// own previous output at every step).
+fn recursive_rows(img: &mut Plane, c: &YvvCoefficients) {
+    let (w, h) = (img.width(), img.height());
+    let YvvCoefficients { gain, a1, a2, a3 } = *c;
+    let data = img.data_mut();
+    let mut rows = data.chunks_exact_mut(w);
+    loop {
+        let block: Vec<&mut [f32]> = rows.by_ref().take(4).collect();
+        if block.is_empty() {
+            break;
+        }
+        let n = block.len();
+        let mut r: [&mut [f32]; 4] = [&mut [], &mut [], &mut [], &mut []];
+        for (slot, row) in r.iter_mut().zip(block) {
+            *slot = row;
+        }
+        // Causal pass, started from the steady state of each row's first value.
+        let mut p1 = [0.0f32; 4];
+        for k in 0..n {
+            p1[k] = r[k][0];
+        }
+        let (mut p2, mut p3) = (p1, p1);
+        for x in 0..w {
+            for k in 0..n {
+                let v = gain * r[k][x] + a1 * p1[k] + a2 * p2[k] + a3 * p3[k];
+                p3[k] = p2[k];
+                p2[k] = p1[k];
+                p1[k] = v;
+                r[k][x] = v;
+            }
+        }
+        // Anti-causal pass, started from the steady state of each row's last causal value.
+        for k in 0..n {
+            p1[k] = r[k][w - 1];
+        }
+        let (mut p2, mut p3) = (p1, p1);
+        for x in (0..w).rev() {
+            for k in 0..n {
+                let v = gain * r[k][x] + a1 * p1[k] + a2 * p2[k] + a3 * p3[k];
+                p3[k] = p2[k];
+                p2[k] = p1[k];
+                p1[k] = v;
+                r[k][x] = v;
             }
         }
     }
+    let _ = h;
 }
 
 #[cfg(test)]
@@ -208,12 +239,4 @@ mod tests {
         }
     }
 
-    #[test]
-    fn transpose_swaps_axes() {
-        let p = Plane::from_fn(3, 2, |x, y| (x + 10 * y) as f32);
-        let mut t = Plane::default();
-        transpose(&p, &mut t);
-        assert_eq!((t.width(), t.height()), (2, 3));
-        assert_eq!(t.get(1, 2), Some(12.0));
-    }
 }

@@ -232,6 +232,8 @@ pub struct BilinearResizer {
     y0: Vec<usize>,
     y1: Vec<usize>,
     fy: Vec<f32>,
+    /// Ranges of output columns with the same source pair.
+    x_runs: Vec<(usize, usize)>,
     /// Each source row expanded to the output width.
     expanded: Vec<f32>,
 }
@@ -258,7 +260,15 @@ impl BilinearResizer {
     pub fn new(src_w: usize, src_h: usize, dst_w: usize, dst_h: usize) -> Self {
         let (x0, x1, fx) = bilinear_axis(src_w, dst_w);
         let (y0, y1, fy) = bilinear_axis(src_h, dst_h);
-        Self { src: (src_w, src_h), dst: (dst_w, dst_h), x0, x1, fx, y0, y1, fy, expanded: Vec::new() }
+        let mut x_runs = Vec::new();
+        let mut start = 0;
+        for o in 1..=dst_w {
+            if o == dst_w || x0[o] != x0[start] || x1[o] != x1[start] {
+                x_runs.push((start, o));
+                start = o;
+            }
+        }
+        Self { src: (src_w, src_h), dst: (dst_w, dst_h), x0, x1, fx, y0, y1, fy, x_runs, expanded: Vec::new() }
     }
 
     /// True when this resampler maps `src` to `dst`.
@@ -281,9 +291,20 @@ impl BilinearResizer {
         for y in 0..src.height() {
             let row = src.row(y);
             let out = &mut self.expanded[y * dw..(y + 1) * dw];
-            for (o, d) in out.iter_mut().enumerate() {
-                let (a, b, f) = (row[self.x0[o]], row[self.x1[o]], self.fx[o]);
-                *d = a + (b - a) * f;
+            if self.x_runs.len() * 4 <= dw {
+                // Long runs of outputs share their two source samples: no gather inside a run.
+                for &(start, end) in &self.x_runs {
+                    let (a, b) = (row[self.x0[start]], row[self.x1[start]]);
+                    let d = b - a;
+                    for (o, &f) in out[start..end].iter_mut().zip(&self.fx[start..end]) {
+                        *o = a + d * f;
+                    }
+                }
+            } else {
+                for (o, d) in out.iter_mut().enumerate() {
+                    let (a, b, f) = (row[self.x0[o]], row[self.x1[o]], self.fx[o]);
+                    *d = a + (b - a) * f;
+                }
             }
         }
         for o in 0..dh {
