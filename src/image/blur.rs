@@ -238,5 +238,4 @@ mod tests {
             assert!(worst < 1e-3, "sigma {sigma}: off by {worst}");
         }
     }
-
 }
