@@ -23,6 +23,10 @@ enum Command {
     Bench(cli::bench::BenchArgs),
     /// Score binary and saliency maps against ground-truth masks.
     Eval(cli::eval::EvalArgs),
+    /// Score each saliency model, with and without equalisation, on a labelled image set.
+    Study(cli::study::SetArgs),
+    /// Search for the preset that scores best on a labelled image set.
+    Tune(cli::study::TuneArgs),
     /// Check a preset file and print it with every default filled in.
     Preset {
         /// The preset to check.
@@ -36,6 +40,8 @@ fn main() -> ExitCode {
         Some(Command::Run(args)) => cli::run::run(&args),
         Some(Command::Bench(args)) => cli::bench::bench(&args),
         Some(Command::Eval(args)) => cli::eval::eval(&args),
+        Some(Command::Study(args)) => cli::study::study(&args),
+        Some(Command::Tune(args)) => cli::study::tune(&args),
         Some(Command::Preset { file }) => cli::check_preset(&file),
         None => cli::run::demo(),
     };

@@ -10,7 +10,7 @@ use crate::image::resize::BilinearResizer;
 use crate::image::{Plane, RgbBytes, RgbPlanes, RgbSource};
 use crate::preprocess::{Mask, equalise_rgb_into};
 use crate::preset::Preset;
-use crate::saliency::{FeatureMaps, ModelKind, RudinacModel, SaliencyModel, SpectralModel};
+use crate::saliency::{FeatureMaps, IttiModel, ModelKind, RudinacModel, SaliencyModel, SpectralModel};
 use crate::segment::{BinaryMap, Blob, BlobFinder, threshold_into};
 
 /// Stage ids, as they appear in `timings_ms`.
@@ -89,6 +89,7 @@ pub struct Pipeline {
     preset: Preset,
     spectral: SpectralModel,
     rudinac: RudinacModel,
+    itti: IttiModel,
     mask: Mask,
     upsample: BilinearResizer,
     blob_finder: BlobFinder,
@@ -102,6 +103,7 @@ impl Pipeline {
             preset: Preset::default(),
             spectral: SpectralModel::default(),
             rudinac: RudinacModel::default(),
+            itti: IttiModel::default(),
             mask: Mask::default(),
             upsample: BilinearResizer::default(),
             blob_finder: BlobFinder::default(),
@@ -123,6 +125,7 @@ impl Pipeline {
         }
         self.spectral.params = preset.spectral.clone();
         self.rudinac.params = preset.rudinac.clone();
+        self.itti.params = preset.itti.clone();
         self.preset = preset;
     }
 
@@ -130,6 +133,7 @@ impl Pipeline {
         match self.preset.model {
             ModelKind::SpectralResidual => &mut self.spectral,
             ModelKind::Rudinac => &mut self.rudinac,
+            ModelKind::Itti => &mut self.itti,
         }
     }
 
@@ -177,6 +181,7 @@ impl Pipeline {
         let model: &dyn SaliencyModel = match self.preset.model {
             ModelKind::SpectralResidual => &self.spectral,
             ModelKind::Rudinac => &self.rudinac,
+            ModelKind::Itti => &self.itti,
         };
         model.combine(&out.features, &mut out.working_map);
         out.timings.set(stage::COMBINE, t);
@@ -250,7 +255,7 @@ mod tests {
 
     #[test]
     fn a_disc_on_sand_becomes_one_kept_blob_around_it() {
-        for model in [ModelKind::Rudinac, ModelKind::SpectralResidual] {
+        for model in [ModelKind::Rudinac, ModelKind::SpectralResidual, ModelKind::Itti] {
             let mut p = Pipeline::new(Preset { model, equalise: false, ..Preset::default() });
             let mut out = FrameResult::default();
             assert!(p.run(&rock_scene(), false, &mut out).is_ok());

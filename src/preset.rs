@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::preprocess::Region;
-use crate::saliency::{ModelKind, RudinacParams, SpectralParams, WorkingWidth};
+use crate::saliency::{IttiParams, ModelKind, RudinacParams, SpectralParams, WorkingWidth};
 use crate::segment::{BlobLimits, ThresholdMode};
 
 /// The preset format version this program writes and the newest it reads.
@@ -35,6 +35,8 @@ pub struct Preset {
     pub spectral: SpectralParams,
     /// Parameters of the Rudinac model.
     pub rudinac: RudinacParams,
+    /// Parameters of the Itti model.
+    pub itti: IttiParams,
     /// How the final map is thresholded.
     pub threshold: ThresholdMode,
     /// Which blobs are kept.
@@ -50,6 +52,7 @@ impl Default for Preset {
             masks: Vec::new(),
             spectral: SpectralParams::default(),
             rudinac: RudinacParams::default(),
+            itti: IttiParams::default(),
             threshold: ThresholdMode::Otsu,
             blobs: BlobLimits::default(),
         }
@@ -153,6 +156,15 @@ impl Preset {
         }
         if r.w_i + r.w_rg + r.w_by <= 0.0 {
             return bad("w_i", "the Rudinac weights w_i, w_rg, w_by are all zero: nothing would be salient".into());
+        }
+        let it = &self.itti;
+        for (key, w) in [("w_i", it.w_i), ("w_c", it.w_c), ("w_o", it.w_o)] {
+            if !w.is_finite() || w < 0.0 {
+                return bad(key, format!("Itti weight {key} must be a finite number >= 0, got {w}"));
+            }
+        }
+        if it.w_i + it.w_c + it.w_o <= 0.0 {
+            return bad("w_c", "the Itti weights w_i, w_c, w_o are all zero: nothing would be salient".into());
         }
         if !(r.chroma_floor.is_finite() && (0.0..1.0).contains(&r.chroma_floor)) {
             return bad("chroma_floor", format!("chroma_floor must be in [0, 1), got {}", r.chroma_floor));

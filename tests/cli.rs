@@ -139,7 +139,17 @@ fn eval_scores_saved_maps_and_ends_with_the_summary_line() {
     assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
     let stdout = String::from_utf8_lossy(&st.stdout);
     let last = stdout.lines().last().unwrap();
-    assert!(last.starts_with("F1_pix="), "{last}");
-    let f1: f64 = last.split_whitespace().next().unwrap().trim_start_matches("F1_pix=").parse().unwrap();
-    assert!(f1 > 0.0 && f1 <= 1.0);
+    assert!(last.starts_with("F1_obj="), "{last}");
+    let fields: Vec<(&str, f64)> = last
+        .split_whitespace()
+        .map(|kv| {
+            let (k, v) = kv.split_once('=').unwrap();
+            (k, v.parse().unwrap())
+        })
+        .collect();
+    let keys: Vec<&str> = fields.iter().map(|(k, _)| *k).collect();
+    assert_eq!(keys, ["F1_obj", "F1_pix", "AUC", "FP_img"]);
+    for (k, v) in &fields[..3] {
+        assert!(*v > 0.0 && *v <= 1.0, "{k}={v}");
+    }
 }

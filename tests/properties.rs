@@ -48,7 +48,7 @@ proptest! {
     fn no_size_or_content_panics_or_yields_nan(
         (w, h) in size(),
         content in content(),
-        model in prop_oneof![Just(ModelKind::Rudinac), Just(ModelKind::SpectralResidual)],
+        model in prop_oneof![Just(ModelKind::Rudinac), Just(ModelKind::SpectralResidual), Just(ModelKind::Itti)],
         equalise in any::<bool>(),
         full in any::<bool>(),
         offset in -0.5f32..0.5,

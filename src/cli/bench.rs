@@ -11,7 +11,8 @@ use cairn::image::resize::BilinearResizer;
 use cairn::image::{LoadLimits, Plane, RgbBytes, RgbPlanes, RgbSource, load_rgb};
 use cairn::preprocess::equalise_rgb_into;
 use cairn::saliency::{
-    FeatureMaps, ModelKind, RudinacModel, RudinacParams, SaliencyModel, SpectralModel, SpectralParams, WorkingWidth,
+    FeatureMaps, IttiModel, ModelKind, RudinacModel, RudinacParams, SaliencyModel, SpectralModel, SpectralParams,
+    WorkingWidth,
 };
 use cairn::segment::{BinaryMap, BlobFinder, BlobLimits, ThresholdMode, threshold_into};
 use cairn::{FrameResult, Pipeline, Preset};
@@ -196,6 +197,17 @@ fn bench_image(args: &BenchArgs, name: &str, img: &RgbPlanes, lines: &mut Vec<St
             json!({"work_w": ew, "work_h": eh, "weights": vec![1.0 / 3.0; 3]}),
         );
     }
+    let mut itti = IttiModel::default();
+    let t = time_stage(runs("saliency_itti"), warm, || {
+        let _ = full.compute(&mut itti, &eq, &mut out);
+    });
+    emit(
+        "saliency_itti",
+        "Itti-Koch-Niebur 1998, 42 feature maps, 9-level pyramids",
+        t,
+        json!({"feature_maps": 42, "pyramid_levels": 9}),
+    );
+
     if sr_w64.is_empty() {
         sr_w64 = out.clone();
     }

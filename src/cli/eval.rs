@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use cairn::eval::{MaskEval, PixelCounts, evaluate_dirs};
+use cairn::eval::{MaskEval, ObjectCounts, PixelCounts, evaluate_dirs};
 use cairn::preset::{Overwrite, write_atomic};
 use clap::Args;
 
@@ -25,8 +25,18 @@ fn fmt_opt(v: Option<f64>) -> String {
     v.map_or_else(|| "-".into(), |v| format!("{v:.3}"))
 }
 
-fn line(name: &str, c: &PixelCounts) -> String {
-    format!("{name:<44} P={:.3} R={:.3} F1={:.3} IoU={:.3}", c.precision(), c.recall(), c.f1(), c.iou())
+fn line(name: &str, c: &PixelCounts, o: &ObjectCounts, images: usize) -> String {
+    format!(
+        "{name:<36} pixels P={:.3} R={:.3} F1={:.3} IoU={:.3} | objects P={:.3} R={:.3} F1={:.3} FP/img={:.2}",
+        c.precision(),
+        c.recall(),
+        c.f1(),
+        c.iou(),
+        o.precision(),
+        o.recall(),
+        o.f1(),
+        o.fp as f64 / images.max(1) as f64
+    )
 }
 
 /// `cairn eval`.
@@ -38,32 +48,38 @@ pub fn eval(args: &EvalArgs) -> anyhow::Result<ExitCode> {
     if ev.images.is_empty() {
         anyhow::bail!("{}: no prediction matched a mask in {}", args.predictions.display(), args.truth.display());
     }
-    println!("{:<44} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7}", "image", "P", "R", "F1", "IoU", "AUC", "MAE");
+    let n = ev.images.len();
+    println!(
+        "{:<44} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>5} {:>5} {:>5}",
+        "image", "P_pix", "R_pix", "F1_pix", "IoU", "AUC", "MAE", "rocks", "found", "FP"
+    );
     for s in &ev.images {
         let c = &s.counts;
+        let o = &s.objects;
         println!(
-            "{:<44} {:>7.3} {:>7.3} {:>7.3} {:>7.3} {:>7} {:>7}",
+            "{:<44} {:>6.3} {:>6.3} {:>6.3} {:>6.3} {:>6} {:>6} {:>5} {:>5} {:>5}",
             s.stem,
             c.precision(),
             c.recall(),
             c.f1(),
             c.iou(),
             fmt_opt(s.auc),
-            fmt_opt(s.mae)
+            fmt_opt(s.mae),
+            o.tp + o.fn_,
+            o.tp,
+            o.fp
         );
     }
     println!();
-    println!("{}", line(&format!("pooled over {} images", ev.images.len()), &ev.pooled));
-    println!("{}", line("reference: whole image marked rock", &ev.all_rock));
+    println!("{}", line(&format!("all {n} images"), &ev.pooled, &ev.objects, n));
     println!(
         "{}",
-        line(
-            "reference: nothing marked",
-            &PixelCounts { fn_: ev.all_rock.tp, tn: ev.all_rock.fp, ..PixelCounts::default() }
-        )
+        line("hazard-sized (>= 1 % of the image)", &ev.pooled, &ev.hazard_objects, n).replace("pixels", "      ")
     );
+    println!("{}", line("reference: whole image marked rock", &ev.all_rock.pixels, &ev.all_rock.objects, n));
+    println!("{}", line("reference: nothing marked", &ev.nothing.pixels, &ev.nothing.objects, n));
     println!(
-        "mean per-image F1={:.3}  mean AUC={}  mean MAE={}",
+        "mean per-image pixel F1={:.3}  mean AUC={}  mean MAE={}",
         ev.mean_f1(),
         fmt_opt(ev.mean_auc()),
         fmt_opt(ev.mean_mae())
@@ -73,12 +89,11 @@ pub fn eval(args: &EvalArgs) -> anyhow::Result<ExitCode> {
         write_atomic(path, text.as_bytes(), Overwrite::Yes)?;
     }
     println!(
-        "F1_pix={:.4} P_pix={:.4} R_pix={:.4} IoU_pix={:.4} AUC={}",
+        "F1_obj={:.4} F1_pix={:.4} AUC={} FP_img={:.3}",
+        ev.objects.f1(),
         ev.pooled.f1(),
-        ev.pooled.precision(),
-        ev.pooled.recall(),
-        ev.pooled.iou(),
-        ev.mean_auc().map_or_else(|| "nan".into(), |v| format!("{v:.4}"))
+        ev.mean_auc().map_or_else(|| "nan".into(), |v| format!("{v:.4}")),
+        ev.fp_per_image()
     );
     Ok(ExitCode::SUCCESS)
 }

@@ -3,6 +3,7 @@
 pub mod bench;
 pub mod eval;
 pub mod run;
+pub mod study;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;

@@ -3,12 +3,15 @@
 //! so a weight change only recombines.
 
 mod fastmath;
+pub mod itti;
+pub mod pyramid;
 mod rudinac;
 pub mod spectral;
 mod sr_model;
 
 use serde::{Deserialize, Serialize};
 
+pub use itti::{IttiModel, IttiParams};
 pub use rudinac::{RudinacModel, RudinacParams, rudinac_channels};
 pub use spectral::SpectralResidual;
 pub use sr_model::{SpectralModel, SpectralParams};
@@ -23,6 +26,8 @@ pub enum ModelKind {
     /// Rudinac & Jonker 2010: spectral residual on intensity, red-green and blue-yellow.
     #[default]
     Rudinac,
+    /// Itti, Koch & Niebur 1998: 42 centre-surround feature maps over Gaussian pyramids.
+    Itti,
 }
 
 impl ModelKind {
@@ -32,6 +37,7 @@ impl ModelKind {
         match self {
             ModelKind::SpectralResidual => "sr",
             ModelKind::Rudinac => "rudinac",
+            ModelKind::Itti => "itti",
         }
     }
 }
@@ -91,12 +97,16 @@ pub struct NamedMap {
 pub struct FeatureMaps {
     maps: Vec<NamedMap>,
     len: usize,
+    /// The size of the image the maps were made from, for models whose maps sit on their own
+    /// sampling grid (Itti's pyramid).
+    pub input_size: Option<(usize, usize)>,
 }
 
 impl FeatureMaps {
     /// Forgets the maps but keeps their storage.
     pub fn clear(&mut self) {
         self.len = 0;
+        self.input_size = None;
     }
 
     /// A plane to write the next map into, named `name`.

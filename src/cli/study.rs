@@ -1,0 +1,248 @@
+//! `cairn study` and `cairn tune`: the model comparison of Yeomans et al. on a labelled image
+//! set, and a coarse coordinate search for the preset that scores best on it.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use cairn::Preset;
+use cairn::eval::MaskEval;
+use cairn::eval::study::{Labelled, evaluate, load_labelled};
+use cairn::preset::Overwrite;
+use cairn::saliency::{ModelKind, WorkingWidth};
+use cairn::segment::ThresholdMode;
+use clap::Args;
+
+/// Arguments shared by `study` and `tune`.
+#[derive(Args, Debug)]
+pub struct SetArgs {
+    /// Folder of images.
+    #[arg(long)]
+    pub images: PathBuf,
+    /// Folder of ground-truth masks, `<stem>.png`.
+    #[arg(long)]
+    pub truth: PathBuf,
+    /// Preset whose other settings (masks, blob limits …) every variant starts from.
+    #[arg(long)]
+    pub base: Option<PathBuf>,
+}
+
+/// Arguments of `cairn tune`.
+#[derive(Args, Debug)]
+pub struct TuneArgs {
+    #[command(flatten)]
+    pub set: SetArgs,
+    /// Where to save the best preset.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Replace `--out` if it exists.
+    #[arg(long)]
+    pub force: bool,
+    /// Also tune on each half of the set and score on the other, to show how well the tuning
+    /// carries over to images it has not seen.
+    #[arg(long)]
+    pub cross_check: bool,
+}
+
+fn row(name: &str, ev: &MaskEval) -> String {
+    format!(
+        "| {name} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.2} | {:.3} |",
+        ev.objects.f1(),
+        ev.objects.precision(),
+        ev.objects.recall(),
+        ev.hazard_objects.recall(),
+        ev.pooled.f1(),
+        ev.mean_auc().unwrap_or(f64::NAN),
+        ev.fp_per_image(),
+        ev.objective()
+    )
+}
+
+const HEADER: &str = "| configuration | F1 obj | P obj | R obj | R hazard | F1 pix | AUC | FP/img | objective |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|";
+
+/// The variants of the study: each model at the paper's settings, with and without equalisation.
+fn study_variants(base: &Preset) -> Vec<(String, Preset)> {
+    let mut v = Vec::new();
+    for eq in [false, true] {
+        let tag = if eq { "eq" } else { "raw" };
+        let mut p = base.clone();
+        p.equalise = eq;
+        p.model = ModelKind::Itti;
+        v.push((format!("Itti, {tag}"), p.clone()));
+        for ww in [WorkingWidth::Px(64), WorkingWidth::Px(256)] {
+            p.model = ModelKind::SpectralResidual;
+            p.spectral.working_width = ww;
+            v.push((format!("spectral residual {}, {tag}", ww.tag()), p.clone()));
+        }
+        for ww in [WorkingWidth::Px(64), WorkingWidth::Px(256), WorkingWidth::Full] {
+            p.model = ModelKind::Rudinac;
+            p.rudinac.working_width = ww;
+            v.push((format!("Rudinac {}, {tag}", ww.tag()), p.clone()));
+        }
+    }
+    v
+}
+
+fn load(args: &SetArgs) -> anyhow::Result<(Vec<Labelled>, Preset)> {
+    let base = super::load_preset(args.base.as_deref())?;
+    let t = Instant::now();
+    let set = load_labelled(&args.images, &args.truth)?;
+    eprintln!("cairn: {} labelled images loaded in {:.1} s", set.len(), t.elapsed().as_secs_f64());
+    Ok((set, base))
+}
+
+/// `cairn study`.
+pub fn study(args: &SetArgs) -> anyhow::Result<ExitCode> {
+    let (set, base) = load(args)?;
+    println!("{HEADER}");
+    for (name, p) in study_variants(&base) {
+        let ev = evaluate(&p, &set)?;
+        println!("{}", row(&name, &ev));
+    }
+    let all = evaluate(&base, &set)?;
+    println!(
+        "| reference: whole image marked | {:.3} | | | | {:.3} | | | |",
+        all.all_rock.objects.f1(),
+        all.all_rock.pixels.f1()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// One axis of the search: a name and the variants of the current preset along it.
+type Axis = (&'static str, fn(&Preset) -> Vec<Preset>);
+
+fn weight_grid() -> Vec<[f32; 3]> {
+    // The simplex in steps of a quarter: 15 weight triples.
+    let mut g = Vec::new();
+    for a in 0..=4 {
+        for b in 0..=(4 - a) {
+            g.push([a as f32 / 4.0, b as f32 / 4.0, (4 - a - b) as f32 / 4.0]);
+        }
+    }
+    g
+}
+
+fn axes() -> Vec<Axis> {
+    vec![
+        ("model and equalisation", |p| {
+            let mut v = Vec::new();
+            for model in [ModelKind::SpectralResidual, ModelKind::Rudinac, ModelKind::Itti] {
+                for eq in [false, true] {
+                    v.push(Preset { model, equalise: eq, ..p.clone() });
+                }
+            }
+            v
+        }),
+        ("working width", |p| {
+            [32u32, 64, 128, 256]
+                .into_iter()
+                .map(|n| {
+                    let mut q = p.clone();
+                    q.spectral.working_width = WorkingWidth::Px(n);
+                    q.rudinac.working_width = WorkingWidth::Px(n);
+                    q
+                })
+                .collect()
+        }),
+        ("channel weights", |p| {
+            weight_grid()
+                .into_iter()
+                .filter(|w| w.iter().sum::<f32>() > 0.0)
+                .map(|[a, b, c]| {
+                    let mut q = p.clone();
+                    match p.model {
+                        ModelKind::Rudinac => (q.rudinac.w_i, q.rudinac.w_rg, q.rudinac.w_by) = (a, b, c),
+                        ModelKind::Itti => (q.itti.w_i, q.itti.w_c, q.itti.w_o) = (a, b, c),
+                        ModelKind::SpectralResidual => {}
+                    }
+                    q
+                })
+                .collect()
+        }),
+        ("threshold", |p| {
+            [-0.1f32, -0.05, 0.0, 0.05, 0.1, 0.2]
+                .into_iter()
+                .map(|o| Preset {
+                    threshold: if o == 0.0 { ThresholdMode::Otsu } else { ThresholdMode::OtsuOffset(o) },
+                    ..p.clone()
+                })
+                .collect()
+        }),
+        ("minimum blob area", |p| {
+            [50u32, 150, 400, 1000]
+                .into_iter()
+                .map(|a| {
+                    let mut q = p.clone();
+                    q.blobs.min_area_px = a;
+                    q
+                })
+                .collect()
+        }),
+    ]
+}
+
+/// Coordinate search: each axis in turn keeps its best variant; two rounds.
+fn search(start: &Preset, set: &[Labelled], verbose: bool) -> anyhow::Result<(Preset, MaskEval)> {
+    let mut best = start.clone();
+    let mut best_ev = evaluate(&best, set)?;
+    for round in 1..=2 {
+        for (name, variants) in axes() {
+            for cand in variants(&best) {
+                if cand == best {
+                    continue;
+                }
+                let ev = evaluate(&cand, set)?;
+                if ev.objective() > best_ev.objective() + 1e-9 {
+                    best = cand;
+                    best_ev = ev;
+                }
+            }
+            if verbose {
+                eprintln!("cairn: round {round}, {name}: objective {:.4}", best_ev.objective());
+            }
+        }
+    }
+    Ok((best, best_ev))
+}
+
+/// `cairn tune`.
+pub fn tune(args: &TuneArgs) -> anyhow::Result<ExitCode> {
+    if args.out.exists() && !args.force {
+        anyhow::bail!("{}: exists; choose another name or pass --force to replace it", args.out.display());
+    }
+    let (set, base) = load(&args.set)?;
+    let start_ev = evaluate(&base, &set)?;
+    println!("{HEADER}");
+    println!("{}", row("starting preset", &start_ev));
+    if args.cross_check {
+        let (a, b): (Vec<Labelled>, Vec<Labelled>) = {
+            let (mut a, mut b) = (Vec::new(), Vec::new());
+            for (i, item) in set.iter().enumerate() {
+                if i % 2 == 0 { a.push(item.clone()) } else { b.push(item.clone()) }
+            }
+            (a, b)
+        };
+        for (name, train, test) in [("even", &a, &b), ("odd", &b, &a)] {
+            let (p, _) = search(&base, train, false)?;
+            let before = evaluate(&base, test)?;
+            let after = evaluate(&p, test)?;
+            println!(
+                "{}",
+                row(
+                    &format!(
+                        "starting preset on the {} half it was not tuned on",
+                        if name == "even" { "odd" } else { "even" }
+                    ),
+                    &before
+                )
+            );
+            println!("{}", row(&format!("tuned on the {name} half, scored on the other"), &after));
+        }
+    }
+    let (best, ev) = search(&base, &set, true)?;
+    println!("{}", row("tuned on the whole set", &ev));
+    best.save(&args.out, if args.force { Overwrite::Yes } else { Overwrite::No })?;
+    eprintln!("cairn: tuned preset written to {}", args.out.display());
+    println!("{}", best.to_ron());
+    Ok(ExitCode::SUCCESS)
+}
