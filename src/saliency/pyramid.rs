@@ -37,6 +37,8 @@ fn reflect101(i: isize, n: usize) -> usize {
 pub struct PyrDown {
     src: (usize, usize),
     tmp: Plane,
+    even: Vec<f32>,
+    odd: Vec<f32>,
 }
 
 impl PyrDown {
@@ -49,21 +51,32 @@ impl PyrDown {
     /// Filters and decimates source row `y` along x.
     pub fn push_row(&mut self, y: usize, row: &[f32]) {
         let w = self.src.0;
-        let out = self.tmp.row_mut(y);
-        let dw = out.len();
-        // Interior outputs read 2x-2 ..= 2x+2 without reflection.
-        let first_inner = 1;
-        let last_inner = if w >= 3 { (w - 3) / 2 } else { 0 };
-        for (x, o) in out.iter_mut().enumerate() {
-            if x >= first_inner && x <= last_inner && w >= 5 {
-                let s = &row[2 * x - 2..2 * x + 3];
-                *o = K[0] * (s[0] + s[4]) + K[1] * (s[1] + s[3]) + K[2] * s[2];
-            } else {
-                let c = 2 * x as isize;
-                *o = (0..5).map(|i| K[i] * row[reflect101(c + i as isize - 2, w)]).sum();
-            }
+        let dw = down_size(w, 1).0;
+        // Split into even and odd samples, each with one reflected sample either side, so that
+        // out[x] = k0 (e[x-1] + e[x+1]) + k1 (o[x-1] + o[x]) + k2 e[x] runs over contiguous data.
+        let e = &mut self.even;
+        let o = &mut self.odd;
+        let half = w / 2;
+        e.resize(dw + 2, 0.0);
+        o.resize(dw + 1, 0.0);
+        e[0] = row[reflect101(-2, w)];
+        o[0] = row[reflect101(-1, w)];
+        for (x, pair) in row.chunks_exact(2).enumerate() {
+            e[x + 1] = pair[0];
+            o[x + 1] = pair[1];
         }
-        let _ = dw;
+        if w % 2 == 1 {
+            e[half + 1] = row[w - 1];
+            o[half + 1] = row[reflect101(w as isize, w)];
+        }
+        e[dw + 1] = row[reflect101(2 * dw as isize, w)];
+        let out = &mut self.tmp.row_mut(y)[..dw];
+        let (e0, e1, e2) = (&e[..dw], &e[1..=dw], &e[2..dw + 2]);
+        let (o0, o1) = (&o[..dw], &o[1..=dw]);
+        for x in 0..dw {
+            // e[x + 1] is sample 2x; o[x] is 2x - 1 and o[x + 1] is 2x + 1.
+            out[x] = K[0] * (e0[x] + e2[x]) + K[1] * (o0[x] + o1[x]) + K[2] * e1[x];
+        }
     }
 
     /// Filters and decimates along y into `dst`.

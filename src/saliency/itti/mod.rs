@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use super::pyramid::{LEVELS, PyrDown, down_size, interpolate_down_levels, to_centre_aligned};
 use super::{FeatureMaps, ModelKind, SaliencyModel};
 use crate::image::{Plane, RgbSource, RowScratch};
-use gabor::{GaborPair, THETAS_DEG};
+use gabor::{GaborPair, GaborScratch, THETAS_DEG};
 
 /// Centre scales c.
 pub const CENTRES: [usize; 3] = [2, 3, 4];
@@ -57,8 +57,7 @@ pub struct IttiModel {
     /// Gabor energy of the intensity pyramid per orientation.
     orient: [[Plane; LEVELS]; 4],
     gabors: Vec<GaborPair>,
-    pad: Plane,
-    acc: [Vec<f32>; 2],
+    gabor_scratch: GaborScratch,
     surround: Plane,
     step: PyrDown,
     tmp: [Plane; 2],
@@ -83,11 +82,10 @@ impl IttiModel {
     fn level_one(&mut self, img: &dyn RgbSource) {
         let (w, h) = img.size();
         let mut max_i = 0.0f32;
+        self.rows[0].resize(w, 0.0);
         for y in 0..h {
-            let [r, g, b] = img.rows(y, &mut self.scratch);
-            for ((&r, &g), &b) in r.iter().zip(g).zip(b) {
-                max_i = max_i.max((r + g + b) * (1.0 / 3.0));
-            }
+            img.grey_row(y, &mut self.scratch, &mut self.rows[0]);
+            max_i = max_i.max(crate::image::min_max(&self.rows[0]).1);
         }
         let floor = HUE_FLOOR * max_i;
         for s in &mut self.steps {
@@ -99,11 +97,14 @@ impl IttiModel {
         for y in 0..h {
             let [r, g, b] = img.rows(y, &mut self.scratch);
             let [ri, rrg, rby] = &mut self.rows;
+            let (r, g, b) = (&r[..w], &g[..w], &b[..w]);
+            let (ri, rrg, rby) = (&mut ri[..w], &mut rrg[..w], &mut rby[..w]);
             for x in 0..w {
                 let (r, g, b) = (r[x], g[x], b[x]);
                 let i = (r + g + b) * (1.0 / 3.0);
                 ri[x] = i;
-                let (r, g, b) = if i > floor && i > 0.0 { (r / i, g / i, b / i) } else { (0.0, 0.0, 0.0) };
+                let inv = if i > floor && i > 0.0 { 1.0 / i } else { 0.0 };
+                let (r, g, b) = (r * inv, g * inv, b * inv);
                 // Broadly tuned colour channels, negatives set to zero (Itti et al. 1998, sec. II).
                 let rr = (r - (g + b) / 2.0).max(0.0);
                 let gg = (g - (r + b) / 2.0).max(0.0);
@@ -169,7 +170,7 @@ impl SaliencyModel for IttiModel {
         }
         for (t, pair) in self.gabors.iter().enumerate() {
             for l in CENTRES[0]..LEVELS {
-                gabor::energy(&self.pyr[0][l], pair, &mut self.orient[t][l], &mut self.pad, &mut self.acc);
+                gabor::energy(&self.pyr[0][l], pair, &mut self.orient[t][l], &mut self.gabor_scratch);
             }
         }
 

@@ -9,42 +9,71 @@ use crate::image::Plane;
 /// Koch's SaliencyToolbox.
 pub const LOCAL_MAX_FLOOR: f32 = 0.1;
 
+/// Independent accumulator lanes of the local-maximum scan.
+const LANES: usize = 8;
+
 /// The weight (1 - m)^2 of a map already scaled to [0, 1].
+///
+/// A pixel is a local maximum when it is at least its 8 neighbours, that is when it equals the
+/// 3x3 grey dilation of the map (computed separably, so every pass vectorises).
 #[must_use]
 pub fn weight(map: &Plane) -> f32 {
     let (w, h) = (map.width(), map.height());
+    if w == 0 || h == 0 {
+        return 1.0;
+    }
     let d = map.data();
-    let (mut sum, mut n) = (0.0f64, 0usize);
-    let mut global = f32::NEG_INFINITY;
+    // Horizontal 3-max of every row.
+    let mut hmax = vec![0.0f32; w * h];
     for y in 0..h {
-        for x in 0..w {
-            let v = d[y * w + x];
-            if v < LOCAL_MAX_FLOOR {
-                continue;
-            }
-            let mut is_max = true;
-            'n: for dy in -1i64..=1 {
-                for dx in -1i64..=1 {
-                    if dx == 0 && dy == 0 {
-                        continue;
-                    }
-                    let (nx, ny) = (x as i64 + dx, y as i64 + dy);
-                    if nx < 0 || ny < 0 || nx >= w as i64 || ny >= h as i64 {
-                        continue;
-                    }
-                    if d[ny as usize * w + nx as usize] > v {
-                        is_max = false;
-                        break 'n;
-                    }
-                }
-            }
-            if is_max {
-                sum += f64::from(v);
-                n += 1;
-                global = global.max(v);
-            }
+        let row = &d[y * w..(y + 1) * w];
+        let out = &mut hmax[y * w..(y + 1) * w];
+        out[0] = if w > 1 { row[0].max(row[1]) } else { row[0] };
+        for x in 1..w.saturating_sub(1) {
+            out[x] = row[x - 1].max(row[x]).max(row[x + 1]);
+        }
+        if w > 1 {
+            out[w - 1] = row[w - 2].max(row[w - 1]);
         }
     }
+    // Per-lane sums, counts and maxima of the local maxima, so the scan vectorises.
+    let (mut sums, mut counts, mut tops) = ([0.0f32; LANES], [0u32; LANES], [f32::NEG_INFINITY; LANES]);
+    let mut dil = vec![0.0f32; w];
+    for y in 0..h {
+        let up = &hmax[y.saturating_sub(1) * w..(y.saturating_sub(1) + 1) * w];
+        let mid = &hmax[y * w..(y + 1) * w];
+        let down = &hmax[(y + 1).min(h - 1) * w..((y + 1).min(h - 1) + 1) * w];
+        for (((o, &a), &b), &c) in dil.iter_mut().zip(up).zip(mid).zip(down) {
+            *o = a.max(b).max(c);
+        }
+        let row = &d[y * w..(y + 1) * w];
+        let (vc, mc) = (row.chunks_exact(LANES), dil.chunks_exact(LANES));
+        let (vr, mr) = (vc.remainder(), mc.remainder());
+        for (vs, ms) in vc.zip(mc) {
+            for k in 0..LANES {
+                let (v, m) = (vs[k], ms[k]);
+                // `&` rather than `&&` and selects rather than branches, so this vectorises.
+                #[allow(clippy::needless_bitwise_bool)]
+                #[allow(clippy::needless_bitwise_bool)]
+                let hit = (v >= LOCAL_MAX_FLOOR) & (v >= m);
+                let kept = if hit { v } else { 0.0 };
+                sums[k] += kept;
+                counts[k] += u32::from(hit);
+                tops[k] = if kept > tops[k] { kept } else { tops[k] };
+            }
+        }
+        for (k, (&v, &m)) in vr.iter().zip(mr).enumerate() {
+            #[allow(clippy::needless_bitwise_bool)]
+            let hit = (v >= LOCAL_MAX_FLOOR) & (v >= m);
+            let kept = if hit { v } else { 0.0 };
+            sums[k] += kept;
+            counts[k] += u32::from(hit);
+            tops[k] = if kept > tops[k] { kept } else { tops[k] };
+        }
+    }
+    let sum: f64 = sums.iter().map(|&v| f64::from(v)).sum();
+    let n = counts.iter().sum::<u32>() as usize;
+    let global = tops.iter().fold(f32::NEG_INFINITY, |a, &b| a.max(b));
     // Leave one instance of the global maximum out.
     let m = if n > 1 { ((sum - f64::from(global)) / (n - 1) as f64) as f32 } else { 0.0 };
     (1.0 - m) * (1.0 - m)
