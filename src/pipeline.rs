@@ -8,6 +8,7 @@ use std::time::Instant;
 
 use crate::image::resize::BilinearResizer;
 use crate::image::{Plane, RgbBytes, RgbPlanes, RgbSource};
+use crate::preprocess::mask::fill_masked;
 use crate::preprocess::{Mask, equalise_rgb_into};
 use crate::preset::Preset;
 use crate::saliency::{FeatureMaps, IttiModel, ModelKind, RudinacModel, SaliencyModel, SpectralModel};
@@ -17,6 +18,8 @@ use crate::segment::{BinaryMap, Blob, BlobFinder, threshold_into};
 pub mod stage {
     /// Per-channel histogram equalisation.
     pub const EQUALISE: &str = "equalise";
+    /// Filling masked pixels before saliency.
+    pub const MASK_FILL: &str = "mask_fill";
     /// The model's feature maps (resize to working size, transforms).
     pub const FEATURES: &str = "saliency_features";
     /// Weighted combination of the feature maps.
@@ -93,6 +96,8 @@ pub struct Pipeline {
     mask: Mask,
     upsample: BilinearResizer,
     blob_finder: BlobFinder,
+    /// The saliency input with masked pixels filled, when masks are set.
+    filled: RgbPlanes,
 }
 
 impl Pipeline {
@@ -107,6 +112,7 @@ impl Pipeline {
             mask: Mask::default(),
             upsample: BilinearResizer::default(),
             blob_finder: BlobFinder::default(),
+            filled: RgbPlanes::default(),
         };
         p.set_preset(preset);
         p
@@ -127,14 +133,6 @@ impl Pipeline {
         self.rudinac.params = preset.rudinac.clone();
         self.itti.params = preset.itti.clone();
         self.preset = preset;
-    }
-
-    fn model(&mut self) -> &mut dyn SaliencyModel {
-        match self.preset.model {
-            ModelKind::SpectralResidual => &mut self.spectral,
-            ModelKind::Rudinac => &mut self.rudinac,
-            ModelKind::Itti => &mut self.itti,
-        }
     }
 
     fn mask_for(&mut self, w: usize, h: usize) -> Option<&Mask> {
@@ -159,17 +157,28 @@ impl Pipeline {
         out.timings.0.clear();
 
         let t = Instant::now();
+        let mask = self.mask_for(w, h).cloned();
         if self.preset.equalise {
-            let mask = self.mask_for(w, h).cloned();
             equalise_rgb_into(img, mask.as_ref(), &mut out.equalised);
             out.timings.set(stage::EQUALISE, t);
         } else {
             out.equalised.reshape(0, 0);
         }
-        let src: &dyn RgbSource = if self.preset.equalise { &out.equalised } else { img };
+        let mut src: &dyn RgbSource = if self.preset.equalise { &out.equalised } else { img };
+        if let Some(m) = &mask {
+            let t = Instant::now();
+            fill_masked(src, m, &mut self.filled);
+            src = &self.filled;
+            out.timings.set(stage::MASK_FILL, t);
+        }
 
         let t = Instant::now();
-        self.model().features(src, is_grey, &mut out.features)?;
+        let model: &mut dyn SaliencyModel = match self.preset.model {
+            ModelKind::SpectralResidual => &mut self.spectral,
+            ModelKind::Rudinac => &mut self.rudinac,
+            ModelKind::Itti => &mut self.itti,
+        };
+        model.features(src, is_grey, &mut out.features)?;
         out.timings.set(stage::FEATURES, t);
         self.recombine(out);
         Ok(())
@@ -289,33 +298,36 @@ mod tests {
         // The range is set by the unmasked pixels: the map still reaches 1 outside the mask.
         let top =
             out.saliency.data().iter().zip(m.excluded()).filter(|(_, ex)| !**ex).fold(0.0f32, |a, (v, _)| a.max(*v));
-        assert_eq!(top, 1.0);
+        assert!(top > 0.9999, "{top}");
         // And the rock is still found.
-        assert!(out.kept_blobs().any(|b| {
-            let [x, y, w, h] = b.bbox;
-            x <= 185 && x + w >= 215 && y <= 135 && y + h >= 165
-        }));
+        let kept: Vec<_> = out.kept_blobs().map(|b| b.bbox).collect();
+        assert!(kept.iter().any(|&[x, y, w, h]| x <= 185 && x + w >= 215 && y <= 135 && y + h >= 165), "{kept:?}");
     }
 
     #[test]
     fn recombining_after_a_weight_change_matches_a_fresh_run() {
         let img = rock_scene();
-        let mut p = Pipeline::new(Preset::default());
-        let mut out = FrameResult::default();
-        assert!(p.run(&img, false, &mut out).is_ok());
-        let mut preset = p.preset().clone();
-        preset.rudinac.w_rg = 0.9;
-        p.set_preset(preset.clone());
-        p.recombine(&mut out);
-        let mut fresh = FrameResult::default();
-        assert!(Pipeline::new(preset).run(&img, false, &mut fresh).is_ok());
-        assert_eq!(out.saliency, fresh.saliency);
-        assert_eq!(out.blobs, fresh.blobs);
+        for model in [ModelKind::Rudinac, ModelKind::Itti] {
+            let mut p = Pipeline::new(Preset { model, ..Preset::default() });
+            let mut out = FrameResult::default();
+            assert!(p.run(&img, false, &mut out).is_ok());
+            let before = out.saliency.clone();
+            let mut preset = p.preset().clone();
+            preset.rudinac.w_rg = 0.9;
+            preset.itti.w_c = 0.9;
+            p.set_preset(preset.clone());
+            p.recombine(&mut out);
+            assert_ne!(out.saliency, before, "{model:?}: the weight change did nothing");
+            let mut fresh = FrameResult::default();
+            assert!(Pipeline::new(preset).run(&img, false, &mut fresh).is_ok());
+            assert_eq!(out.saliency, fresh.saliency);
+            assert_eq!(out.blobs, fresh.blobs);
+        }
     }
 
     #[test]
     fn a_working_width_wider_than_the_image_is_an_error_not_a_panic() {
-        let mut preset = Preset::default();
+        let mut preset = Preset { model: ModelKind::Rudinac, ..Preset::default() };
         preset.rudinac.working_width = crate::saliency::WorkingWidth::Px(1000);
         let err = Pipeline::new(preset).run(&rock_scene(), false, &mut FrameResult::default());
         assert_eq!(err, Err("working width 1000 px is wider than the 320x240 image".into()));

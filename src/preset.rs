@@ -47,8 +47,10 @@ impl Default for Preset {
     fn default() -> Self {
         Self {
             version: PRESET_VERSION,
-            model: ModelKind::Rudinac,
-            equalise: true,
+            // On Curiosity Mastcam images (MarsData Rock-B) Itti without equalisation scores best
+            // of the three models, and equalisation lowers every model's score (README.md).
+            model: ModelKind::Itti,
+            equalise: false,
             masks: Vec::new(),
             spectral: SpectralParams::default(),
             rudinac: RudinacParams::default(),

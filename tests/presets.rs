@@ -29,6 +29,10 @@ fn the_default_preset_file_is_the_built_in_default() {
     want.rudinac.w_i = p.rudinac.w_i;
     want.rudinac.w_rg = p.rudinac.w_rg;
     want.rudinac.w_by = p.rudinac.w_by;
+    want.itti.w_i = p.itti.w_i;
+    want.itti.w_c = p.itti.w_c;
+    want.itti.w_o = p.itti.w_o;
     assert_eq!(p, want);
     assert!((p.rudinac.w_i - 1.0 / 3.0).abs() < 1e-6);
+    assert!((p.itti.w_o - 1.0 / 3.0).abs() < 1e-6);
 }

@@ -21,10 +21,10 @@ fn mask(stem: &str) -> Vec<bool> {
 
 /// (preset file, image stem, kept hazards, pixel F1) as measured.
 const EXPECTED: &[(&str, &str, usize, f64)] = &[
-    ("default.ron", "1044_1044MR0045730190204467E01_DXXX", 12, 0.4138),
-    ("default.ron", "1401_1401ML0068650120601763E01_DXXX", 9, 0.4368),
-    ("default.ron", "1524_1524ML0077720070604331E01_DXXX", 11, 0.3603),
-    ("default.ron", "522_0522ML0020620010203098E01_DXXX", 10, 0.1982),
+    ("default.ron", "1044_1044MR0045730190204467E01_DXXX", 13, 0.5709),
+    ("default.ron", "1401_1401ML0068650120601763E01_DXXX", 9, 0.5709),
+    ("default.ron", "1524_1524ML0077720070604331E01_DXXX", 6, 0.5040),
+    ("default.ron", "522_0522ML0020620010203098E01_DXXX", 8, 0.6056),
     ("spectral_residual.ron", "1044_1044MR0045730190204467E01_DXXX", 16, 0.4919),
     ("spectral_residual.ron", "1401_1401ML0068650120601763E01_DXXX", 11, 0.5055),
     ("spectral_residual.ron", "1524_1524ML0077720070604331E01_DXXX", 7, 0.5714),
@@ -33,6 +33,14 @@ const EXPECTED: &[(&str, &str, usize, f64)] = &[
     ("rudinac.ron", "1401_1401ML0068650120601763E01_DXXX", 9, 0.4368),
     ("rudinac.ron", "1524_1524ML0077720070604331E01_DXXX", 11, 0.3603),
     ("rudinac.ron", "522_0522ML0020620010203098E01_DXXX", 10, 0.1982),
+    ("itti.ron", "1044_1044MR0045730190204467E01_DXXX", 13, 0.6349),
+    ("itti.ron", "1401_1401ML0068650120601763E01_DXXX", 14, 0.6635),
+    ("itti.ron", "1524_1524ML0077720070604331E01_DXXX", 7, 0.5402),
+    ("itti.ron", "522_0522ML0020620010203098E01_DXXX", 9, 0.5299),
+    ("mars_mastcam.ron", "1044_1044MR0045730190204467E01_DXXX", 14, 0.6877),
+    ("mars_mastcam.ron", "1401_1401ML0068650120601763E01_DXXX", 13, 0.7066),
+    ("mars_mastcam.ron", "1524_1524ML0077720070604331E01_DXXX", 10, 0.7067),
+    ("mars_mastcam.ron", "522_0522ML0020620010203098E01_DXXX", 18, 0.5381),
 ];
 
 fn measure(preset: &str, stem: &str) -> (usize, f64) {
@@ -44,8 +52,29 @@ fn measure(preset: &str, stem: &str) -> (usize, f64) {
     (out.kept_blobs().count(), PixelCounts::of(&pred, &mask(stem)).f1())
 }
 
+/// The presets the table covers.
+const PRESETS: &[&str] = &["default.ron", "spectral_residual.ron", "rudinac.ron", "itti.ron", "mars_mastcam.ron"];
+
 #[test]
 fn bundled_mastcam_images_score_as_recorded() {
+    // `CAIRN_UPDATE_REGRESSION=1 cargo test --test regression -- --nocapture` prints a new table.
+    if std::env::var_os("CAIRN_UPDATE_REGRESSION").is_some() {
+        let mut stems: Vec<String> = std::fs::read_dir(assets().join("images"))
+            .unwrap()
+            .map(|e| e.unwrap().path().file_stem().unwrap().to_string_lossy().into_owned())
+            .collect();
+        stems.sort();
+        for preset in PRESETS {
+            for stem in &stems {
+                let (n, f1) = measure(preset, stem);
+                println!("    (\"{preset}\", \"{stem}\", {n}, {f1:.4}),");
+            }
+        }
+        return;
+    }
+    for preset in PRESETS {
+        assert!(EXPECTED.iter().any(|e| e.0 == *preset), "{preset} has no recorded rows");
+    }
     for &(preset, stem, n, f1) in EXPECTED {
         let (got_n, got_f1) = measure(preset, stem);
         assert!(got_n.abs_diff(n) <= 1, "{preset} {stem}: {got_n} hazards, recorded {n}");

@@ -160,7 +160,7 @@ fn axes() -> Vec<Axis> {
                 .collect()
         }),
         ("threshold", |p| {
-            [-0.1f32, -0.05, 0.0, 0.05, 0.1, 0.2]
+            [-0.25f32, -0.2, -0.15, -0.1, -0.05, 0.0, 0.05, 0.1, 0.2]
                 .into_iter()
                 .map(|o| Preset {
                     threshold: if o == 0.0 { ThresholdMode::Otsu } else { ThresholdMode::OtsuOffset(o) },

@@ -4,6 +4,9 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::image::resize::{AreaResizer, BilinearResizer, working_size};
+use crate::image::{GaussianBlur, Plane, RgbPlanes, RgbSource, RowScratch};
+
 /// One excluded region in normalised image coordinates.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub enum Region {
@@ -123,6 +126,73 @@ impl Mask {
     }
 }
 
+/// Copies `src` into `dst` with the masked pixels replaced by a smooth continuation of the
+/// unmasked surroundings (normalised convolution at about 64 px wide: blur of the unmasked
+/// pixels divided by the blur of the unmasked weight). Masked equipment then adds no contrast,
+/// edges or orientation energy of its own to any saliency model, and its boundary carries no
+/// step in mean colour.
+pub fn fill_masked(src: &dyn RgbSource, mask: &Mask, dst: &mut RgbPlanes) {
+    let (w, h) = src.size();
+    dst.reshape(w, h);
+    let mut scratch = RowScratch::default();
+    for y in 0..h {
+        let rows = src.rows(y, &mut scratch);
+        for (plane, row) in dst.planes_mut().into_iter().zip(rows) {
+            plane.row_mut(y).copy_from_slice(row);
+        }
+    }
+    if mask.is_empty() || mask.size() != (w, h) {
+        return;
+    }
+    let (lw, lh) = working_size(w, h, FILL_WIDTH_PX.min(w));
+    let down = AreaResizer::new(w, h, lw, lh);
+    let ex = mask.excluded();
+    let valid = Plane::from_fn(w, h, |x, y| if ex[y * w + x] { 0.0 } else { 1.0 });
+    let (mut acc, mut weight0) = (Plane::default(), Plane::default());
+    down.resize(&valid, &mut acc, &mut weight0);
+    let mut blur = GaussianBlur::default();
+    let mut up = BilinearResizer::new(lw, lh, w, h);
+    let (mut low0, mut low, mut weight, mut fill, mut full) =
+        (Plane::default(), Plane::default(), Plane::default(), Plane::default(), Plane::default());
+    for plane in dst.planes_mut() {
+        let weighted = Plane::from_fn(w, h, |x, y| if ex[y * w + x] { 0.0 } else { plane.data()[y * w + x] });
+        down.resize(&weighted, &mut acc, &mut low0);
+        // Normalised convolution at growing scales: each grid cell takes the value of the
+        // smallest scale at which enough unmasked pixels are near it.
+        fill.reshape(lw, lh);
+        fill.data_mut().fill(f32::NAN);
+        let mut sigma = FILL_SIGMA_PX;
+        while fill.data().iter().any(|v| v.is_nan()) && sigma <= 4.0 * lw.max(lh) as f32 {
+            low.clone_from(&low0);
+            weight.clone_from(&weight0);
+            blur.apply(&mut low, sigma);
+            blur.apply(&mut weight, sigma);
+            for ((f, &v), &wt) in fill.data_mut().iter_mut().zip(low.data()).zip(weight.data()) {
+                if f.is_nan() && wt > 0.05 {
+                    *f = v / wt;
+                }
+            }
+            sigma *= 2.0;
+        }
+        for f in fill.data_mut() {
+            if f.is_nan() {
+                *f = 0.0;
+            }
+        }
+        up.resize(&fill, &mut full);
+        for ((v, &f), &e) in plane.data_mut().iter_mut().zip(full.data()).zip(ex) {
+            if e {
+                *v = f;
+            }
+        }
+    }
+}
+
+/// Width of the grid the fill is computed on.
+const FILL_WIDTH_PX: usize = 64;
+/// Gaussian sigma of the fill, in pixels of that grid (3 % of the image width).
+const FILL_SIGMA_PX: f32 = 2.0;
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -143,6 +213,31 @@ mod tests {
             for x in 0..10 {
                 let inside = x < y; // centres strictly below the diagonal
                 assert_eq!(m.excluded()[y * 10 + x], inside, "({x}, {y})");
+            }
+        }
+    }
+
+    #[test]
+    fn fill_replaces_only_masked_pixels_with_the_surroundings() {
+        // Left half 0.2, right half 0.6, a bright 1.0 patch in the middle of the right half.
+        let img = RgbPlanes::from_fn(128, 64, |x, y| {
+            let v = if (80..100).contains(&x) && (20..40).contains(&y) {
+                1.0
+            } else if x < 64 {
+                0.2
+            } else {
+                0.6
+            };
+            [v, v, v]
+        });
+        let mask = Mask::rasterise(&[Region::Rect { x0: 0.6, y0: 0.28, x1: 0.8, y1: 0.66 }], 128, 64);
+        let mut out = RgbPlanes::default();
+        fill_masked(&img, &mask, &mut out);
+        for (i, (&a, &b)) in img.r.data().iter().zip(out.r.data()).enumerate() {
+            if mask.excluded()[i] {
+                assert!((b - 0.6).abs() < 0.05, "pixel {i}: filled with {b}");
+            } else {
+                assert_eq!(a, b);
             }
         }
     }

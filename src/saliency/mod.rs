@@ -24,9 +24,9 @@ pub enum ModelKind {
     /// Hou & Zhang 2007 spectral residual on the grey image.
     SpectralResidual,
     /// Rudinac & Jonker 2010: spectral residual on intensity, red-green and blue-yellow.
-    #[default]
     Rudinac,
     /// Itti, Koch & Niebur 1998: 42 centre-surround feature maps over Gaussian pyramids.
+    #[default]
     Itti,
 }
 
