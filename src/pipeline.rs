@@ -146,8 +146,8 @@ impl Pipeline {
     }
 
     /// Runs every stage on `img`; the error says what in the preset does not fit the frame.
-    pub fn run(&mut self, img: &RgbPlanes, is_grey: bool, out: &mut FrameResult) -> Result<(), String> {
-        let (w, h) = (img.width(), img.height());
+    pub fn run(&mut self, img: &dyn RgbSource, is_grey: bool, out: &mut FrameResult) -> Result<(), String> {
+        let (w, h) = img.size();
         if w == 0 || h == 0 {
             return Err("image has no pixels".into());
         }

@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use anyhow::Context;
 use cairn::image::resize::BilinearResizer;
-use cairn::image::{LoadLimits, Plane, RgbBytes, RgbPlanes, RgbSource, load_rgb};
+use cairn::image::{LoadLimits, Plane, RgbBytes, RgbSource, load_rgb};
 use cairn::preprocess::equalise_rgb_into;
 use cairn::saliency::{
     FeatureMaps, IttiModel, ModelKind, RudinacModel, RudinacParams, SaliencyModel, SpectralModel, SpectralParams,
@@ -128,8 +128,8 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn bench_image(args: &BenchArgs, name: &str, img: &RgbPlanes, lines: &mut Vec<String>) -> anyhow::Result<()> {
-    let (w, h) = (img.width(), img.height());
+fn bench_image(args: &BenchArgs, name: &str, img: &dyn RgbSource, lines: &mut Vec<String>) -> anyhow::Result<()> {
+    let (w, h) = img.size();
     let load1 = std::fs::read_to_string("/proc/loadavg")
         .ok()
         .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse::<f64>().ok()))

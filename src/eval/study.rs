@@ -8,7 +8,7 @@ use rayon::prelude::*;
 
 use super::masks::{MaskEval, score_image};
 use crate::error::{Error, Result};
-use crate::image::{LoadLimits, LoadedImage, load_rgb};
+use crate::image::{LoadLimits, LoadedImage, RgbSource, load_rgb};
 use crate::pipeline::{FrameResult, Pipeline};
 use crate::preset::Preset;
 
@@ -38,14 +38,15 @@ pub fn load_labelled(images: &Path, masks: &Path) -> Result<Vec<Labelled>> {
         let image = load_rgb(&path, LoadLimits::default())?;
         let mask = load_rgb(&mask_path, LoadLimits::default())?;
         let (w, h) = (image.rgb.width(), image.rgb.height());
-        if (mask.rgb.width(), mask.rgb.height()) != (w, h) {
+        if mask.rgb.size() != (w, h) {
             return Err(Error::bad_input(
                 &mask_path,
                 format!("mask is {}x{} but its image is {w}x{h}", mask.rgb.width(), mask.rgb.height()),
             ));
         }
         // Any channel at or above 127 / 255 is rock.
-        let [r, g, b] = mask.rgb.planes();
+        let planes = mask.rgb.to_planes();
+        let [r, g, b] = planes.planes();
         let truth = r
             .data()
             .iter()

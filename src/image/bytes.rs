@@ -16,6 +16,12 @@ pub struct RgbBytes {
 }
 
 impl RgbBytes {
+    /// Wraps three planes of `width * height` bytes; `None` when a length does not match.
+    #[must_use]
+    pub fn from_planes(width: usize, height: usize, planes: [Vec<u8>; 3]) -> Option<Self> {
+        planes.iter().all(|p| p.len() == width * height).then_some(Self { width, height, planes })
+    }
+
     /// Makes the image `width` x `height`, reusing its allocations; contents are unspecified.
     pub fn reshape(&mut self, width: usize, height: usize) {
         self.width = width;
@@ -41,6 +47,19 @@ impl RgbBytes {
     #[must_use]
     pub fn is_empty(&self) -> bool {
         self.width * self.height == 0
+    }
+
+    /// Row `y` of R, G and B converted to `f32` in [0, 1] in `scratch`.
+    pub fn rows_f32<'a>(&'a self, y: usize, scratch: &'a mut RowScratch) -> [&'a [f32]; 3] {
+        let w = self.width;
+        for (plane, row) in self.planes.iter().zip(scratch.rows.iter_mut()) {
+            row.resize(w, 0.0);
+            for (d, &s) in row.iter_mut().zip(&plane[y * w..(y + 1) * w]) {
+                *d = f32::from(s) * (1.0 / 255.0);
+            }
+        }
+        let [r, g, b] = &scratch.rows;
+        [r, g, b]
     }
 
     /// Row `y` of each plane.
@@ -83,6 +102,11 @@ pub trait RgbSource {
         None
     }
 
+    /// The `f32` planes, when the image is stored that way.
+    fn as_planes(&self) -> Option<&RgbPlanes> {
+        None
+    }
+
     /// Row `y` of the intensity (r + g + b) / 3, written into `out` (`width` long).
     fn grey_row(&self, y: usize, scratch: &mut RowScratch, out: &mut [f32]) {
         let [r, g, b] = self.rows(y, scratch);
@@ -100,6 +124,80 @@ impl RgbSource for RgbPlanes {
     fn rows<'a>(&'a self, y: usize, _scratch: &'a mut RowScratch) -> [&'a [f32]; 3] {
         [self.r.row(y), self.g.row(y), self.b.row(y)]
     }
+
+    fn as_planes(&self) -> Option<&RgbPlanes> {
+        Some(self)
+    }
+}
+
+/// A decoded frame: 8-bit sources stay 8-bit (a quarter of the memory traffic of `f32`, and
+/// exact), deeper ones become `f32` planes in [0, 1].
+#[derive(Clone, Debug, PartialEq)]
+pub enum Pixels {
+    /// 8 bits per channel.
+    Bytes(RgbBytes),
+    /// 16-bit or float sources.
+    Float(RgbPlanes),
+}
+
+impl Pixels {
+    /// Width in pixels.
+    #[must_use]
+    pub fn width(&self) -> usize {
+        self.size().0
+    }
+
+    /// Height in pixels.
+    #[must_use]
+    pub fn height(&self) -> usize {
+        self.size().1
+    }
+
+    /// The frame as `f32` planes (a copy for 8-bit frames).
+    #[must_use]
+    pub fn to_planes(&self) -> RgbPlanes {
+        match self {
+            Pixels::Bytes(b) => b.to_planes(),
+            Pixels::Float(p) => p.clone(),
+        }
+    }
+}
+
+impl RgbSource for Pixels {
+    fn size(&self) -> (usize, usize) {
+        match self {
+            Pixels::Bytes(b) => b.size(),
+            Pixels::Float(p) => p.size(),
+        }
+    }
+
+    fn rows<'a>(&'a self, y: usize, scratch: &'a mut RowScratch) -> [&'a [f32]; 3] {
+        match self {
+            Pixels::Bytes(b) => b.rows_f32(y, scratch),
+            Pixels::Float(p) => p.rows(y, scratch),
+        }
+    }
+
+    fn as_bytes(&self) -> Option<&RgbBytes> {
+        match self {
+            Pixels::Bytes(b) => Some(b),
+            Pixels::Float(_) => None,
+        }
+    }
+
+    fn as_planes(&self) -> Option<&RgbPlanes> {
+        match self {
+            Pixels::Bytes(_) => None,
+            Pixels::Float(p) => Some(p),
+        }
+    }
+
+    fn grey_row(&self, y: usize, scratch: &mut RowScratch, out: &mut [f32]) {
+        match self {
+            Pixels::Bytes(b) => b.grey_row(y, scratch, out),
+            Pixels::Float(p) => p.grey_row(y, scratch, out),
+        }
+    }
 }
 
 impl RgbSource for RgbBytes {
@@ -108,15 +206,7 @@ impl RgbSource for RgbBytes {
     }
 
     fn rows<'a>(&'a self, y: usize, scratch: &'a mut RowScratch) -> [&'a [f32]; 3] {
-        let w = self.width;
-        for (plane, row) in self.planes.iter().zip(scratch.rows.iter_mut()) {
-            row.resize(w, 0.0);
-            for (d, &s) in row.iter_mut().zip(&plane[y * w..(y + 1) * w]) {
-                *d = f32::from(s) * (1.0 / 255.0);
-            }
-        }
-        let [r, g, b] = &scratch.rows;
-        [r, g, b]
+        self.rows_f32(y, scratch)
     }
 
     fn as_bytes(&self) -> Option<&RgbBytes> {

@@ -5,7 +5,7 @@ use std::path::Path;
 
 use ::image::{DynamicImage, ImageFormat, ImageReader, Limits};
 
-use super::{Plane, RgbPlanes};
+use super::{Pixels, Plane, RgbBytes, RgbPlanes};
 use crate::error::{Error, Result};
 
 /// Decoding limits, so a hostile or corrupt header cannot make cairn allocate without bound.
@@ -30,8 +30,9 @@ impl Default for LoadLimits {
 /// A decoded image.
 #[derive(Clone, Debug)]
 pub struct LoadedImage {
-    /// The pixels as R, G, B planes in [0, 1]. A grey image has the same plane three times.
-    pub rgb: RgbPlanes,
+    /// The pixels: 8-bit planes for 8-bit files, `f32` planes in [0, 1] for deeper ones. A grey
+    /// image has the same plane three times.
+    pub rgb: Pixels,
     /// True when the file has no colour (grey, or RGB with R = G = B everywhere).
     pub is_grey: bool,
 }
@@ -91,10 +92,35 @@ pub fn decode_rgb(path: &Path, bytes: &[u8], limits: LoadLimits) -> Result<Loade
 
 fn to_planes(img: &DynamicImage) -> LoadedImage {
     let (w, h) = (img.width() as usize, img.height() as usize);
+    let eight_bit = matches!(
+        img,
+        DynamicImage::ImageLuma8(_)
+            | DynamicImage::ImageLumaA8(_)
+            | DynamicImage::ImageRgb8(_)
+            | DynamicImage::ImageRgba8(_)
+    );
+    if eight_bit {
+        let bytes = if img.color().has_color() {
+            let raw = img.to_rgb8().into_raw();
+            let mut planes: [Vec<u8>; 3] = std::array::from_fn(|_| Vec::with_capacity(w * h));
+            for px in raw.chunks_exact(3) {
+                planes[0].push(px[0]);
+                planes[1].push(px[1]);
+                planes[2].push(px[2]);
+            }
+            planes
+        } else {
+            let grey = img.to_luma8().into_raw();
+            [grey.clone(), grey.clone(), grey]
+        };
+        let is_grey = bytes[0] == bytes[1] && bytes[1] == bytes[2];
+        let rgb = RgbBytes::from_planes(w, h, bytes).unwrap_or_default();
+        return LoadedImage { rgb: Pixels::Bytes(rgb), is_grey };
+    }
     if !img.color().has_color() {
         let luma = img.to_luma32f();
         let grey = Plane::from_vec(w, h, luma.into_raw()).unwrap_or_else(|| Plane::new(w, h));
-        return LoadedImage { rgb: RgbPlanes::from_grey(grey), is_grey: true };
+        return LoadedImage { rgb: Pixels::Float(RgbPlanes::from_grey(grey)), is_grey: true };
     }
     let rgb = img.to_rgb32f();
     let mut planes = RgbPlanes::new(w, h);
@@ -106,7 +132,7 @@ fn to_planes(img: &DynamicImage) -> LoadedImage {
         b.data_mut()[i] = px[2];
     }
     let is_grey = planes.r == planes.g && planes.g == planes.b;
-    LoadedImage { rgb: planes, is_grey }
+    LoadedImage { rgb: Pixels::Float(planes), is_grey }
 }
 
 #[cfg(test)]
@@ -129,8 +155,10 @@ mod tests {
         assert!(loaded.is_ok(), "{loaded:?}");
         let Ok(loaded) = loaded else { return };
         assert!(loaded.is_grey);
-        assert_eq!(loaded.rgb.r.get(0, 0), Some(0.0));
-        assert_eq!(loaded.rgb.b.get(2, 1), Some(1.0));
+        let planes = loaded.rgb.to_planes();
+        assert!(matches!(loaded.rgb, Pixels::Float(_)));
+        assert_eq!(planes.r.get(0, 0), Some(0.0));
+        assert_eq!(planes.b.get(2, 1), Some(1.0));
     }
 
     #[test]
@@ -140,8 +168,10 @@ mod tests {
             panic!("RGBA must load");
         };
         assert!(!loaded.is_grey);
-        assert_eq!(loaded.rgb.r.get(1, 1), Some(1.0));
-        assert_eq!(loaded.rgb.g.get(1, 1), Some(0.0));
+        assert!(matches!(loaded.rgb, Pixels::Bytes(_)));
+        let planes = loaded.rgb.to_planes();
+        assert_eq!(planes.r.get(1, 1), Some(1.0));
+        assert_eq!(planes.g.get(1, 1), Some(0.0));
     }
 
     #[test]

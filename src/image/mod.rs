@@ -8,7 +8,7 @@ mod plane;
 pub mod resize;
 
 pub use blur::GaussianBlur;
-pub use bytes::{RgbBytes, RgbSource, RowScratch};
+pub use bytes::{Pixels, RgbBytes, RgbSource, RowScratch};
 pub use load::{LoadLimits, LoadedImage, decode_rgb, load_rgb};
 pub use plane::{Plane, RgbPlanes, min_max, normalise_with as plane_normalise_with};
 

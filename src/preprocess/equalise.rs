@@ -4,23 +4,48 @@
 //! The output has 256 levels by construction, so it is an 8-bit image ([`RgbBytes`]).
 
 use super::Mask;
-use crate::image::{Plane, RgbBytes, RgbPlanes};
+use crate::image::{Plane, RgbBytes, RgbSource, RowScratch};
 
 const BINS: usize = 256;
 
 /// Equalises each channel of `src` into `dst` (resized as needed). With a mask, only pixels
 /// outside it are counted; masked pixels are mapped through the same table.
-pub fn equalise_rgb_into(src: &RgbPlanes, mask: Option<&Mask>, dst: &mut RgbBytes) {
-    dst.reshape(src.width(), src.height());
-    let mask = mask.filter(|m| !m.is_empty() && m.size() == (src.width(), src.height()));
-    for (s, d) in src.planes().into_iter().zip(dst.planes.iter_mut()) {
-        equalise_plane(s, mask, d);
+pub fn equalise_rgb_into(src: &dyn RgbSource, mask: Option<&Mask>, dst: &mut RgbBytes) {
+    let (w, h) = src.size();
+    dst.reshape(w, h);
+    let mask = mask.filter(|m| !m.is_empty() && m.size() == (w, h));
+    if let Some(bytes) = src.as_bytes() {
+        // 8-bit input is already quantised: count and map, as an 8-bit equaliser does.
+        for (s, d) in bytes.planes.iter().zip(dst.planes.iter_mut()) {
+            let lut = equalisation_lut(&histogram_u8(s, mask.map(Mask::excluded)));
+            for (o, &v) in d.iter_mut().zip(s) {
+                *o = lut[v as usize];
+            }
+        }
+    } else if let Some(planes) = src.as_planes() {
+        for (s, d) in planes.planes().into_iter().zip(dst.planes.iter_mut()) {
+            equalise_plane(s, mask, d);
+        }
+    } else {
+        let mut scratch = RowScratch::default();
+        for y in 0..h {
+            let rows = src.rows(y, &mut scratch);
+            for (row, d) in rows.iter().zip(dst.planes.iter_mut()) {
+                quantise_u8(row, &mut d[y * w..(y + 1) * w]);
+            }
+        }
+        for d in &mut dst.planes {
+            let lut = equalisation_lut(&histogram_u8(d, mask.map(Mask::excluded)));
+            for v in d.iter_mut() {
+                *v = lut[*v as usize];
+            }
+        }
     }
 }
 
 /// Convenience wrapper returning a new image.
 #[must_use]
-pub fn equalise_rgb(src: &RgbPlanes, mask: Option<&Mask>) -> RgbBytes {
+pub fn equalise_rgb(src: &dyn RgbSource, mask: Option<&Mask>) -> RgbBytes {
     let mut dst = RgbBytes::default();
     equalise_rgb_into(src, mask, &mut dst);
     dst
@@ -37,6 +62,30 @@ pub fn quantise_u8(src: &[f32], dst: &mut [u8]) {
         let f = if f < 255.0 { f } else { 255.0 };
         *d = (f + MAGIC).to_bits() as u8;
     }
+}
+
+/// [`quantise_u8`] and [`histogram_u8`] fused: each chunk is counted while it is still in L1.
+fn quantise_and_count(src: &[f32], dst: &mut [u8]) -> [u64; BINS] {
+    const CHUNK: usize = 1024;
+    let mut h = [[0u32; BINS]; 4];
+    for (s, d) in src.chunks(CHUNK).zip(dst.chunks_mut(CHUNK)) {
+        quantise_u8(s, d);
+        let mut quads = d.chunks_exact(4);
+        for c in &mut quads {
+            h[0][c[0] as usize] += 1;
+            h[1][c[1] as usize] += 1;
+            h[2][c[2] as usize] += 1;
+            h[3][c[3] as usize] += 1;
+        }
+        for &b in quads.remainder() {
+            h[0][b as usize] += 1;
+        }
+    }
+    let mut out = [0u64; BINS];
+    for (k, o) in out.iter_mut().enumerate() {
+        *o = h.iter().map(|t| u64::from(t[k])).sum();
+    }
+    out
 }
 
 /// A 256-bin histogram of bytes, counted into four interleaved tables so that runs of equal
@@ -71,8 +120,14 @@ pub fn histogram_u8(bins: &[u8], skip: Option<&[bool]>) -> [u64; BINS] {
 }
 
 fn equalise_plane(src: &Plane, mask: Option<&Mask>, dst: &mut [u8]) {
-    quantise_u8(src.data(), dst);
-    let hist = histogram_u8(dst, mask.map(Mask::excluded));
+    let hist = match mask {
+        // Quantise and count in one pass, a cache-sized chunk at a time.
+        None => quantise_and_count(src.data(), dst),
+        Some(m) => {
+            quantise_u8(src.data(), dst);
+            histogram_u8(dst, Some(m.excluded()))
+        }
+    };
     let lut = equalisation_lut(&hist);
     for d in dst.iter_mut() {
         *d = lut[*d as usize];
@@ -107,6 +162,7 @@ fn equalisation_lut(hist: &[u64; BINS]) -> [u8; BINS] {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::image::RgbPlanes;
     use crate::preprocess::Region;
 
     #[test]
@@ -153,6 +209,26 @@ mod tests {
         assert!(eq.planes[0].iter().all(|&v| v == 128));
         assert!(eq.planes[1].iter().all(|&v| v == 0));
         assert!(eq.planes[2].iter().all(|&v| v == 255));
+    }
+
+    #[test]
+    fn byte_and_float_inputs_equalise_identically() {
+        let img = RgbPlanes::from_fn(37, 23, |x, y| {
+            let v = ((x * 7 + y * 13) % 50 + 30) as f32 / 255.0;
+            [v, v * 0.5, 1.0 - v]
+        });
+        let bytes = equalise_rgb(&img, None);
+        let as_bytes = RgbBytes::from_planes(
+            37,
+            23,
+            std::array::from_fn(|k| {
+                let mut q = vec![0u8; 37 * 23];
+                quantise_u8(img.planes()[k].data(), &mut q);
+                q
+            }),
+        )
+        .unwrap();
+        assert_eq!(equalise_rgb(&as_bytes, None), bytes);
     }
 
     #[test]
