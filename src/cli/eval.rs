@@ -72,9 +72,14 @@ pub fn eval(args: &EvalArgs) -> anyhow::Result<ExitCode> {
     }
     println!();
     println!("{}", line(&format!("all {n} images"), &ev.pooled, &ev.objects, n));
+    let h = &ev.hazard_objects;
     println!(
-        "{}",
-        line("hazard-sized (>= 1 % of the image)", &ev.pooled, &ev.hazard_objects, n).replace("pixels", "      ")
+        "{:<36} objects P={:.3} R={:.3} F1={:.3} FP/img={:.2}",
+        "hazard-sized (>= 1 % of the image)",
+        h.precision(),
+        h.recall(),
+        h.f1(),
+        h.fp as f64 / n.max(1) as f64
     );
     println!("{}", line("reference: whole image marked rock", &ev.all_rock.pixels, &ev.all_rock.objects, n));
     println!("{}", line("reference: nothing marked", &ev.nothing.pixels, &ev.nothing.objects, n));

@@ -110,11 +110,12 @@ fn detect(preset: &Preset, input: &Path, out: Option<&Path>, maps: Option<&Path>
             pipeline
                 .run(&img.rgb, img.is_grey, &mut result)
                 .map_err(|message| Error::Frame { path: path.clone(), message })?;
-            if img.is_grey && !told_grey && preset.model == ModelKind::Rudinac {
+            if img.is_grey && !told_grey && preset.model != ModelKind::SpectralResidual {
                 told_grey = true;
                 report(format!(
-                    "cairn: {} has no colour: the colour channels are zero and the model falls back to intensity",
-                    path.display()
+                    "cairn: {} has no colour: the colour channels are zero and the {} model falls back to intensity",
+                    path.display(),
+                    preset.model.id()
                 ));
             }
             let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
