@@ -73,6 +73,8 @@ pub enum Overwrite {
 /// One problem with a preset's values: which field (its key in the RON text) and what is wrong.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Invalid {
+    /// The section the field sits in (`rudinac`, `itti` …), when it is not at the top level.
+    pub section: Option<&'static str>,
     /// The field's key as written in the file, used to point at its line.
     pub key: &'static str,
     /// What is wrong.
@@ -90,7 +92,10 @@ impl Preset {
         if let Err(inv) = preset.validate() {
             return Err(Error::Preset {
                 path: path.to_path_buf(),
-                location: locate_key(text, inv.key),
+                location: inv
+                    .section
+                    .and_then(|sec| locate_key_in(text, sec, inv.key))
+                    .or_else(|| locate_key(text, inv.key)),
                 message: inv.message,
             });
         }
@@ -124,7 +129,7 @@ impl Preset {
 
     /// Checks every value against its documented range.
     pub fn validate(&self) -> std::result::Result<(), Invalid> {
-        let bad = |key: &'static str, message: String| Err(Invalid { key, message });
+        let bad = |key: &'static str, message: String| Err(Invalid { section: None, key, message });
         if self.version > PRESET_VERSION {
             return bad(
                 "version",
@@ -151,23 +156,9 @@ impl Preset {
             }
         }
         let r = &self.rudinac;
-        for (key, w) in [("w_i", r.w_i), ("w_rg", r.w_rg), ("w_by", r.w_by)] {
-            if !w.is_finite() || w < 0.0 {
-                return bad(key, format!("weight {key} must be a finite number >= 0, got {w}"));
-            }
-        }
-        if r.w_i + r.w_rg + r.w_by <= 0.0 {
-            return bad("w_i", "the Rudinac weights w_i, w_rg, w_by are all zero: nothing would be salient".into());
-        }
+        check_weights("rudinac", [("w_i", r.w_i), ("w_rg", r.w_rg), ("w_by", r.w_by)])?;
         let it = &self.itti;
-        for (key, w) in [("w_i", it.w_i), ("w_c", it.w_c), ("w_o", it.w_o)] {
-            if !w.is_finite() || w < 0.0 {
-                return bad(key, format!("Itti weight {key} must be a finite number >= 0, got {w}"));
-            }
-        }
-        if it.w_i + it.w_c + it.w_o <= 0.0 {
-            return bad("w_c", "the Itti weights w_i, w_c, w_o are all zero: nothing would be salient".into());
-        }
+        check_weights("itti", [("w_i", it.w_i), ("w_c", it.w_c), ("w_o", it.w_o)])?;
         if !(r.chroma_floor.is_finite() && (0.0..1.0).contains(&r.chroma_floor)) {
             return bad("chroma_floor", format!("chroma_floor must be in [0, 1), got {}", r.chroma_floor));
         }
@@ -195,6 +186,37 @@ impl Preset {
         }
         Ok(())
     }
+}
+
+/// Each weight of a model's section finite and non-negative, and not all zero.
+fn check_weights(section: &'static str, weights: [(&'static str, f32); 3]) -> std::result::Result<(), Invalid> {
+    for (key, w) in weights {
+        if !w.is_finite() || w < 0.0 {
+            return Err(Invalid {
+                section: Some(section),
+                key,
+                message: format!("{section} weight {key} must be a finite number >= 0, got {w}"),
+            });
+        }
+    }
+    if weights.iter().all(|(_, w)| *w == 0.0) {
+        let names: Vec<&str> = weights.iter().map(|(k, _)| *k).collect();
+        return Err(Invalid {
+            section: Some(section),
+            key: weights[0].0,
+            message: format!("the {section} weights {} are all zero: nothing would be salient", names.join(", ")),
+        });
+    }
+    Ok(())
+}
+
+/// Line and column of the first `key:` after the first `section:` in RON text.
+fn locate_key_in(text: &str, section: &str, key: &str) -> Option<(usize, usize)> {
+    let (sl, _) = locate_key(text, section)?;
+    let rest: String = text.lines().skip(sl - 1).collect::<Vec<_>>().join("\n");
+    // The section's own line may hold the key too: `rudinac: (w_rg: -1.0)`.
+    let (l, c) = locate_key(&rest, key)?;
+    Some((l + sl - 1, c))
 }
 
 /// Line and column (1-based) of the first `key:` in RON text.
@@ -296,7 +318,10 @@ mod tests {
     #[test]
     fn bad_values_point_at_their_line() {
         let e = err_of("(\n rudinac: (\n  w_i: 1.0,\n  w_rg: -0.5,\n ),\n)");
-        assert!(e.starts_with("p.ron:4:3: weight w_rg must be"), "{e}");
+        assert!(e.starts_with("p.ron:4:3: rudinac weight w_rg must be"), "{e}");
+        // The same key in another section is found in that section.
+        let e = err_of("(\n rudinac: (w_i: 0.5),\n itti: (\n  w_i: -1.0,\n ),\n)");
+        assert!(e.starts_with("p.ron:4:3: itti weight w_i must be"), "{e}");
         let e = err_of("(rudinac: (w_i: 0.0, w_rg: 0.0, w_by: 0.0))");
         assert!(e.contains("all zero"), "{e}");
         let e = err_of("(rudinac: (w_i: NaN))");

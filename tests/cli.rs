@@ -98,7 +98,7 @@ fn a_bad_preset_is_one_line_naming_file_line_and_column() {
     assert!(!st.status.success());
     let stderr = String::from_utf8_lossy(&st.stderr);
     assert_eq!(stderr.lines().count(), 1, "{stderr}");
-    assert!(stderr.contains("bad.ron:2:13: weight w_rg must be a finite number >= 0"), "{stderr}");
+    assert!(stderr.contains("bad.ron:2:13: rudinac weight w_rg must be a finite number >= 0"), "{stderr}");
 }
 
 #[test]

@@ -64,30 +64,6 @@ pub fn quantise_u8(src: &[f32], dst: &mut [u8]) {
     }
 }
 
-/// [`quantise_u8`] and [`histogram_u8`] fused: each chunk is counted while it is still in L1.
-fn quantise_and_count(src: &[f32], dst: &mut [u8]) -> [u64; BINS] {
-    const CHUNK: usize = 1024;
-    let mut h = [[0u32; BINS]; 4];
-    for (s, d) in src.chunks(CHUNK).zip(dst.chunks_mut(CHUNK)) {
-        quantise_u8(s, d);
-        let mut quads = d.chunks_exact(4);
-        for c in &mut quads {
-            h[0][c[0] as usize] += 1;
-            h[1][c[1] as usize] += 1;
-            h[2][c[2] as usize] += 1;
-            h[3][c[3] as usize] += 1;
-        }
-        for &b in quads.remainder() {
-            h[0][b as usize] += 1;
-        }
-    }
-    let mut out = [0u64; BINS];
-    for (k, o) in out.iter_mut().enumerate() {
-        *o = h.iter().map(|t| u64::from(t[k])).sum();
-    }
-    out
-}
-
 /// A 256-bin histogram of bytes, counted into four interleaved tables so that runs of equal
 /// values do not stall on one counter; `skip` marks pixels to leave out.
 #[must_use]
@@ -120,14 +96,8 @@ pub fn histogram_u8(bins: &[u8], skip: Option<&[bool]>) -> [u64; BINS] {
 }
 
 fn equalise_plane(src: &Plane, mask: Option<&Mask>, dst: &mut [u8]) {
-    let hist = match mask {
-        // Quantise and count in one pass, a cache-sized chunk at a time.
-        None => quantise_and_count(src.data(), dst),
-        Some(m) => {
-            quantise_u8(src.data(), dst);
-            histogram_u8(dst, Some(m.excluded()))
-        }
-    };
+    quantise_u8(src.data(), dst);
+    let hist = histogram_u8(dst, mask.map(Mask::excluded));
     let lut = equalisation_lut(&hist);
     for d in dst.iter_mut() {
         *d = lut[*d as usize];
