@@ -7,14 +7,15 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
     /// The file could not be read or written at the OS level.
-    #[error("{}: {action}: {source}", path.display())]
+    #[error("{}: {action}: {cause}", path.display())]
     Io {
         /// The file or folder.
         path: PathBuf,
         /// What was being done ("cannot read", "cannot write" …).
         action: &'static str,
-        /// The OS error.
-        source: std::io::Error,
+        /// The OS error. Not marked as the error's source: the message already says it, and a
+        /// chained report would say it twice.
+        cause: std::io::Error,
     },
     /// The bytes are not an image cairn can decode.
     #[error("{}: not a readable image: {reason}", path.display())]
@@ -73,7 +74,7 @@ pub enum Error {
 impl Error {
     /// An I/O error on `path`.
     pub fn io(path: impl AsRef<Path>, action: &'static str, source: std::io::Error) -> Self {
-        Self::Io { path: path.as_ref().to_path_buf(), action, source }
+        Self::Io { path: path.as_ref().to_path_buf(), action, cause: source }
     }
 
     /// A content error on `path`.
