@@ -153,3 +153,43 @@ fn eval_scores_saved_maps_and_ends_with_the_summary_line() {
         assert!(*v > 0.0 && *v <= 1.0, "{k}={v}");
     }
 }
+
+#[test]
+fn tune_refuses_to_overwrite_an_existing_preset() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("mine.ron");
+    std::fs::write(&out, "(model: Itti)\n").unwrap();
+    let st = cairn()
+        .args(["tune", "--images"])
+        .arg(assets().join("images"))
+        .arg("--truth")
+        .arg(assets().join("masks"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(!st.status.success());
+    let stderr = String::from_utf8_lossy(&st.stderr);
+    assert!(stderr.contains("mine.ron: exists"), "{stderr}");
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), "(model: Itti)\n");
+}
+
+#[test]
+fn study_scores_every_model_on_the_bundled_images() {
+    let st = cairn()
+        .args(["study", "--images"])
+        .arg(assets().join("images"))
+        .arg("--truth")
+        .arg(assets().join("masks"))
+        .output()
+        .unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let stdout = String::from_utf8_lossy(&st.stdout);
+    let rows: Vec<&str> = stdout.lines().filter(|l| l.starts_with("| ") && !l.starts_with("| configuration")).collect();
+    // 6 variants with and without equalisation, and the whole-image reference.
+    assert_eq!(rows.len(), 13, "{stdout}");
+    for r in &rows[..12] {
+        let f1: f64 = r.split('|').nth(2).unwrap().trim().parse().unwrap();
+        assert!((0.0..=1.0).contains(&f1), "{r}");
+    }
+}
