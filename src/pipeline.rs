@@ -4,6 +4,7 @@
 //! The stages can also be re-entered part way: `recombine` after a weight change reuses the
 //! feature maps, `rethreshold` after a threshold or blob-limit change reuses the final map.
 
+use std::sync::Arc;
 use std::time::Instant;
 
 use crate::image::resize::BilinearResizer;
@@ -93,7 +94,8 @@ pub struct Pipeline {
     spectral: SpectralModel,
     rudinac: RudinacModel,
     itti: IttiModel,
-    mask: Mask,
+    /// The rasterised masks for the current frame size, shared so stages can hold it cheaply.
+    mask: Arc<Mask>,
     upsample: BilinearResizer,
     blob_finder: BlobFinder,
     /// The saliency input with masked pixels filled, when masks are set.
@@ -109,7 +111,7 @@ impl Pipeline {
             spectral: SpectralModel::default(),
             rudinac: RudinacModel::default(),
             itti: IttiModel::default(),
-            mask: Mask::default(),
+            mask: Arc::default(),
             upsample: BilinearResizer::default(),
             blob_finder: BlobFinder::default(),
             filled: RgbPlanes::default(),
@@ -127,7 +129,7 @@ impl Pipeline {
     /// Switches to another preset, keeping buffers and plans.
     pub fn set_preset(&mut self, preset: Preset) {
         if preset.masks != self.preset.masks {
-            self.mask = Mask::default();
+            self.mask = Arc::default();
         }
         self.spectral.params = preset.spectral.clone();
         self.rudinac.params = preset.rudinac.clone();
@@ -135,14 +137,14 @@ impl Pipeline {
         self.preset = preset;
     }
 
-    fn mask_for(&mut self, w: usize, h: usize) -> Option<&Mask> {
+    fn mask_for(&mut self, w: usize, h: usize) -> Option<Arc<Mask>> {
         if self.preset.masks.is_empty() {
             return None;
         }
         if self.mask.size() != (w, h) {
-            self.mask = Mask::rasterise(&self.preset.masks, w, h);
+            self.mask = Arc::new(Mask::rasterise(&self.preset.masks, w, h));
         }
-        Some(&self.mask)
+        Some(Arc::clone(&self.mask))
     }
 
     /// Runs every stage on `img`; the error says what in the preset does not fit the frame.
@@ -157,9 +159,9 @@ impl Pipeline {
         out.timings.0.clear();
 
         let t = Instant::now();
-        let mask = self.mask_for(w, h).cloned();
+        let mask = self.mask_for(w, h);
         if self.preset.equalise {
-            equalise_rgb_into(img, mask.as_ref(), &mut out.equalised);
+            equalise_rgb_into(img, mask.as_deref(), &mut out.equalised);
             out.timings.set(stage::EQUALISE, t);
         } else {
             out.equalised.reshape(0, 0);
@@ -203,7 +205,7 @@ impl Pipeline {
         }
         self.upsample.resize(&out.working_map, &mut out.saliency);
         if let Some(mask) = self.mask_for(w, h) {
-            normalise_outside_mask(&mut out.saliency, mask);
+            normalise_outside_mask(&mut out.saliency, &mask);
         }
         out.timings.set(stage::UPSAMPLE, t);
         self.rethreshold(out);
@@ -214,8 +216,8 @@ impl Pipeline {
         let t = Instant::now();
         let (w, h) = (out.width, out.height);
         let mode = self.preset.threshold;
-        let mask = self.mask_for(w, h).cloned();
-        out.threshold = threshold_into(&out.saliency, mode, mask.as_ref(), &mut out.binary);
+        let mask = self.mask_for(w, h);
+        out.threshold = threshold_into(&out.saliency, mode, mask.as_deref(), &mut out.binary);
         out.timings.set(stage::THRESHOLD, t);
 
         let t = Instant::now();
