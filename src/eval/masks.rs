@@ -355,17 +355,25 @@ fn mean(it: impl Iterator<Item = f64>) -> f64 {
     if n == 0 { 0.0 } else { s / n as f64 }
 }
 
-/// Reads a mask or map image as grey 0..255 (the maximum over channels, so a yellow mask reads
-/// as white).
-fn read_grey(path: &Path) -> Result<(usize, usize, Vec<u8>)> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, "cannot read", e))?;
-    let img = ::image::load_from_memory(&bytes)
-        .map_err(|e| Error::Decode { path: path.to_path_buf(), reason: e.to_string() })?;
-    let rgb = img.to_rgb8();
-    let (w, h) = (rgb.width() as usize, rgb.height() as usize);
-    let px = rgb.pixels().map(|p| p.0[0].max(p.0[1]).max(p.0[2])).collect();
+/// Reads a mask or map image as grey in [0, 1], the maximum over channels (so a yellow mask
+/// reads as white), through the engine's loader and its decoding limits.
+pub fn read_grey(path: &Path) -> Result<(usize, usize, Vec<f32>)> {
+    let img = crate::image::load_rgb(path, crate::image::LoadLimits::default())?;
+    let (w, h) = (img.rgb.width(), img.rgb.height());
+    let planes = img.rgb.to_planes();
+    let [r, g, b] = planes.planes();
+    let px = r.data().iter().zip(g.data()).zip(b.data()).map(|((&r, &g), &b)| r.max(g).max(b)).collect();
     Ok((w, h, px))
 }
+
+/// A mask or binary map as per-pixel flags: any channel at or above 127 / 255 is set.
+pub fn read_flags(path: &Path) -> Result<(usize, usize, Vec<bool>)> {
+    let (w, h, v) = read_grey(path)?;
+    Ok((w, h, v.into_iter().map(|v| v >= MASK_LEVEL).collect()))
+}
+
+/// The level at or above which a mask pixel is rock.
+const MASK_LEVEL: f32 = 127.0 / 255.0;
 
 fn image_stems(dir: &Path) -> Result<Vec<(String, PathBuf)>> {
     let rd = std::fs::read_dir(dir).map_err(|e| Error::io(dir, "cannot read folder", e))?;
@@ -393,20 +401,18 @@ pub fn evaluate_dirs(truth_dir: &Path, pred_dir: &Path) -> Result<MaskEval> {
             continue;
         }
         let scored = (|| -> Result<(ImageScore, usize, usize, Vec<bool>)> {
-            let (tw, th, t) = read_grey(&tpath)?;
-            let truth: Vec<bool> = t.iter().map(|&v| v >= 127).collect();
-            let (bw, bh, b) = read_grey(&bpath)?;
+            let (tw, th, truth) = read_flags(&tpath)?;
+            let (bw, bh, pred) = read_flags(&bpath)?;
             if (bw, bh) != (tw, th) {
                 return Err(Error::bad_input(&bpath, format!("is {bw}x{bh} but its mask is {tw}x{th}")));
             }
-            let pred: Vec<bool> = b.iter().map(|&v| v >= 127).collect();
             let spath = pred_dir.join(format!("{stem}_saliency.png"));
             let saliency = if spath.exists() {
                 let (sw, sh, s) = read_grey(&spath)?;
                 if (sw, sh) != (tw, th) {
                     return Err(Error::bad_input(&spath, format!("is {sw}x{sh} but its mask is {tw}x{th}")));
                 }
-                Some(s.iter().map(|&v| f32::from(v) / 255.0).collect::<Vec<f32>>())
+                Some(s)
             } else {
                 None
             };

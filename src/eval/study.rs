@@ -6,9 +6,9 @@ use std::path::Path;
 
 use rayon::prelude::*;
 
-use super::masks::{MaskEval, score_image};
+use super::masks::{MaskEval, read_flags, score_image};
 use crate::error::{Error, Result};
-use crate::image::{LoadLimits, LoadedImage, RgbSource, load_rgb};
+use crate::image::{LoadLimits, LoadedImage, load_rgb};
 use crate::pipeline::{FrameResult, Pipeline};
 use crate::preset::Preset;
 
@@ -36,24 +36,11 @@ pub fn load_labelled(images: &Path, masks: &Path) -> Result<Vec<Labelled>> {
             continue;
         };
         let image = load_rgb(&path, LoadLimits::default())?;
-        let mask = load_rgb(&mask_path, LoadLimits::default())?;
+        let (mw, mh, truth) = read_flags(&mask_path)?;
         let (w, h) = (image.rgb.width(), image.rgb.height());
-        if mask.rgb.size() != (w, h) {
-            return Err(Error::bad_input(
-                &mask_path,
-                format!("mask is {}x{} but its image is {w}x{h}", mask.rgb.width(), mask.rgb.height()),
-            ));
+        if (mw, mh) != (w, h) {
+            return Err(Error::bad_input(&mask_path, format!("mask is {mw}x{mh} but its image is {w}x{h}")));
         }
-        // Any channel at or above 127 / 255 is rock.
-        let planes = mask.rgb.to_planes();
-        let [r, g, b] = planes.planes();
-        let truth = r
-            .data()
-            .iter()
-            .zip(g.data())
-            .zip(b.data())
-            .map(|((&r, &g), &b)| r.max(g).max(b) >= 127.0 / 255.0)
-            .collect();
         out.push(Labelled { stem, image, truth });
     }
     if out.is_empty() {
