@@ -147,18 +147,12 @@ fn recursive_columns(img: &mut Plane, c: &YvvCoefficients, edge: &mut Vec<f32>) 
 /// dependency chains keep the floating-point units busy (a single row's recursion waits on its
 /// own previous output at every step).
 fn recursive_rows(img: &mut Plane, c: &YvvCoefficients) {
-    let (w, h) = (img.width(), img.height());
+    let w = img.width();
     let YvvCoefficients { gain, a1, a2, a3 } = *c;
-    let data = img.data_mut();
-    let mut rows = data.chunks_exact_mut(w);
-    loop {
-        let block: Vec<&mut [f32]> = rows.by_ref().take(4).collect();
-        if block.is_empty() {
-            break;
-        }
-        let n = block.len();
+    for block in img.data_mut().chunks_mut(4 * w) {
+        let n = block.len() / w;
         let mut r: [&mut [f32]; 4] = [&mut [], &mut [], &mut [], &mut []];
-        for (slot, row) in r.iter_mut().zip(block) {
+        for (slot, row) in r.iter_mut().zip(block.chunks_exact_mut(w)) {
             *slot = row;
         }
         // Causal pass, started from the steady state of each row's first value.
@@ -191,7 +185,6 @@ fn recursive_rows(img: &mut Plane, c: &YvvCoefficients) {
             }
         }
     }
-    let _ = h;
 }
 
 #[cfg(test)]
