@@ -22,3 +22,19 @@ pub fn is_image_path(path: &std::path::Path) -> bool {
         .and_then(|e| e.to_str())
         .is_some_and(|e| IMAGE_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()))
 }
+
+/// Reflect-101 index into 0..n (…, 2, 1, 0, 1, 2, …, n-2, n-1, n-2, …).
+#[inline]
+#[must_use]
+pub fn reflect101(i: isize, n: usize) -> usize {
+    if n <= 1 {
+        return 0;
+    }
+    let n = n as isize;
+    let period = 2 * (n - 1);
+    let mut i = i.rem_euclid(period);
+    if i >= n {
+        i = period - i;
+    }
+    i as usize
+}

@@ -3,7 +3,7 @@
 //! decimated by two, `((w + 1) / 2) x ((h + 1) / 2)` as OpenCV's `pyrDown`, borders reflected
 //! (reflect-101).
 
-use crate::image::Plane;
+use crate::image::{Plane, reflect101};
 
 /// Levels in an Itti pyramid: 0 is the input, 8 is 1/256 of it.
 pub const LEVELS: usize = 9;
@@ -14,21 +14,6 @@ const K: [f32; 5] = [1.0 / 16.0, 4.0 / 16.0, 6.0 / 16.0, 4.0 / 16.0, 1.0 / 16.0]
 #[must_use]
 pub fn down_size(w: usize, h: usize) -> (usize, usize) {
     (w.div_ceil(2).max(1), h.div_ceil(2).max(1))
-}
-
-/// Reflect-101 index into 0..n (…, 2, 1, 0, 1, 2, …, n-2, n-1, n-2, …).
-#[inline]
-fn reflect101(i: isize, n: usize) -> usize {
-    if n == 1 {
-        return 0;
-    }
-    let n = n as isize;
-    let period = 2 * (n - 1);
-    let mut i = i.rem_euclid(period);
-    if i >= n {
-        i = period - i;
-    }
-    i as usize
 }
 
 /// Row-by-row builder of one pyramid step: rows of the source are fed in order, filtered and

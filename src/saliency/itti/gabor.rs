@@ -2,7 +2,7 @@
 //! (period 7 px, sigma 7/3, aspect 1; the parameters of Walther & Koch's SaliencyToolbox), the
 //! even kernel made zero-mean so flat regions give no response.
 
-use crate::image::Plane;
+use crate::image::{Plane, reflect101};
 
 /// Kernel side in pixels.
 const SIDE: usize = 9;
@@ -196,23 +196,12 @@ fn pad_reflect(src: &Plane, dst: &mut Plane) {
     let (w, h) = (src.width(), src.height());
     let (pw, ph) = (w + 2 * HALF, h + 2 * HALF);
     dst.reshape(pw, ph);
-    let refl = |i: isize, n: usize| -> usize {
-        if n == 1 {
-            return 0;
-        }
-        let period = 2 * (n as isize - 1);
-        let mut i = i.rem_euclid(period);
-        if i >= n as isize {
-            i = period - i;
-        }
-        i as usize
-    };
     for py in 0..ph {
-        let sy = refl(py as isize - HALF as isize, h);
+        let sy = reflect101(py as isize - HALF as isize, h);
         let srow = src.row(sy);
         let drow = dst.row_mut(py);
         for px in 0..pw {
-            drow[px] = srow[refl(px as isize - HALF as isize, w)];
+            drow[px] = srow[reflect101(px as isize - HALF as isize, w)];
         }
     }
 }
