@@ -51,24 +51,11 @@ pub fn weight(map: &Plane) -> f32 {
         let (vr, mr) = (vc.remainder(), mc.remainder());
         for (vs, ms) in vc.zip(mc) {
             for k in 0..LANES {
-                let (v, m) = (vs[k], ms[k]);
-                // `&` rather than `&&` and selects rather than branches, so this vectorises.
-                #[allow(clippy::needless_bitwise_bool)]
-                #[allow(clippy::needless_bitwise_bool)]
-                let hit = (v >= LOCAL_MAX_FLOOR) & (v >= m);
-                let kept = if hit { v } else { 0.0 };
-                sums[k] += kept;
-                counts[k] += u32::from(hit);
-                tops[k] = if kept > tops[k] { kept } else { tops[k] };
+                count_max(vs[k], ms[k], &mut sums[k], &mut counts[k], &mut tops[k]);
             }
         }
         for (k, (&v, &m)) in vr.iter().zip(mr).enumerate() {
-            #[allow(clippy::needless_bitwise_bool)]
-            let hit = (v >= LOCAL_MAX_FLOOR) & (v >= m);
-            let kept = if hit { v } else { 0.0 };
-            sums[k] += kept;
-            counts[k] += u32::from(hit);
-            tops[k] = if kept > tops[k] { kept } else { tops[k] };
+            count_max(v, m, &mut sums[k], &mut counts[k], &mut tops[k]);
         }
     }
     let sum: f64 = sums.iter().map(|&v| f64::from(v)).sum();
@@ -77,6 +64,19 @@ pub fn weight(map: &Plane) -> f32 {
     // Leave one instance of the global maximum out.
     let m = if n > 1 { ((sum - f64::from(global)) / (n - 1) as f64) as f32 } else { 0.0 };
     (1.0 - m) * (1.0 - m)
+}
+
+/// Adds `v` to one lane's sum, count and maximum when it is a local maximum: at least `m`, the
+/// 3x3 dilation at its place, and at least the floor. `&` and selects rather than `&&` and
+/// branches, so the lane loop vectorises.
+#[inline(always)]
+#[allow(clippy::needless_bitwise_bool, clippy::inline_always)]
+fn count_max(v: f32, m: f32, sum: &mut f32, count: &mut u32, top: &mut f32) {
+    let hit = (v >= LOCAL_MAX_FLOOR) & (v >= m);
+    let kept = if hit { v } else { 0.0 };
+    *sum += kept;
+    *count += u32::from(hit);
+    *top = if kept > *top { kept } else { *top };
 }
 
 /// N(map): scales `map` to [0, 1] in place, then multiplies it by its weight.
