@@ -122,6 +122,29 @@ impl IttiModel {
         }
     }
 
+    /// Adds N(kind(c, s)) of every centre and surround of each of `kinds`, reduced to the
+    /// conspicuity scale, into `acc`: the across-scale sum of Itti et al.
+    fn add_across_scales(
+        maps: &FeatureMaps,
+        kinds: &[&str],
+        step: &mut PyrDown,
+        tmp: &mut [Plane; 2],
+        acc: &mut Plane,
+    ) {
+        let mut weighted = Plane::default();
+        for kind in kinds {
+            for c in CENTRES {
+                for d in DELTAS {
+                    if let Some(m) = maps.get(&feature_name(kind, c, c + d)) {
+                        weighted.clone_from(m);
+                        normalise::apply(&mut weighted);
+                        Self::add_reduced(&weighted, c, step, tmp, acc);
+                    }
+                }
+            }
+        }
+    }
+
     /// Adds `map` (at pyramid level `level`), reduced to the conspicuity scale by further
     /// pyramid steps, into `acc`: the across-scale addition of Itti et al.
     fn add_reduced(map: &Plane, level: usize, step: &mut PyrDown, tmp: &mut [Plane; 2], acc: &mut Plane) {
@@ -205,35 +228,17 @@ impl SaliencyModel for IttiModel {
 
         // Conspicuity maps at scale 4: across-scale sums of N(feature).
         let size = (self.pyr[0][CONSPICUITY_SCALE].width(), self.pyr[0][CONSPICUITY_SCALE].height());
-        let mut weighted = Plane::default();
         let mut conspicuity: Vec<Plane> = Vec::with_capacity(3);
         for group in [&["I"][..], &["RG", "BY"][..]] {
             self.sum = Plane::new(size.0, size.1);
-            for kind in group {
-                for c in CENTRES {
-                    for d in DELTAS {
-                        if let Some(m) = maps.get(&feature_name(kind, c, c + d)) {
-                            weighted.clone_from(m);
-                            normalise::apply(&mut weighted);
-                            Self::add_reduced(&weighted, c, &mut self.step, &mut self.tmp, &mut self.sum);
-                        }
-                    }
-                }
-            }
+            Self::add_across_scales(maps, group, &mut self.step, &mut self.tmp, &mut self.sum);
             conspicuity.push(self.sum.clone());
         }
         self.sum = Plane::new(size.0, size.1);
         for deg in THETAS_DEG {
             self.sum_theta = Plane::new(size.0, size.1);
-            for c in CENTRES {
-                for d in DELTAS {
-                    if let Some(m) = maps.get(&feature_name(&format!("O{deg}"), c, c + d)) {
-                        weighted.clone_from(m);
-                        normalise::apply(&mut weighted);
-                        Self::add_reduced(&weighted, c, &mut self.step, &mut self.tmp, &mut self.sum_theta);
-                    }
-                }
-            }
+            let kind = format!("O{deg}");
+            Self::add_across_scales(maps, &[kind.as_str()], &mut self.step, &mut self.tmp, &mut self.sum_theta);
             normalise::apply(&mut self.sum_theta);
             for (a, &v) in self.sum.data_mut().iter_mut().zip(self.sum_theta.data()) {
                 *a += v;
