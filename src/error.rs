@@ -61,6 +61,16 @@ pub enum Error {
         /// What is wrong.
         message: String,
     },
+    /// A structured file (rig, poses, disparity) is malformed or holds a value out of range.
+    #[error("{}{}: {message}", path.display(), location.map(|(l, c)| format!(":{l}:{c}")).unwrap_or_default())]
+    Content {
+        /// The file.
+        path: PathBuf,
+        /// Line and column (1-based) where the problem is, when known.
+        location: Option<(usize, usize)>,
+        /// What is wrong.
+        message: String,
+    },
     /// A file that cairn reads (ground truth, predictions) has the wrong content.
     #[error("{}: {message}", path.display())]
     BadInput {
@@ -80,6 +90,13 @@ impl Error {
     /// A content error on `path`.
     pub fn bad_input(path: impl AsRef<Path>, message: impl Into<String>) -> Self {
         Self::BadInput { path: path.as_ref().to_path_buf(), message: message.into() }
+    }
+}
+
+impl Error {
+    /// A content error at a place in a text file.
+    pub fn content(path: impl AsRef<Path>, location: Option<(usize, usize)>, message: impl Into<String>) -> Self {
+        Self::Content { path: path.as_ref().to_path_buf(), location, message: message.into() }
     }
 }
 

@@ -8,6 +8,7 @@
 
 pub mod error;
 pub mod eval;
+pub mod hazard;
 pub mod image;
 pub mod input;
 pub mod output;
@@ -16,6 +17,7 @@ pub mod preprocess;
 pub mod preset;
 pub mod saliency;
 pub mod segment;
+pub mod stereo;
 
 pub use error::{Error, Result};
 pub use pipeline::{FrameResult, Pipeline, Timings};

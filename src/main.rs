@@ -21,6 +21,8 @@ enum Command {
     Run(cli::run::RunArgs),
     /// Time each stage and print JSON lines comparable with the OpenCV peer.
     Bench(cli::bench::BenchArgs),
+    /// Full-frame left disparity of a rectified pair (PFM), optionally scored against truth.
+    Disparity(cli::disparity::DisparityArgs),
     /// Score binary and saliency maps against ground-truth masks.
     Eval(cli::eval::EvalArgs),
     /// Score each saliency model, with and without equalisation, on a labelled image set.
@@ -40,6 +42,7 @@ fn main() -> ExitCode {
         Some(Command::Run(args)) => cli::run::run(&args),
         Some(Command::Bench(args)) => cli::bench::bench(&args),
         Some(Command::Eval(args)) => cli::eval::eval(&args),
+        Some(Command::Disparity(args)) => cli::disparity::disparity(&args),
         Some(Command::Study(args)) => cli::study::study(&args),
         Some(Command::Tune(args)) => cli::study::tune(&args),
         Some(Command::Preset { file }) => cli::check_preset(&file),

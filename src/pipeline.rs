@@ -7,6 +7,9 @@
 use std::sync::Arc;
 use std::time::Instant;
 
+use nalgebra::Isometry3;
+
+use crate::hazard::{Hazard, localise};
 use crate::image::resize::BilinearResizer;
 use crate::image::{Plane, RgbBytes, RgbPlanes, RgbSource};
 use crate::preprocess::mask::fill_masked;
@@ -14,6 +17,8 @@ use crate::preprocess::{Mask, equalise_rgb_into};
 use crate::preset::Preset;
 use crate::saliency::{FeatureMaps, IttiModel, ModelKind, RudinacModel, SaliencyModel, SpectralModel};
 use crate::segment::{BinaryMap, Blob, BlobFinder, threshold_into};
+use crate::stereo::roi::windows_for_boxes;
+use crate::stereo::{DisparityMap, DisparityMode, Grey8, Rig, Sgm};
 
 /// Stage ids, as they appear in `timings_ms`.
 pub mod stage {
@@ -31,6 +36,46 @@ pub mod stage {
     pub const THRESHOLD: &str = "threshold";
     /// Connected components and blob statistics.
     pub const BLOBS: &str = "blobs";
+    /// Both images to 8-bit grey for matching.
+    pub const GREY_PAIR: &str = "grey_pair";
+    /// Semi-global matching (regions of interest or the full frame), or reading a given map.
+    pub const DISPARITY: &str = "disparity";
+    /// Disparity at each blob, 3D position, size, filters.
+    pub const LOCALISE: &str = "localise";
+}
+
+/// Where a frame's disparity came from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DisparitySource {
+    /// Matched around the kept blobs only.
+    SgmRoi,
+    /// Matched over the whole frame.
+    SgmFull,
+    /// Read from the sequence's `disparity/` folder.
+    Precomputed,
+}
+
+/// The right image and geometry that make a frame stereo.
+pub struct StereoInput<'a> {
+    /// The rectified right image, the size of the left.
+    pub right: &'a dyn RgbSource,
+    /// The rig the pair was taken with.
+    pub rig: &'a Rig,
+    /// The rover's pose for this frame, when known.
+    pub world_from_rover: Option<Isometry3<f64>>,
+    /// A disparity map to use instead of matching.
+    pub precomputed: Option<&'a DisparityMap>,
+}
+
+/// What the depth stages need between a run and a later re-threshold.
+#[derive(Debug)]
+struct StereoState {
+    rig: Rig,
+    world_from_camera: Option<Isometry3<f64>>,
+    precomputed: bool,
+    /// The full-frame map is made once per frame; blobs do not change it.
+    full_done: bool,
 }
 
 /// How long each stage took on one frame, in milliseconds, in pipeline order.
@@ -76,6 +121,17 @@ pub struct FrameResult {
     pub binary: BinaryMap,
     /// Every blob, kept or filtered, with its status.
     pub blobs: Vec<Blob>,
+    /// The left disparity (empty without stereo; outside the regions of interest invalid in
+    /// ROI mode).
+    pub disparity: DisparityMap,
+    /// Where `disparity` came from (`None` without stereo).
+    pub disparity_source: Option<DisparitySource>,
+    /// Pixels matched, margins included (0 for a given map).
+    pub matched_px: usize,
+    /// The left camera's pose in the world, when the rig and the frame's pose give it.
+    pub world_from_camera: Option<Isometry3<f64>>,
+    /// One hazard per kept blob, placed in metres when the frame is stereo, with its verdict.
+    pub hazards: Vec<Hazard>,
     /// Per-stage timings of the last (re)computation.
     pub timings: Timings,
 }
@@ -100,6 +156,10 @@ pub struct Pipeline {
     blob_finder: BlobFinder,
     /// The saliency input with masked pixels filled, when masks are set.
     filled: RgbPlanes,
+    sgm: Sgm,
+    grey_left: Grey8,
+    grey_right: Grey8,
+    stereo: Option<StereoState>,
 }
 
 impl Pipeline {
@@ -115,6 +175,10 @@ impl Pipeline {
             upsample: BilinearResizer::default(),
             blob_finder: BlobFinder::default(),
             filled: RgbPlanes::default(),
+            sgm: Sgm::default(),
+            grey_left: Grey8::default(),
+            grey_right: Grey8::default(),
+            stereo: None,
         };
         p.set_preset(preset);
         p
@@ -147,8 +211,61 @@ impl Pipeline {
         Some(Arc::clone(&self.mask))
     }
 
-    /// Runs every stage on `img`; the error says what in the preset does not fit the frame.
+    /// Runs every stage on a single image (no depth); the error says what in the preset does
+    /// not fit the frame.
     pub fn run(&mut self, img: &dyn RgbSource, is_grey: bool, out: &mut FrameResult) -> Result<(), String> {
+        self.stereo = None;
+        out.timings.0.clear();
+        out.disparity.reset(0, 0);
+        out.disparity_source = None;
+        out.matched_px = 0;
+        out.world_from_camera = None;
+        self.detect(img, is_grey, out)
+    }
+
+    /// Runs every stage on a stereo frame: detection on the left image, then disparity where
+    /// the blobs need it (or everywhere, or from the given map) and their positions in metres.
+    pub fn run_stereo(
+        &mut self,
+        left: &dyn RgbSource,
+        is_grey: bool,
+        stereo: &StereoInput<'_>,
+        out: &mut FrameResult,
+    ) -> Result<(), String> {
+        let (w, h) = left.size();
+        let (rw, rh) = stereo.right.size();
+        if (rw, rh) != (w, h) {
+            return Err(format!("the right image is {rw}x{rh} but the left is {w}x{h}"));
+        }
+        stereo.rig.check_size(w, h)?;
+        out.timings.0.clear();
+        out.matched_px = 0;
+        let precomputed = if let Some(d) = stereo.precomputed {
+            if (d.width(), d.height()) != (w, h) {
+                return Err(format!("the disparity map is {}x{} but the images are {w}x{h}", d.width(), d.height()));
+            }
+            out.disparity.clone_from(d);
+            out.disparity_source = Some(DisparitySource::Precomputed);
+            true
+        } else {
+            let t = Instant::now();
+            self.grey_left.set_from(left);
+            self.grey_right.set_from(stereo.right);
+            out.timings.set(stage::GREY_PAIR, t);
+            out.disparity.reset(w, h);
+            false
+        };
+        out.world_from_camera = stereo.world_from_rover.zip(stereo.rig.rover_from_camera).map(|(wr, rc)| wr * rc);
+        self.stereo = Some(StereoState {
+            rig: stereo.rig.clone(),
+            world_from_camera: out.world_from_camera,
+            precomputed,
+            full_done: false,
+        });
+        self.detect(left, is_grey, out)
+    }
+
+    fn detect(&mut self, img: &dyn RgbSource, is_grey: bool, out: &mut FrameResult) -> Result<(), String> {
         let (w, h) = img.size();
         if w == 0 || h == 0 {
             return Err("image has no pixels".into());
@@ -156,7 +273,6 @@ impl Pipeline {
         out.width = w;
         out.height = h;
         out.is_grey = is_grey;
-        out.timings.0.clear();
 
         let t = Instant::now();
         let mask = self.mask_for(w, h);
@@ -223,6 +339,54 @@ impl Pipeline {
         let t = Instant::now();
         self.blob_finder.find(&out.binary, &out.saliency, &self.preset.blobs, &mut out.blobs);
         out.timings.set(stage::BLOBS, t);
+        self.redepth(out);
+    }
+
+    /// Recomputes the disparity the blobs need and their positions: after the blobs changed.
+    pub fn redepth(&mut self, out: &mut FrameResult) {
+        if let Some(st) = &mut self.stereo
+            && !st.precomputed
+        {
+            let p = &self.preset.stereo;
+            let t = Instant::now();
+            match p.mode {
+                DisparityMode::Full if st.full_done => {}
+                DisparityMode::Full => {
+                    let stats = self.sgm.full(&self.grey_left, &self.grey_right, p, &mut out.disparity);
+                    out.matched_px = stats.matched_px;
+                    out.disparity_source = Some(DisparitySource::SgmFull);
+                    st.full_done = true;
+                }
+                DisparityMode::Roi => {
+                    let boxes: Vec<[u32; 4]> = out.kept_blobs().map(|b| b.bbox).collect();
+                    let windows = windows_for_boxes(&boxes, out.width, out.height, p.roi_margin_px as usize);
+                    let stats = self.sgm.windows(&self.grey_left, &self.grey_right, p, &windows, &mut out.disparity);
+                    out.matched_px = stats.matched_px;
+                    out.disparity_source = Some(DisparitySource::SgmRoi);
+                }
+            }
+            out.timings.set(stage::DISPARITY, t);
+        }
+        self.relocalise(out);
+    }
+
+    /// Places the kept blobs again: after a change of the hazard parameters.
+    pub fn relocalise(&mut self, out: &mut FrameResult) {
+        let t = Instant::now();
+        let stereo = self.stereo.as_ref().map(|st| (&out.disparity, &st.rig));
+        let wfc = self.stereo.as_ref().and_then(|st| st.world_from_camera);
+        let params = &self.preset.hazard;
+        let hazards = out
+            .blobs
+            .iter()
+            .enumerate()
+            .filter(|(_, b)| b.status == crate::segment::BlobStatus::Kept)
+            .map(|(i, b)| localise(i, b, stereo, params, wfc.as_ref()))
+            .collect();
+        out.hazards = hazards;
+        if self.stereo.is_some() {
+            out.timings.set(stage::LOCALISE, t);
+        }
     }
 }
 

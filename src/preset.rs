@@ -12,9 +12,11 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
+use crate::hazard::HazardParams;
 use crate::preprocess::Region;
 use crate::saliency::{IttiParams, ModelKind, RudinacParams, SpectralParams, WorkingWidth};
 use crate::segment::{BlobLimits, ThresholdMode};
+use crate::stereo::StereoParams;
 
 /// The preset format version this program writes and the newest it reads.
 pub const PRESET_VERSION: u32 = 1;
@@ -41,6 +43,10 @@ pub struct Preset {
     pub threshold: ThresholdMode,
     /// Which blobs are kept.
     pub blobs: BlobLimits,
+    /// Stereo matching.
+    pub stereo: StereoParams,
+    /// Rock size model and hazard filters.
+    pub hazard: HazardParams,
 }
 
 impl Default for Preset {
@@ -57,6 +63,8 @@ impl Default for Preset {
             itti: IttiParams::default(),
             threshold: ThresholdMode::Otsu,
             blobs: BlobLimits::default(),
+            stereo: StereoParams::default(),
+            hazard: HazardParams::default(),
         }
     }
 }
@@ -184,6 +192,9 @@ impl Preset {
         for region in &self.masks {
             region.validate().or_else(|m| bad("masks", m))?;
         }
+        let in_section = |section: &'static str| move |(key, message)| Invalid { section: Some(section), key, message };
+        self.stereo.validate().map_err(in_section("stereo"))?;
+        self.hazard.validate().map_err(in_section("hazard"))?;
         Ok(())
     }
 }
@@ -220,7 +231,7 @@ fn locate_key_in(text: &str, section: &str, key: &str) -> Option<(usize, usize)>
 }
 
 /// Line and column (1-based) of the first `key:` in RON text.
-fn locate_key(text: &str, key: &str) -> Option<(usize, usize)> {
+pub(crate) fn locate_key(text: &str, key: &str) -> Option<(usize, usize)> {
     for (i, line) in text.lines().enumerate() {
         let mut from = 0;
         while let Some(pos) = line[from..].find(key) {

@@ -9,12 +9,15 @@ use std::time::Instant;
 use anyhow::Context;
 use cairn::image::resize::BilinearResizer;
 use cairn::image::{LoadLimits, Plane, RgbBytes, RgbSource, load_rgb};
+use cairn::pipeline::StereoInput;
 use cairn::preprocess::equalise_rgb_into;
 use cairn::saliency::{
     FeatureMaps, IttiModel, ModelKind, RudinacModel, RudinacParams, SaliencyModel, SpectralModel, SpectralParams,
     WorkingWidth,
 };
 use cairn::segment::{BinaryMap, BlobFinder, BlobLimits, ThresholdMode, threshold_into};
+use cairn::stereo::roi::windows_for_boxes;
+use cairn::stereo::{DisparityMap, DisparityMode, Grey8, Paths, Rig, Sgm, StereoParams};
 use cairn::{FrameResult, Pipeline, Preset};
 use clap::Args;
 use serde_json::json;
@@ -37,6 +40,13 @@ pub struct BenchArgs {
     /// Also write the JSON lines to this file.
     #[arg(long)]
     pub json_out: Option<PathBuf>,
+    /// The right image of a rectified pair (with a single `--input`); in a folder, `X_right.png`
+    /// pairs with `X_left.png`. With a pair the stereo stages are timed too.
+    #[arg(long)]
+    pub right: Option<PathBuf>,
+    /// The pair's rig; without one, the peer's assumed camera (f = 0.8 W, centred, 0.30 m).
+    #[arg(long)]
+    pub rig: Option<PathBuf>,
     /// Time only the stages whose id starts with one of these (comma-separated).
     #[arg(long, value_delimiter = ',')]
     pub only: Vec<String>,
@@ -111,11 +121,25 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<ExitCode> {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads.max(1)).build()?;
     let files = cairn::input::list_images(&args.input)?;
     let files: Vec<PathBuf> = files.into_iter().filter(|p| !input_name(p).ends_with("_right")).collect();
+    let rig = args.rig.as_deref().map(Rig::load).transpose()?;
     let mut lines = Vec::new();
     for path in &files {
         let img = load_rgb(path, LoadLimits::default())?;
         pool.install(|| bench_image(args, &input_name(path), &img.rgb, &mut lines))
             .with_context(|| format!("{}: benchmark failed", path.display()))?;
+        let right_path = match &args.right {
+            Some(r) if files.len() == 1 => Some(r.clone()),
+            _ => sibling_right(path),
+        };
+        if let Some(rp) = right_path {
+            let right = load_rgb(&rp, LoadLimits::default())?;
+            let (w, h) = img.rgb.size();
+            let rig = rig.clone().unwrap_or_else(|| {
+                Rig::pinhole(w as u32, h as u32, 0.8 * w as f64, w as f64 / 2.0, h as f64 / 2.0, 0.30)
+            });
+            pool.install(|| bench_stereo(args, &input_name(path), &img.rgb, &right.rgb, &rig, &mut lines))
+                .with_context(|| format!("{} + {}: stereo benchmark failed", path.display(), rp.display()))?;
+        }
     }
     if let Some(out) = &args.json_out {
         let mut text = String::new();
@@ -128,13 +152,28 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn bench_image(args: &BenchArgs, name: &str, img: &dyn RgbSource, lines: &mut Vec<String>) -> anyhow::Result<()> {
-    let (w, h) = img.size();
+/// `X_right.ext` beside `X_left.ext`, when it exists.
+fn sibling_right(left: &Path) -> Option<PathBuf> {
+    let name = left.file_name()?.to_string_lossy().into_owned();
+    let stem = left.file_stem()?.to_string_lossy().into_owned();
+    let base = stem.strip_suffix("_left").or_else(|| stem.strip_suffix("-left"))?;
+    let sep = &stem[base.len()..base.len() + 1];
+    let right = left.with_file_name(name.replacen(&stem, &format!("{base}{sep}right"), 1));
+    right.is_file().then_some(right)
+}
+
+/// Prints and keeps the stage lines of one input, in the peer's format.
+fn emitter<'a>(
+    args: &'a BenchArgs,
+    name: &'a str,
+    (w, h): (usize, usize),
+    lines: &'a mut Vec<String>,
+) -> impl FnMut(&str, &str, serde_json::Value, serde_json::Value) + 'a {
     let load1 = std::fs::read_to_string("/proc/loadavg")
         .ok()
         .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse::<f64>().ok()))
         .unwrap_or(-1.0);
-    let mut emit = |stage: &str, imp: &str, stats: serde_json::Value, params: serde_json::Value| {
+    move |stage: &str, imp: &str, stats: serde_json::Value, params: serde_json::Value| {
         if stats.as_object().is_none_or(serde_json::Map::is_empty) {
             return;
         }
@@ -149,7 +188,112 @@ fn bench_image(args: &BenchArgs, name: &str, img: &dyn RgbSource, lines: &mut Ve
         let line = obj.to_string();
         println!("{line}");
         lines.push(line);
+    }
+}
+
+/// The stereo stages: grey conversion, full-frame matching, and whole frames with ROI matching.
+fn bench_stereo(
+    args: &BenchArgs,
+    name: &str,
+    left: &dyn RgbSource,
+    right: &dyn RgbSource,
+    rig: &Rig,
+    lines: &mut Vec<String>,
+) -> anyhow::Result<()> {
+    let (w, h) = left.size();
+    if right.size() != (w, h) {
+        anyhow::bail!("the right image is {}x{} but the left is {w}x{h}", right.size().0, right.size().1);
+    }
+    rig.check_size(w, h).map_err(anyhow::Error::msg)?;
+    let mut emit = emitter(args, name, (w, h), lines);
+    let warm = args.warmup;
+    let runs = |stage: &str| if args.wants(stage) { args.runs.max(1) } else { 0 };
+
+    let (mut gl, mut gr) = (Grey8::default(), Grey8::default());
+    let t = time_stage(runs("grey_pair"), warm, || {
+        gl.set_from(left);
+        gr.set_from(right);
+    });
+    emit("grey_pair", "(r + g + b) / 3 to 8 bits, both images", t, json!({}));
+    gl.set_from(left);
+    gr.set_from(right);
+
+    let mut sgm = Sgm::default();
+    let mut disp = DisparityMap::default();
+    for (stage, paths) in [("disparity_sgbm3way_b5", Paths::Four), ("disparity_sgm_full_8paths", Paths::Eight)] {
+        let p = StereoParams { paths, mode: DisparityMode::Full, ..StereoParams::default() };
+        let t = time_stage(runs(stage), warm, || {
+            sgm.full(&gl, &gr, &p, &mut disp);
+        });
+        emit(
+            stage,
+            &format!(
+                "cairn SGM, full frame: census {}x{}, {paths:?} paths, LR check, subpixel",
+                p.census.width, p.census.height
+            ),
+            t,
+            json!({"num_disparities": p.num_disparities, "p1": p.p1, "p2": p.p2, "valid_pct": (1e3 * disp.density()).round() / 10.0}),
+        );
+    }
+
+    // Whole frames. `frame_total` does what the peer's does (equalise, SR at 64 px, Otsu,
+    // blobs of at least 0.05 % of the image, disparity, points) with cairn's ROI matching;
+    // `frame_total_default` runs the default preset.
+    let min_area = ((0.0005 * (w * h) as f64) as u32).max(1);
+    let peer_like = Preset {
+        model: ModelKind::SpectralResidual,
+        equalise: true,
+        blobs: BlobLimits { min_area_px: min_area, max_area_px: None },
+        ..Preset::default()
     };
+    for (stage, preset) in [("frame_total", peer_like), ("frame_total_default", Preset::default())] {
+        let mut pipeline = Pipeline::new(preset);
+        let mut result = FrameResult::default();
+        let input = StereoInput { right, rig, world_from_rover: None, precomputed: None };
+        pipeline.run_stereo(left, false, &input, &mut result).map_err(anyhow::Error::msg)?;
+        let t = time_stage(runs(stage), warm, || {
+            let _ = pipeline.run_stereo(left, false, &input, &mut result);
+        });
+        let placed = result.hazards.iter().filter(|hz| hz.position_cam_m.is_some()).count();
+        emit(
+            stage,
+            "cairn Pipeline::run_stereo: equalise? + saliency + otsu + blobs + grey + ROI SGM + localise",
+            t,
+            json!({
+                "model": pipeline.preset().model.id(),
+                "boxes": result.hazards.len(),
+                "placed": placed,
+                "matched_pct": (1e3 * result.matched_px as f64 / (w * h) as f64).round() / 10.0,
+            }),
+        );
+        if stage == "frame_total" {
+            let windows: Vec<[u32; 4]> = result.kept_blobs().map(|b| b.bbox).collect();
+            let p = pipeline.preset().stereo.clone();
+            let wins = windows_for_boxes(&windows, w, h, p.roi_margin_px as usize);
+            let t = time_stage(runs("disparity_sgm_roi"), warm, || {
+                sgm.windows(&gl, &gr, &p, &wins, &mut disp);
+            });
+            emit(
+                "disparity_sgm_roi",
+                "cairn SGM over the frame_total boxes' regions of interest",
+                t,
+                json!({"windows": wins.len()}),
+            );
+            let t = time_stage(runs("points3d"), warm, || pipeline.relocalise(&mut result));
+            emit(
+                "points3d",
+                "disparity at box centres (median fallback) + 3D + size + filters",
+                t,
+                json!({"boxes": result.hazards.len()}),
+            );
+        }
+    }
+    Ok(())
+}
+
+fn bench_image(args: &BenchArgs, name: &str, img: &dyn RgbSource, lines: &mut Vec<String>) -> anyhow::Result<()> {
+    let (w, h) = img.size();
+    let mut emit = emitter(args, name, (w, h), lines);
     let warm = args.warmup;
     // A stage left out by --only is run zero times and not printed.
     let runs = |stage: &str| if args.wants(stage) { args.runs.max(1) } else { 0 };

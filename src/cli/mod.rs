@@ -1,6 +1,7 @@
 //! The subcommands. `anyhow` lives here and in `main` only; the engine returns `cairn::Error`.
 
 pub mod bench;
+pub mod disparity;
 pub mod eval;
 pub mod run;
 pub mod study;

@@ -1,6 +1,8 @@
 //! Scoring against ground truth.
 
+pub mod disparity;
 pub mod masks;
 pub mod study;
 
+pub use disparity::{DisparityScore, score_disparity};
 pub use masks::{ImageScore, MaskEval, ObjectCounts, PixelCounts, Reference, evaluate_dirs, score_image};

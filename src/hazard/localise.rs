@@ -1,0 +1,228 @@
+//! One blob to one hazard: the disparity it stands at, its position, its size, its verdict.
+
+use nalgebra::{Isometry3, Point3};
+use serde::{Deserialize, Serialize};
+
+use super::rock::{HazardParams, centre_depth_behind_face};
+use crate::segment::Blob;
+use crate::stereo::roi::middle_half;
+use crate::stereo::{DisparityMap, Rig};
+
+/// Where a hazard's disparity came from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DepthSource {
+    /// The disparity at the box centre.
+    Centre,
+    /// The median of the valid disparities in the middle half of the box (the centre had none).
+    BoxMedian,
+    /// No valid disparity in the middle half of the box: the hazard has no position.
+    Invalid,
+    /// No stereo for this frame.
+    None,
+}
+
+/// Why a hazard is kept or not.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HazardStatus {
+    /// A hazard.
+    Kept,
+    /// Narrower than `min_diameter_m`.
+    TooSmall,
+    /// Wider than `max_diameter_m`.
+    TooLarge,
+    /// Beyond `max_range_m`.
+    TooFar,
+}
+
+/// A blob placed in metres.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Hazard {
+    /// Index of the blob in `FrameResult::blobs`.
+    pub blob: usize,
+    /// The blob's box (x, y, w, h), px.
+    pub bbox: [u32; 4],
+    /// The disparity used (px).
+    pub disparity_px: Option<f64>,
+    /// Where the disparity came from.
+    pub depth_source: DepthSource,
+    /// The rock's centre in the camera frame (m).
+    pub position_cam_m: Option<[f64; 3]>,
+    /// The rock's centre in the world frame (m), with a pose.
+    pub position_world_m: Option<[f64; 3]>,
+    /// Distance from the camera to the rock's centre (m).
+    pub range_m: Option<f64>,
+    /// Width of the box at the rock's depth (m).
+    pub diameter_m: Option<f64>,
+    /// Height from the diameter and the Golombek ratio (m).
+    pub height_m: Option<f64>,
+    /// Kept, or the filter that removed it.
+    pub status: HazardStatus,
+}
+
+/// The disparity a box stands at: at its centre, else the median over the middle half of the
+/// box, else none.
+#[must_use]
+pub fn sample_disparity(bbox: [u32; 4], centre_px: [f32; 2], disp: &DisparityMap) -> (Option<f64>, DepthSource) {
+    let (u, v) = (centre_px[0].round().max(0.0) as usize, centre_px[1].round().max(0.0) as usize);
+    if let Some(d) = disp.get(u, v) {
+        return (Some(f64::from(d)), DepthSource::Centre);
+    }
+    let r = middle_half(bbox);
+    let mut vals: Vec<f32> = Vec::new();
+    for y in r.y0..r.y1.min(disp.height()) {
+        for x in r.x0..r.x1.min(disp.width()) {
+            if let Some(d) = disp.get(x, y) {
+                vals.push(d);
+            }
+        }
+    }
+    if vals.is_empty() {
+        return (None, DepthSource::Invalid);
+    }
+    vals.sort_by(f32::total_cmp);
+    let n = vals.len();
+    let med = if n % 2 == 1 {
+        f64::from(vals[n / 2])
+    } else {
+        f64::midpoint(f64::from(vals[n / 2 - 1]), f64::from(vals[n / 2]))
+    };
+    (Some(med), DepthSource::BoxMedian)
+}
+
+/// Places blob number `index` using the disparity map (or `None` for a frame without stereo).
+#[must_use]
+pub fn localise(
+    index: usize,
+    blob: &Blob,
+    stereo: Option<(&DisparityMap, &Rig)>,
+    params: &HazardParams,
+    world_from_camera: Option<&Isometry3<f64>>,
+) -> Hazard {
+    let mut h = Hazard {
+        blob: index,
+        bbox: blob.bbox,
+        disparity_px: None,
+        depth_source: DepthSource::None,
+        position_cam_m: None,
+        position_world_m: None,
+        range_m: None,
+        diameter_m: None,
+        height_m: None,
+        status: HazardStatus::Kept,
+    };
+    let Some((disp, rig)) = stereo else { return h };
+    let (d, source) = sample_disparity(blob.bbox, blob.centre_px, disp);
+    h.depth_source = source;
+    h.disparity_px = d;
+    let (u, v) = (f64::from(blob.centre_px[0]), f64::from(blob.centre_px[1]));
+    let Some(front) = d.and_then(|d| rig.triangulate(u, v, d)) else {
+        h.depth_source = DepthSource::Invalid;
+        return h;
+    };
+    // Box width in pixels spans the rock's width at the depth of its face.
+    let diameter = f64::from(blob.bbox[2]) * front.z / rig.fx;
+    let centre: Point3<f64> = front + rig.ray(u, v) * centre_depth_behind_face(diameter);
+    let range = centre.coords.norm();
+    h.diameter_m = Some(diameter);
+    h.height_m = Some(diameter * params.height_ratio);
+    h.position_cam_m = Some([centre.x, centre.y, centre.z]);
+    h.position_world_m = world_from_camera.map(|t| {
+        let p = t * centre;
+        [p.x, p.y, p.z]
+    });
+    h.range_m = Some(range);
+    h.status = if diameter < params.min_diameter_m {
+        HazardStatus::TooSmall
+    } else if range > params.max_range_m {
+        HazardStatus::TooFar
+    } else if diameter > params.max_diameter_m {
+        HazardStatus::TooLarge
+    } else {
+        HazardStatus::Kept
+    };
+    h
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::segment::BlobStatus;
+
+    fn blob(bbox: [u32; 4]) -> Blob {
+        let [x, y, w, h] = bbox;
+        let centre_px = [x as f32 + (w as f32 - 1.0) / 2.0, y as f32 + (h as f32 - 1.0) / 2.0];
+        Blob { bbox, centre_px, centroid_px: centre_px, area_px: w * h, saliency: 1.0, status: BlobStatus::Kept }
+    }
+
+    fn rig() -> Rig {
+        Rig::pinhole(640, 480, 500.0, 319.5, 239.5, 0.12)
+    }
+
+    #[test]
+    fn a_box_at_the_principal_point_is_placed_and_sized_by_hand_computation() {
+        // Box 50 px wide centred on the principal point, disparity 30 px: Z = 500·0.12/30 = 2 m,
+        // D = 50·2/500 = 0.2 m, centre 0.2·√3/4 behind the face along the optical axis.
+        let disp = DisparityMap::from_vec(640, 480, vec![30.0; 640 * 480]).unwrap();
+        let b = blob([295, 215, 50, 50]);
+        let h = localise(0, &b, Some((&disp, &rig())), &HazardParams::default(), None);
+        assert_eq!(h.depth_source, DepthSource::Centre);
+        let [x, y, z] = h.position_cam_m.unwrap();
+        assert!(x.abs() < 1e-12 && y.abs() < 1e-12);
+        assert!((z - (2.0 + 0.2 * 3f64.sqrt() / 4.0)).abs() < 1e-12, "{z}");
+        assert!((h.diameter_m.unwrap() - 0.2).abs() < 1e-12);
+        assert!((h.height_m.unwrap() - 0.1).abs() < 1e-12);
+        assert_eq!(h.status, HazardStatus::Kept);
+        assert_eq!(h.position_world_m, None);
+    }
+
+    #[test]
+    fn an_invalid_centre_falls_back_to_the_box_median_then_to_no_position() {
+        let mut disp = DisparityMap::new(640, 480);
+        let b = blob([100, 100, 40, 40]);
+        let h = localise(3, &b, Some((&disp, &rig())), &HazardParams::default(), None);
+        assert_eq!(
+            (h.depth_source, h.position_cam_m, h.status, h.blob),
+            (DepthSource::Invalid, None, HazardStatus::Kept, 3)
+        );
+        // Three valid pixels in the middle half (110..130), one outside it that must be ignored.
+        for (x, y, d) in [(112, 112, 10.0), (125, 128, 12.0), (115, 120, 30.0), (101, 101, 99.0)] {
+            disp.data_mut()[y * 640 + x] = d;
+        }
+        let (d, src) = sample_disparity(b.bbox, b.centre_px, &disp);
+        assert_eq!((d, src), (Some(12.0), DepthSource::BoxMedian));
+        let h = localise(0, &b, None, &HazardParams::default(), None);
+        assert_eq!(h.depth_source, DepthSource::None);
+    }
+
+    #[test]
+    fn filters_decide_by_diameter_and_range() {
+        let p = HazardParams::default();
+        let r = rig();
+        let at = |disp_px: f32, w: u32| {
+            let disp = DisparityMap::from_vec(640, 480, vec![disp_px; 640 * 480]).unwrap();
+            localise(0, &blob([320 - w / 2, 200, w, w]), Some((&disp, &r)), &p, None).status
+        };
+        // Z = 60/d. 10 px wide at 2 m is 4 cm: too small. 100 px at 2 m = 0.4 m: kept.
+        assert_eq!(at(30.0, 10), HazardStatus::TooSmall);
+        assert_eq!(at(30.0, 100), HazardStatus::Kept);
+        // d = 10 → Z = 6 m: too far even when large.
+        assert_eq!(at(10.0, 100), HazardStatus::TooFar);
+        // 600 px at 3 m = 3.6 m wide: terrain.
+        assert_eq!(at(20.0, 600), HazardStatus::TooLarge);
+    }
+
+    #[test]
+    fn world_positions_follow_the_pose() {
+        let disp = DisparityMap::from_vec(640, 480, vec![30.0; 640 * 480]).unwrap();
+        let rig = rig().with_mount(crate::stereo::Mount { height_m: 1.0, tilt_deg: 0.0, forward_m: 0.0, left_m: 0.0 });
+        let world_from_rover = Isometry3::translation(10.0, 5.0, 0.0);
+        let wfc = world_from_rover * rig.rover_from_camera.unwrap();
+        let h = localise(0, &blob([295, 215, 50, 50]), Some((&disp, &rig)), &HazardParams::default(), Some(&wfc));
+        let [x, y, z] = h.position_world_m.unwrap();
+        // Level camera 1 m up looking along +x: the rock is ahead by its depth, at camera height.
+        let depth = h.position_cam_m.unwrap()[2];
+        assert!((x - (10.0 + depth)).abs() < 1e-9 && (y - 5.0).abs() < 1e-9 && (z - 1.0).abs() < 1e-9, "{x} {y} {z}");
+    }
+}

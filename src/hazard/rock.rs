@@ -1,0 +1,91 @@
+//! Rock geometry and the hazard filters' parameters.
+
+use serde::{Deserialize, Serialize};
+
+/// Rock size model and the limits that make a rock a hazard.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct HazardParams {
+    /// Rock height / diameter. Golombek & Rapp (1997, JGR 102(E2)) find Martian rocks at the
+    /// Viking and Pathfinder sites about half as high as they are wide; 0.5 is their ratio.
+    pub height_ratio: f64,
+    /// Rocks narrower than this are no hazard to the wheels (m).
+    pub min_diameter_m: f64,
+    /// Wider than this is terrain (a ridge, a shadowed slope, the horizon), not a rock (m).
+    pub max_diameter_m: f64,
+    /// Hazards beyond this range are left to a later frame (m); the rover plans legs of 4-5 m.
+    pub max_range_m: f64,
+}
+
+impl Default for HazardParams {
+    fn default() -> Self {
+        Self { height_ratio: 0.5, min_diameter_m: 0.1, max_diameter_m: 3.0, max_range_m: 5.0 }
+    }
+}
+
+impl HazardParams {
+    /// Checks every value; the error names the field.
+    pub fn validate(&self) -> Result<(), (&'static str, String)> {
+        if !(self.height_ratio.is_finite() && self.height_ratio > 0.0 && self.height_ratio <= 2.0) {
+            return Err(("height_ratio", format!("height_ratio must be in (0, 2], got {}", self.height_ratio)));
+        }
+        for (key, v) in [
+            ("min_diameter_m", self.min_diameter_m),
+            ("max_diameter_m", self.max_diameter_m),
+            ("max_range_m", self.max_range_m),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err((key, format!("{key} must be a finite number >= 0, got {v}")));
+            }
+        }
+        if self.max_diameter_m < self.min_diameter_m {
+            return Err((
+                "max_diameter_m",
+                format!(
+                    "max_diameter_m ({}) is below min_diameter_m ({}): no rock could be kept",
+                    self.max_diameter_m, self.min_diameter_m
+                ),
+            ));
+        }
+        if self.max_range_m == 0.0 {
+            return Err(("max_range_m", "max_range_m of 0 m keeps no hazard".into()));
+        }
+        Ok(())
+    }
+}
+
+/// Distance (m) from the front face seen at the box centre to the rock's vertical axis, for a
+/// rock of diameter `d`.
+///
+/// A rock is taken as a dome (half of an ellipsoid with horizontal radius D/2, the rest buried).
+/// The box spans the visible dome, so its centre looks at half the dome's height, where the dome
+/// is √(1 − ½²) · D/2 = (√3/4) · D ≈ 0.43 D in radius: that far behind the seen point along the
+/// viewing ray lies the axis, which is taken as the rock's position. A fully exposed rock would
+/// be D/2 deep; a flatter one, less: the dome sits between.
+#[must_use]
+pub fn centre_depth_behind_face(d: f64) -> f64 {
+    (3f64.sqrt() / 4.0) * d
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn limits_that_keep_nothing_are_refused() {
+        let mut p = HazardParams::default();
+        assert_eq!(p.validate(), Ok(()));
+        p.max_diameter_m = 0.05;
+        assert_eq!(p.validate().unwrap_err().0, "max_diameter_m");
+        let p = HazardParams { height_ratio: 0.0, ..HazardParams::default() };
+        assert_eq!(p.validate().unwrap_err().0, "height_ratio");
+        let p = HazardParams { max_range_m: f64::NAN, ..HazardParams::default() };
+        assert_eq!(p.validate().unwrap_err().0, "max_range_m");
+    }
+
+    #[test]
+    fn the_dome_axis_is_between_a_third_and_a_half_diameter_behind_the_face() {
+        let k = centre_depth_behind_face(1.0);
+        assert!(k > 0.4 && k < 0.5, "{k}");
+    }
+}

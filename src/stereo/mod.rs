@@ -1,0 +1,13 @@
+//! Stereo: the rig, 8-bit grey pairs, the census transform, semi-global matching over the frame
+//! or over regions of interest, and disparity files.
+
+pub mod census;
+pub mod disparity;
+pub mod rig;
+pub mod roi;
+pub mod sgm;
+
+pub use census::{CensusWindow, Grey8};
+pub use disparity::{DisparityMap, is_valid};
+pub use rig::{Mount, Rig};
+pub use sgm::{DisparityMode, MatchStats, Paths, Rect, Sgm, StereoParams, Window};
