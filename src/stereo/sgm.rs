@@ -423,48 +423,61 @@ fn add_assign<const L: usize>(acc: &mut [u16], a: &[u8]) {
     }
 }
 
-/// A path step from `from` (a column of the previous row's buffer), or a path start.
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn step_from<const L: usize>(
-    c: &[u8],
-    rp: &mut RowPaths<'_>,
-    x: usize,
-    from: Option<usize>,
-    stride: usize,
-    p1: u8,
-    p2: u8,
-) {
-    let o = &mut rp.cur[x * stride..(x + 1) * stride];
-    rp.cur_min[x] = match from {
-        Some(f) => step::<L>(c, &rp.prev[f * stride..(f + 1) * stride], rp.prev_min[f], p1, p2, o),
-        None => start::<L>(c, o),
-    };
+/// Path buffers for one direction: three rows (row y in buffer y mod 3, so rows y − 1, y and
+/// y + 1 are all at hand), each column D + 2 bytes with a 255 sentinel at each end, and each
+/// column's minimum.
+struct RowPaths<'a> {
+    rows: [&'a mut [u8]; 3],
+    mins: [&'a mut [u8]; 3],
 }
 
-/// Path buffers for one direction: per column of the previous and the current row, D + 2 bytes
-/// (with sentinels) and the minimum.
-struct RowPaths<'a> {
-    prev: &'a mut [u8],
-    cur: &'a mut [u8],
-    prev_min: &'a mut [u8],
-    cur_min: &'a mut [u8],
+/// The buffer `cur` to write and the buffer `prev` to read, which differ.
+fn pick<'b, T>(bufs: &'b mut [&mut [T]; 3], cur: usize, prev: usize) -> (&'b mut [T], &'b [T]) {
+    let [a, b, c] = bufs;
+    match (cur, prev) {
+        (0, 1) => (a, b),
+        (0, _) => (a, c),
+        (1, 0) => (b, a),
+        (1, _) => (b, c),
+        (_, 0) => (c, a),
+        _ => (c, b),
+    }
 }
 
 impl RowPaths<'_> {
-    fn swap(&mut self) {
-        std::mem::swap(&mut self.prev, &mut self.cur);
-        std::mem::swap(&mut self.prev_min, &mut self.cur_min);
+    /// Column `x` of row `y`: a step from column `f` of row `py` when `from` is `Some((py, f))`,
+    /// else the start of a path.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn step<const L: usize>(
+        &mut self,
+        c: &[u8],
+        y: usize,
+        x: usize,
+        from: Option<(usize, usize)>,
+        stride: usize,
+        p1: u8,
+        p2: u8,
+    ) {
+        let cur = y % 3;
+        match from {
+            Some((py, f)) => {
+                let (row, prev) = pick(&mut self.rows, cur, py % 3);
+                let (mins, prev_mins) = pick(&mut self.mins, cur, py % 3);
+                let o = &mut row[x * stride..(x + 1) * stride];
+                mins[x] = step::<L>(c, &prev[f * stride..(f + 1) * stride], prev_mins[f], p1, p2, o);
+            }
+            None => {
+                let o = &mut self.rows[cur][x * stride..(x + 1) * stride];
+                self.mins[cur][x] = start::<L>(c, o);
+            }
+        }
     }
 
-    /// The column the path comes from into column `x` of a row with `cw` columns: k = 0 straight,
-    /// 1 from the left, 2 from the right.
-    fn source(k: usize, x: usize, cw: usize) -> Option<usize> {
-        match k {
-            0 => Some(x),
-            1 => x.checked_sub(1),
-            _ => (x + 1 < cw).then_some(x + 1),
-        }
+    /// Row `y`'s path costs at column `x`, without the sentinels.
+    #[inline(always)]
+    fn at(&self, y: usize, x: usize, stride: usize, nd: usize) -> &[u8] {
+        &self.rows[y % 3][x * stride + 1..][..nd]
     }
 }
 
@@ -510,71 +523,87 @@ fn window_impl<const L: usize>(sgm: &mut Sgm, p: &StereoParams, crop: Rect, targ
         }
     }
 
-    // Path buffers: a row for LR, a pixel pair for RL, and two rows (previous, current) for each
-    // vertical or diagonal direction (TB, TL, TR going down; reused for BT, BR, BL going up).
+    // Path buffers: a row for LR and a pixel pair for RL for each of two rows, and three rows
+    // for each vertical or diagonal direction (TB, TL, TR going down; reused for BT, BL, BR).
     let dirs = if eight { 3 } else { 1 };
     let row_len = cw * stride;
     sgm.row_bufs.clear();
-    sgm.row_bufs.resize((2 * dirs + 1) * row_len + 2 * stride, u8::MAX);
+    sgm.row_bufs.resize((3 * dirs + 2) * row_len + 4 * stride, u8::MAX);
     sgm.row_mins.clear();
-    sgm.row_mins.resize(2 * dirs * cw, 0);
-    let (rows, pix) = sgm.row_bufs.split_at_mut(2 * dirs * row_len);
-    let (lr_row, rest) = pix.split_at_mut(row_len);
-    let (mut rl_a, mut rl_b) = rest.split_at_mut(stride);
+    sgm.row_mins.resize(3 * dirs * cw, 0);
+    let (rows, pix) = sgm.row_bufs.split_at_mut(3 * dirs * row_len);
+    let (lr0, rest) = pix.split_at_mut(row_len);
+    let (lr1, rest) = rest.split_at_mut(row_len);
+    let lr_rows = [lr0, lr1];
+    let (a0, rest) = rest.split_at_mut(stride);
+    let (b0, rest) = rest.split_at_mut(stride);
+    let (a1, b1) = rest.split_at_mut(stride);
+    let (mut rl_a, mut rl_b) = ([a0, a1], [b0, b1]);
     let mut row_chunks = rows.chunks_mut(row_len);
     let mut min_chunks = sgm.row_mins.chunks_mut(cw);
     let mut paths: Vec<RowPaths<'_>> = Vec::with_capacity(dirs);
     for _ in 0..dirs {
-        if let (Some(prev), Some(cur), Some(prev_min), Some(cur_min)) =
-            (row_chunks.next(), row_chunks.next(), min_chunks.next(), min_chunks.next())
-        {
-            paths.push(RowPaths { prev, cur, prev_min, cur_min });
-        }
-    }
-    if paths.len() != dirs {
-        return;
+        let (Some(r0), Some(r1), Some(r2), Some(m0), Some(m1), Some(m2)) = (
+            row_chunks.next(),
+            row_chunks.next(),
+            row_chunks.next(),
+            min_chunks.next(),
+            min_chunks.next(),
+            min_chunks.next(),
+        ) else {
+            return;
+        };
+        paths.push(RowPaths { rows: [r0, r1, r2], mins: [m0, m1, m2] });
     }
 
-    // Sweep 1, down. Left to right: L_LR into its row, L_TB (L_TL, L_TR) into theirs. Right to
-    // left: L_RL, and S = L_LR + L_RL + L_TB (+ L_TL + L_TR), written once.
-    for y in 0..ch {
-        let mut lr_min = 0u8;
+    // Sweep 1, down, two rows at a time so that their left-right chains (each pixel waits for
+    // the one before it) overlap. Left to right: L_LR, L_TB (L_TL). Right to left: L_RL
+    // (L_TR), and S = L_LR + L_RL + L_TB (+ L_TL + L_TR), written once.
+    let mut y = 0;
+    while y < ch {
+        let nr = if y + 1 < ch { 2 } else { 1 };
+        let mut lr_min = [0u8; 2];
         for x in 0..cw {
-            let c = &sgm.cost[(y * cw + x) * nd..][..nd];
-            let (done, now) = lr_row.split_at_mut(x * stride);
-            let o = &mut now[..stride];
-            lr_min = if x == 0 { start::<L>(c, o) } else { step::<L>(c, &done[(x - 1) * stride..], lr_min, p1, p2, o) };
-            for (k, rp) in paths.iter_mut().enumerate() {
-                let from = RowPaths::source(k, x, cw).filter(|_| y > 0);
-                step_from::<L>(c, rp, x, from, stride, p1, p2);
+            for r in 0..nr {
+                let yr = y + r;
+                let c = &sgm.cost[(yr * cw + x) * nd..][..nd];
+                let (done, now) = lr_rows[r].split_at_mut(x * stride);
+                let o = &mut now[..stride];
+                lr_min[r] =
+                    if x == 0 { start::<L>(c, o) } else { step::<L>(c, &done[(x - 1) * stride..], lr_min[r], p1, p2, o) };
+                paths[0].step::<L>(c, yr, x, (yr > 0).then(|| (yr - 1, x)), stride, p1, p2);
+                if eight {
+                    paths[1].step::<L>(c, yr, x, (yr > 0 && x > 0).then(|| (yr - 1, x - 1)), stride, p1, p2);
+                }
             }
         }
-        let mut rl_min = 0u8;
+        let mut rl_min = [0u8; 2];
         for x in (0..cw).rev() {
-            let i = (y * cw + x) * nd;
-            let c = &sgm.cost[i..i + nd];
-            rl_min = if x == cw - 1 { start::<L>(c, rl_b) } else { step::<L>(c, rl_a, rl_min, p1, p2, rl_b) };
-            let acc = &mut sgm.sum[i..i + nd];
-            let lr = &lr_row[x * stride + 1..][..nd];
-            let rl = &rl_b[1..=nd];
-            let tb = &paths[0].cur[x * stride + 1..][..nd];
-            sum3::<L>(acc, lr, rl, tb);
-            for rp in &paths[1..] {
-                add_assign::<L>(acc, &rp.cur[x * stride + 1..][..nd]);
+            for r in 0..nr {
+                let yr = y + r;
+                let i = (yr * cw + x) * nd;
+                let c = &sgm.cost[i..i + nd];
+                rl_min[r] = if x == cw - 1 {
+                    start::<L>(c, rl_b[r])
+                } else {
+                    step::<L>(c, rl_a[r], rl_min[r], p1, p2, rl_b[r])
+                };
+                if eight {
+                    paths[2].step::<L>(c, yr, x, (yr > 0 && x + 1 < cw).then(|| (yr - 1, x + 1)), stride, p1, p2);
+                }
+                let acc = &mut sgm.sum[i..i + nd];
+                sum3::<L>(acc, &lr_rows[r][x * stride + 1..][..nd], &rl_b[r][1..=nd], paths[0].at(yr, x, stride, nd));
+                for rp in &paths[1..] {
+                    add_assign::<L>(acc, rp.at(yr, x, stride, nd));
+                }
+                std::mem::swap(&mut rl_a[r], &mut rl_b[r]);
             }
-            std::mem::swap(&mut rl_a, &mut rl_b);
         }
-        for rp in &mut paths {
-            rp.swap();
-        }
+        y += nr;
     }
 
     // Sweep 2, up: the final sum S + L_BT (+ L_BL + L_BR) of each pixel goes straight to the
     // winner-take-all; each finished row to the checks.
-    for rp in &mut paths {
-        rp.prev.fill(u8::MAX);
-        rp.cur.fill(u8::MAX);
-    }
     let s = &mut sgm.scratch;
     s.total.resize(nd, 0);
     for y in (0..ch).rev() {
@@ -584,22 +613,21 @@ fn window_impl<const L: usize>(sgm: &mut Sgm, p: &StereoParams, crop: Rect, targ
         for x in 0..cw {
             let i = (y * cw + x) * nd;
             let c = &sgm.cost[i..i + nd];
-            for (k, rp) in paths.iter_mut().enumerate() {
-                let from = RowPaths::source(k, x, cw).filter(|_| y + 1 < ch);
-                step_from::<L>(c, rp, x, from, stride, p1, p2);
+            let below = y + 1 < ch;
+            paths[0].step::<L>(c, y, x, below.then_some((y + 1, x)), stride, p1, p2);
+            if eight {
+                paths[1].step::<L>(c, y, x, (below && x > 0).then(|| (y + 1, x - 1)), stride, p1, p2);
+                paths[2].step::<L>(c, y, x, (below && x + 1 < cw).then(|| (y + 1, x + 1)), stride, p1, p2);
             }
             if !wanted {
                 continue;
             }
             let total = &mut s.total[..nd];
-            add_into::<L>(total, &sgm.sum[i..i + nd], &paths[0].cur[x * stride + 1..][..nd]);
+            add_into::<L>(total, &sgm.sum[i..i + nd], paths[0].at(y, x, stride, nd));
             for rp in &paths[1..] {
-                add_assign::<L>(total, &rp.cur[x * stride + 1..][..nd]);
+                add_assign::<L>(total, rp.at(y, x, stride, nd));
             }
             s.select_pixel::<L>(p, crop.x0 + x, x, nd);
-        }
-        for rp in &mut paths {
-            rp.swap();
         }
         if wanted {
             s.finish_row(&sgm.left, p, crop, target, ay, out);
@@ -643,21 +671,25 @@ impl Scratch {
         };
         let bd = (best_key & 0xFF) as usize;
         let best = (best_key >> 8) as u16;
-        // The least cost more than one disparity from the winner: d − (bd − 1) in {0, 1, 2}
-        // (wrapping) marks the winner and its neighbours.
-        let bdm1 = (bd as u16).wrapping_sub(1);
+        // The least cost more than one disparity from the winner: blank the winner and its two
+        // neighbours (kept for the parabola), then one vectorised minimum.
+        let lo = bd.saturating_sub(1);
+        let hi = (bd + 2).min(valid);
+        let mut near = [0u16; 3];
+        near[..hi - lo].copy_from_slice(&self.total[lo..hi]);
+        self.total[lo..hi].fill(u16::MAX);
+        let sx = &self.total[..valid];
         let runner_up = if full {
             let mut m = [u16::MAX; L];
-            for (ci, ch) in sx.as_chunks::<L>().0.iter().enumerate() {
-                let (ch, d0) = (*ch, (ci * L) as u16);
+            for ch in sx.as_chunks::<L>().0 {
+                let ch = *ch;
                 for j in 0..L {
-                    let near = (d0 + j as u16).wrapping_sub(bdm1) <= 2;
-                    m[j] = m[j].min(if near { u16::MAX } else { ch[j] });
+                    m[j] = m[j].min(ch[j]);
                 }
             }
             m.iter().copied().fold(u16::MAX, u16::min)
         } else {
-            sx.iter().enumerate().filter(|(d, _)| d.abs_diff(bd) > 1).map(|(_, &v)| v).fold(u16::MAX, u16::min)
+            sx.iter().copied().fold(u16::MAX, u16::min)
         };
         self.best[x] = best_key;
         let ambiguous = runner_up != u16::MAX && f32::from(runner_up) * (1.0 - p.uniqueness) < f32::from(best);
@@ -671,7 +703,8 @@ impl Scratch {
             self.right_disp[r] = bd as u16;
         }
         self.disp[x] = if p.subpixel && bd + 1 < valid {
-            let (a, b, c) = (f32::from(sx[bd - 1]), f32::from(sx[bd]), f32::from(sx[bd + 1]));
+            // near = S(bd − 1), S(bd), S(bd + 1), since bd ≥ 1 here.
+            let (a, b, c) = (f32::from(near[0]), f32::from(near[1]), f32::from(near[2]));
             let denom = a + c - 2.0 * b;
             let off = if denom > 0.0 { ((a - c) / (2.0 * denom)).clamp(-0.5, 0.5) } else { 0.0 };
             bd as f32 + off
