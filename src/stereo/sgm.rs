@@ -196,6 +196,8 @@ pub struct Sgm {
     right: Census,
     cost: Vec<u8>,
     sum: Vec<u16>,
+    down: Vec<u8>,
+    down_min: Vec<u8>,
     row_bufs: Vec<u8>,
     row_mins: Vec<u8>,
     scratch: Scratch,
@@ -322,6 +324,8 @@ fn step<const L: usize>(c: &[u8], prev: &[u8], prev_min: u8, p1: u8, p2: u8, out
     let (pm, _) = prev[..n].as_chunks::<L>();
     let (p0, _) = prev[1..=n].as_chunks::<L>();
     let (pp, _) = prev[2..n + 2].as_chunks::<L>();
+    out[0] = u8::MAX;
+    out[n + 1] = u8::MAX;
     let (os, _) = out[1..=n].as_chunks_mut::<L>();
     // prev_min + P2 ≤ 255 and C + (best − prev_min) ≤ C + P2 ≤ 255: validated, so no overflow.
     let top = prev_min + p2;
@@ -352,6 +356,8 @@ fn hmin<const L: usize>(v: &[u8; L]) -> u8 {
 fn start<const L: usize>(c: &[u8], out: &mut [u8]) -> u8 {
     let n = c.len();
     out[1..=n].copy_from_slice(c);
+    out[0] = u8::MAX;
+    out[n + 1] = u8::MAX;
     let mut mn = [u8::MAX; L];
     for ch in c.as_chunks::<L>().0 {
         for j in 0..L {
@@ -373,6 +379,24 @@ fn hamming_row<const L: usize>(out: &mut [u8], code: u32, others: &[u32]) {
             v[j] = (code ^ r[j]).count_ones() as u8;
         }
         *o = v;
+    }
+}
+
+/// acc = a + b + c + d, widened.
+#[inline(always)]
+fn sum4<const L: usize>(acc: &mut [u16], a: &[u8], b: &[u8], c: &[u8], d: &[u8]) {
+    let (acc, _) = acc.as_chunks_mut::<L>();
+    let (a, _) = a.as_chunks::<L>();
+    let (b, _) = b.as_chunks::<L>();
+    let (c, _) = c.as_chunks::<L>();
+    let (d, _) = d.as_chunks::<L>();
+    for ((((s, a), b), c), d) in acc.iter_mut().zip(a).zip(b).zip(c).zip(d) {
+        let (a, b, c, d) = (*a, *b, *c, *d);
+        let mut v = [0u16; L];
+        for j in 0..L {
+            v[j] = u16::from(a[j]) + u16::from(b[j]) + u16::from(c[j]) + u16::from(d[j]);
+        }
+        *s = v;
     }
 }
 
@@ -481,6 +505,36 @@ impl RowPaths<'_> {
     }
 }
 
+/// The 8-bit costs of one row: Hamming distances between each left code and the right codes
+/// at x − d, read from the reversed right row (index rn − 1 − (x − rx0) + d); disparities
+/// that would fall off the left edge of the image cost the most.
+#[inline(always)]
+fn cost_row<const L: usize>(
+    left: &[u32],
+    right_rev: &[u32],
+    x0: usize,
+    rx0: usize,
+    nd: usize,
+    max_cost: u8,
+    out: &mut [u8],
+) {
+    let rn = right_rev.len();
+    for (x, (c, &cl)) in out.chunks_exact_mut(nd).zip(left).enumerate() {
+        let ax = x0 + x;
+        let valid = nd.min(ax - rx0 + 1);
+        let base = rn - 1 - (ax - rx0);
+        let r = &right_rev[base..base + valid];
+        if valid == nd {
+            hamming_row::<L>(c, cl, r);
+        } else {
+            for (c, &r) in c[..valid].iter_mut().zip(r) {
+                *c = (cl ^ r).count_ones() as u8;
+            }
+            c[valid..].fill(max_cost);
+        }
+    }
+}
+
 #[inline(always)]
 fn window_impl<const L: usize>(sgm: &mut Sgm, p: &StereoParams, crop: Rect, target: Rect, out: &mut DisparityMap) {
     let nd = p.num_disparities as usize;
@@ -490,55 +544,41 @@ fn window_impl<const L: usize>(sgm: &mut Sgm, p: &StereoParams, crop: Rect, targ
     let (p1, p2) = (p.p1 as u8, p.p2 as u8);
     let eight = p.paths == Paths::Eight;
 
-    // Cost volume.
-    sgm.cost.resize(cw * ch * nd, 0);
-    sgm.sum.resize(cw * ch * nd, 0);
-    let s = &mut sgm.scratch;
+    // Census codes of the window: left rows, and right rows (from x0 − D + 1) reversed so that
+    // each pixel's candidates are contiguous. Costs are made from them a row at a time, in each
+    // sweep, instead of being kept for the whole window.
     let rx0 = crop.x0.saturating_sub(nd - 1);
     let rn = crop.x1 - rx0;
-    s.codes_l.resize(cw, 0);
-    s.codes_r.resize(rn, 0);
+    let s = &mut sgm.scratch;
+    s.codes_l.resize(cw * ch, 0);
+    s.codes_r.resize(rn * ch, 0);
     for y in 0..ch {
         let ay = crop.y0 + y;
-        sgm.left.row(ay, crop.x0, crop.x1, &mut s.codes_l);
-        sgm.right.row(ay, rx0, crop.x1, &mut s.codes_r);
-        s.codes_r[..rn].reverse();
-        let rev = &s.codes_r[..rn];
-        for x in 0..cw {
-            let ax = crop.x0 + x;
-            let valid = nd.min(ax - rx0 + 1);
-            let c = &mut sgm.cost[(y * cw + x) * nd..][..nd];
-            let cl = s.codes_l[x];
-            // Right code at ax − d, from the reversed row: index (rn − 1 − (ax − rx0)) + d.
-            let base = rn - 1 - (ax - rx0);
-            let r = &rev[base..base + valid];
-            if valid == nd {
-                hamming_row::<L>(c, cl, r);
-            } else {
-                for (c, &r) in c[..valid].iter_mut().zip(r) {
-                    *c = (cl ^ r).count_ones() as u8;
-                }
-                c[valid..].fill(max_cost);
-            }
-        }
+        sgm.left.row(ay, crop.x0, crop.x1, &mut s.codes_l[y * cw..(y + 1) * cw]);
+        let r = &mut s.codes_r[y * rn..(y + 1) * rn];
+        sgm.right.row(ay, rx0, crop.x1, r);
+        r.reverse();
+    }
+    sgm.cost.resize(cw * nd, 0);
+    // What the upward sweep needs of the downward one, per pixel and disparity.
+    if eight {
+        sgm.sum.resize(cw * ch * nd, 0);
+    } else {
+        sgm.down.resize(cw * ch * stride, 0);
+        sgm.down_min.resize(cw * ch, 0);
     }
 
-    // Path buffers: a row for LR and a pixel pair for RL for each of two rows, and three rows
-    // for each vertical or diagonal direction (TB, TL, TR going down; reused for BT, BL, BR).
+    // Path buffers: three rows for each vertical or diagonal direction (TB, TL, TR going down;
+    // reused for BT, BL, BR), a row for LR and a pixel pair for RL.
     let dirs = if eight { 3 } else { 1 };
     let row_len = cw * stride;
     sgm.row_bufs.clear();
-    sgm.row_bufs.resize((3 * dirs + 2) * row_len + 4 * stride, u8::MAX);
+    sgm.row_bufs.resize((3 * dirs + 1) * row_len + 2 * stride, u8::MAX);
     sgm.row_mins.clear();
     sgm.row_mins.resize(3 * dirs * cw, 0);
     let (rows, pix) = sgm.row_bufs.split_at_mut(3 * dirs * row_len);
-    let (lr0, rest) = pix.split_at_mut(row_len);
-    let (lr1, rest) = rest.split_at_mut(row_len);
-    let lr_rows = [lr0, lr1];
-    let (a0, rest) = rest.split_at_mut(stride);
-    let (b0, rest) = rest.split_at_mut(stride);
-    let (a1, b1) = rest.split_at_mut(stride);
-    let (mut rl_a, mut rl_b) = ([a0, a1], [b0, b1]);
+    let (lr_row, rest) = pix.split_at_mut(row_len);
+    let (mut rl_a, mut rl_b) = rest.split_at_mut(stride);
     let mut row_chunks = rows.chunks_mut(row_len);
     let mut min_chunks = sgm.row_mins.chunks_mut(cw);
     let mut paths: Vec<RowPaths<'_>> = Vec::with_capacity(dirs);
@@ -555,83 +595,104 @@ fn window_impl<const L: usize>(sgm: &mut Sgm, p: &StereoParams, crop: Rect, targ
         };
         paths.push(RowPaths { rows: [r0, r1, r2], mins: [m0, m1, m2] });
     }
+    let s = &mut sgm.scratch;
+    let cost = &mut sgm.cost[..cw * nd];
 
-    // Sweep 1, down, two rows at a time so that their left-right chains (each pixel waits for
-    // the one before it) overlap. Left to right: L_LR, L_TB (L_TL). Right to left: L_RL
-    // (L_TR), and S = L_LR + L_RL + L_TB (+ L_TL + L_TR), written once.
-    let mut y = 0;
-    while y < ch {
-        let nr = if y + 1 < ch { 2 } else { 1 };
-        let mut lr_min = [0u8; 2];
-        for x in 0..cw {
-            for r in 0..nr {
-                let yr = y + r;
-                let c = &sgm.cost[(yr * cw + x) * nd..][..nd];
-                let (done, now) = lr_rows[r].split_at_mut(x * stride);
-                let o = &mut now[..stride];
-                lr_min[r] =
-                    if x == 0 { start::<L>(c, o) } else { step::<L>(c, &done[(x - 1) * stride..], lr_min[r], p1, p2, o) };
-                paths[0].step::<L>(c, yr, x, (yr > 0).then(|| (yr - 1, x)), stride, p1, p2);
-                if eight {
-                    paths[1].step::<L>(c, yr, x, (yr > 0 && x > 0).then(|| (yr - 1, x - 1)), stride, p1, p2);
-                }
-            }
-        }
-        let mut rl_min = [0u8; 2];
-        for x in (0..cw).rev() {
-            for r in 0..nr {
-                let yr = y + r;
-                let i = (yr * cw + x) * nd;
-                let c = &sgm.cost[i..i + nd];
-                rl_min[r] = if x == cw - 1 {
-                    start::<L>(c, rl_b[r])
+    // Sweep 1, down. With 4 paths L_TB itself is kept for the whole window (8 bits); with 8,
+    // the sum L_TB + L_TL + L_TR (16 bits).
+    for y in 0..ch {
+        cost_row::<L>(
+            &s.codes_l[y * cw..(y + 1) * cw],
+            &s.codes_r[y * rn..(y + 1) * rn],
+            crop.x0,
+            rx0,
+            nd,
+            max_cost,
+            cost,
+        );
+        let above = y > 0;
+        if !eight {
+            let (before, rest) = sgm.down.split_at_mut(y * cw * stride);
+            let (before_min, rest_min) = sgm.down_min.split_at_mut(y * cw);
+            for x in 0..cw {
+                let c = &cost[x * nd..(x + 1) * nd];
+                let o = &mut rest[x * stride..(x + 1) * stride];
+                rest_min[x] = if above {
+                    let i = (y - 1) * cw + x;
+                    step::<L>(c, &before[i * stride..(i + 1) * stride], before_min[i], p1, p2, o)
                 } else {
-                    step::<L>(c, rl_a[r], rl_min[r], p1, p2, rl_b[r])
+                    start::<L>(c, o)
                 };
-                if eight {
-                    paths[2].step::<L>(c, yr, x, (yr > 0 && x + 1 < cw).then(|| (yr - 1, x + 1)), stride, p1, p2);
-                }
-                let acc = &mut sgm.sum[i..i + nd];
-                sum3::<L>(acc, &lr_rows[r][x * stride + 1..][..nd], &rl_b[r][1..=nd], paths[0].at(yr, x, stride, nd));
-                for rp in &paths[1..] {
-                    add_assign::<L>(acc, rp.at(yr, x, stride, nd));
-                }
-                std::mem::swap(&mut rl_a[r], &mut rl_b[r]);
             }
+            continue;
         }
-        y += nr;
+        for x in 0..cw {
+            let c = &cost[x * nd..(x + 1) * nd];
+            paths[0].step::<L>(c, y, x, above.then_some((y - 1, x)), stride, p1, p2);
+            paths[1].step::<L>(c, y, x, (above && x > 0).then(|| (y - 1, x - 1)), stride, p1, p2);
+            paths[2].step::<L>(c, y, x, (above && x + 1 < cw).then(|| (y - 1, x + 1)), stride, p1, p2);
+            let acc = &mut sgm.sum[(y * cw + x) * nd..][..nd];
+            sum3::<L>(acc, paths[0].at(y, x, stride, nd), paths[1].at(y, x, stride, nd), paths[2].at(y, x, stride, nd));
+        }
     }
 
-    // Sweep 2, up: the final sum S + L_BT (+ L_BL + L_BR) of each pixel goes straight to the
-    // winner-take-all; each finished row to the checks.
-    let s = &mut sgm.scratch;
+    // Sweep 2, up. Left to right: L_BT (+ L_BL + L_BR) and L_LR. Right to left: L_RL, the total
+    // with the downward sum, and straight to the winner-take-all; each finished row to the checks.
     s.total.resize(nd, 0);
     for y in (0..ch).rev() {
         let ay = crop.y0 + y;
         let wanted = (target.y0..target.y1).contains(&ay);
-        s.begin_row(cw, nd);
+        if !wanted && y < target.y0.saturating_sub(crop.y0) {
+            // Rows above the target feed only rows above the target.
+            break;
+        }
+        cost_row::<L>(
+            &s.codes_l[y * cw..(y + 1) * cw],
+            &s.codes_r[y * rn..(y + 1) * rn],
+            crop.x0,
+            rx0,
+            nd,
+            max_cost,
+            cost,
+        );
+        let below = y + 1 < ch;
+        let mut lr_min = 0u8;
         for x in 0..cw {
-            let i = (y * cw + x) * nd;
-            let c = &sgm.cost[i..i + nd];
-            let below = y + 1 < ch;
+            let c = &cost[x * nd..(x + 1) * nd];
             paths[0].step::<L>(c, y, x, below.then_some((y + 1, x)), stride, p1, p2);
             if eight {
                 paths[1].step::<L>(c, y, x, (below && x > 0).then(|| (y + 1, x - 1)), stride, p1, p2);
                 paths[2].step::<L>(c, y, x, (below && x + 1 < cw).then(|| (y + 1, x + 1)), stride, p1, p2);
             }
-            if !wanted {
-                continue;
-            }
+            let (done, now) = lr_row.split_at_mut(x * stride);
+            let o = &mut now[..stride];
+            lr_min = if x == 0 { start::<L>(c, o) } else { step::<L>(c, &done[(x - 1) * stride..], lr_min, p1, p2, o) };
+        }
+        if !wanted {
+            continue;
+        }
+        s.begin_row(cw, nd);
+        let mut rl_min = 0u8;
+        for x in (0..cw).rev() {
+            let c = &cost[x * nd..(x + 1) * nd];
+            rl_min = if x == cw - 1 { start::<L>(c, rl_b) } else { step::<L>(c, rl_a, rl_min, p1, p2, rl_b) };
             let total = &mut s.total[..nd];
-            add_into::<L>(total, &sgm.sum[i..i + nd], paths[0].at(y, x, stride, nd));
-            for rp in &paths[1..] {
-                add_assign::<L>(total, rp.at(y, x, stride, nd));
+            let (lr, rl, bt) = (&lr_row[x * stride + 1..][..nd], &rl_b[1..=nd], paths[0].at(y, x, stride, nd));
+            if eight {
+                add_into::<L>(total, &sgm.sum[(y * cw + x) * nd..][..nd], bt);
+                add_assign::<L>(total, lr);
+                add_assign::<L>(total, rl);
+                for rp in &paths[1..] {
+                    add_assign::<L>(total, rp.at(y, x, stride, nd));
+                }
+            } else {
+                let tb = &sgm.down[(y * cw + x) * stride + 1..][..nd];
+                sum4::<L>(total, tb, bt, lr, rl);
             }
             s.select_pixel::<L>(p, crop.x0 + x, x, nd);
+            std::mem::swap(&mut rl_a, &mut rl_b);
         }
-        if wanted {
-            s.finish_row(&sgm.left, p, crop, target, ay, out);
-        }
+        s.finish_row(&sgm.left, p, crop, target, ay, out);
     }
 }
 
