@@ -628,7 +628,7 @@ fn window_impl<const L: usize>(sgm: &mut Sgm, p: &StereoParams, crop: Rect, targ
         }
         for x in 0..cw {
             let c = &cost[x * nd..(x + 1) * nd];
-            paths[0].step::<L>(c, y, x, above.then_some((y - 1, x)), stride, p1, p2);
+            paths[0].step::<L>(c, y, x, above.then(|| (y - 1, x)), stride, p1, p2);
             paths[1].step::<L>(c, y, x, (above && x > 0).then(|| (y - 1, x - 1)), stride, p1, p2);
             paths[2].step::<L>(c, y, x, (above && x + 1 < cw).then(|| (y - 1, x + 1)), stride, p1, p2);
             let acc = &mut sgm.sum[(y * cw + x) * nd..][..nd];
