@@ -6,9 +6,13 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::Context;
+use cairn::hazard::HazardStatus;
 use cairn::image::{LoadLimits, load_rgb};
-use cairn::output::{FrameRecord, JsonlWriter, save_binary_png, save_map_png};
+use cairn::input::sequence::{StereoSequence, is_stereo_sequence};
+use cairn::output::{FrameRecord, JsonlWriter, save_binary_png, save_map_png, save_overlay_png};
+use cairn::pipeline::StereoInput;
 use cairn::saliency::ModelKind;
+use cairn::stereo::DisparityMap;
 use cairn::{Error, FrameResult, Pipeline, Preset};
 use clap::Args;
 
@@ -18,29 +22,76 @@ pub struct RunArgs {
     /// Preset file (RON); the built-in default when omitted.
     #[arg(long)]
     pub preset: Option<PathBuf>,
-    /// An image file or a folder of images (taken in file-name order).
-    #[arg(long)]
-    pub input: PathBuf,
+    /// An image file, a folder of images (taken in file-name order), or a stereo sequence
+    /// folder (`rig.ron`, `left/`, `right/`, optional `disparity/` and `poses.csv`).
+    #[arg(long, required_unless_present = "left", conflicts_with = "left")]
+    pub input: Option<PathBuf>,
+    /// The left image of a single rectified pair (with --right and --rig).
+    #[arg(long, requires_all = ["right", "rig"])]
+    pub left: Option<PathBuf>,
+    /// The right image of the pair.
+    #[arg(long, requires = "left")]
+    pub right: Option<PathBuf>,
+    /// The pair's rig file (RON).
+    #[arg(long, requires = "left")]
+    pub rig: Option<PathBuf>,
     /// Write one JSON object per frame to this file.
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Write `<stem>_saliency.png` and `<stem>_binary.png` for every frame into this folder.
+    /// Write `<stem>_saliency.png`, `<stem>_binary.png`, `<stem>_boxes.png` and, with stereo,
+    /// `<stem>_disparity.png` (16-bit, 1/256 px) for every frame into this folder.
     #[arg(long)]
     pub save_maps: Option<PathBuf>,
 }
 
 /// What a run did.
+#[derive(Default)]
 struct Summary {
     frames: usize,
     failed: usize,
     hazards: usize,
+    placed: usize,
+    filtered: usize,
+    stereo: bool,
     seconds: f64,
+}
+
+/// Where the frames come from.
+enum Frames {
+    Mono(Vec<PathBuf>),
+    Stereo(StereoSequence),
+}
+
+impl Frames {
+    fn open(args: &RunArgs) -> anyhow::Result<Self> {
+        if let (Some(l), Some(r), Some(rig)) = (&args.left, &args.right, &args.rig) {
+            return Ok(Frames::Stereo(StereoSequence::pair(l, r, rig)?));
+        }
+        let input = args.input.as_deref().context("give --input, or --left, --right and --rig")?;
+        Self::open_path(input)
+    }
+
+    fn open_path(input: &Path) -> anyhow::Result<Self> {
+        Ok(if is_stereo_sequence(input) {
+            Frames::Stereo(StereoSequence::open(input)?)
+        } else {
+            Frames::Mono(cairn::input::list_images(input)?)
+        })
+    }
+
+    fn len(&self) -> usize {
+        match self {
+            Frames::Mono(f) => f.len(),
+            Frames::Stereo(s) => s.frames.len(),
+        }
+    }
 }
 
 /// `cairn run`.
 pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let preset = super::load_preset(args.preset.as_deref())?;
-    let s = detect(&preset, &args.input, args.out.as_deref(), args.save_maps.as_deref())?;
+    let frames = Frames::open(args)?;
+    let s = detect(&preset, &frames, args.out.as_deref(), args.save_maps.as_deref())?;
     print_summary(&s, args.out.as_deref(), args.save_maps.as_deref());
     Ok(if s.failed > 0 { ExitCode::FAILURE } else { ExitCode::SUCCESS })
 }
@@ -56,10 +107,14 @@ pub fn demo() -> anyhow::Result<ExitCode> {
     let maps = out_dir.join("maps");
     let jsonl = out_dir.join("hazards.jsonl");
     eprintln!("cairn: demo — default preset on the bundled images in {}", input.display());
-    let s = detect(&preset, &input, Some(&jsonl), Some(&maps))?;
+    let s = detect(&preset, &Frames::open_path(&input)?, Some(&jsonl), Some(&maps))?;
     print_summary(&s, Some(&jsonl), Some(&maps));
     eprintln!("cairn: see `cairn --help` for the commands; `cairn run --help` for running on your own images");
     Ok(if s.failed > 0 { ExitCode::FAILURE } else { ExitCode::SUCCESS })
+}
+
+fn file_name(p: &Path) -> String {
+    p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()
 }
 
 fn print_summary(s: &Summary, out: Option<&Path>, maps: Option<&Path>) {
@@ -70,11 +125,17 @@ fn print_summary(s: &Summary, out: Option<&Path>, maps: Option<&Path>) {
     if let Some(m) = maps {
         eprintln!("cairn: maps written to {}", m.display());
     }
-    eprintln!("cairn: {} frames, {} failed, {} hazards, {fps:.1} frames/s", s.frames, s.failed, s.hazards);
+    if s.stereo {
+        eprintln!(
+            "cairn: {} frames, {} failed, {} hazards ({} placed in 3D), {} rocks filtered by size or range, {fps:.1} frames/s",
+            s.frames, s.failed, s.hazards, s.placed, s.filtered
+        );
+    } else {
+        eprintln!("cairn: {} frames, {} failed, {} hazards, {fps:.1} frames/s", s.frames, s.failed, s.hazards);
+    }
 }
 
-fn detect(preset: &Preset, input: &Path, out: Option<&Path>, maps: Option<&Path>) -> anyhow::Result<Summary> {
-    let files = cairn::input::list_images(input)?;
+fn detect(preset: &Preset, frames: &Frames, out: Option<&Path>, maps: Option<&Path>) -> anyhow::Result<Summary> {
     if let Some(dir) = maps {
         std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create the maps folder", dir.display()))?;
     }
@@ -85,9 +146,10 @@ fn detect(preset: &Preset, input: &Path, out: Option<&Path>, maps: Option<&Path>
             .with_context(|| format!("{}: cannot create the output folder", parent.display()))?;
     }
     let mut writer = out.map(JsonlWriter::create).transpose()?;
+    let n_frames = frames.len();
 
-    let bar = if std::io::stderr().is_terminal() && files.len() > 1 {
-        let b = indicatif::ProgressBar::new(files.len() as u64);
+    let bar = if std::io::stderr().is_terminal() && n_frames > 1 {
+        let b = indicatif::ProgressBar::new(n_frames as u64);
         if let Ok(style) = indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} frames {per_sec} eta {eta}") {
             b.set_style(style);
         }
@@ -102,14 +164,60 @@ fn detect(preset: &Preset, input: &Path, out: Option<&Path>, maps: Option<&Path>
 
     let mut pipeline = Pipeline::new(preset.clone());
     let mut result = FrameResult::default();
-    let (mut failed, mut hazards, mut told_grey) = (0, 0, false);
+    let mut sum = Summary { frames: n_frames, stereo: matches!(frames, Frames::Stereo(_)), ..Summary::default() };
+    let mut told_grey = false;
+    if let Frames::Stereo(seq) = frames
+        && seq.has_poses
+        && seq.rig.rover_from_camera.is_none()
+    {
+        report(format!(
+            "cairn: {}: the rig gives no mount or rover_from_camera, so poses cannot place hazards in the world",
+            seq.root.join("rig.ron").display()
+        ));
+    }
     let start = Instant::now();
-    for (i, path) in files.iter().enumerate() {
+    for i in 0..n_frames {
+        let (path, name) = match frames {
+            Frames::Mono(files) => (files[i].clone(), file_name(&files[i])),
+            Frames::Stereo(seq) => (seq.frames[i].left.clone(), seq.frames[i].name.clone()),
+        };
         let frame = (|| -> cairn::Result<()> {
-            let img = load_rgb(path, LoadLimits::default())?;
-            pipeline
-                .run(&img.rgb, img.is_grey, &mut result)
-                .map_err(|message| Error::Frame { path: path.clone(), message })?;
+            let img = load_rgb(&path, LoadLimits::default())?;
+            let frame_err = |message: String| Error::Frame { path: path.clone(), message };
+            match frames {
+                Frames::Mono(_) => pipeline.run(&img.rgb, img.is_grey, &mut result).map_err(frame_err)?,
+                Frames::Stereo(seq) => {
+                    let f = &seq.frames[i];
+                    let right = load_rgb(&f.right, LoadLimits::default()).map_err(|e| match e {
+                        Error::Io { cause, .. } if cause.kind() == std::io::ErrorKind::NotFound => {
+                            frame_err(format!("no right image {}", f.right.display()))
+                        }
+                        other => other,
+                    })?;
+                    let given =
+                        f.disparity.as_deref().map(|d| DisparityMap::load(d, LoadLimits::default())).transpose()?;
+                    if seq.has_poses && f.world_from_rover.is_none() {
+                        report(format!(
+                            "cairn: frame {i} ({name}) has no pose in {}: its world positions are left null",
+                            seq.root.join("poses.csv").display()
+                        ));
+                    }
+                    let input = StereoInput {
+                        right: &right.rgb,
+                        rig: &seq.rig,
+                        world_from_rover: f.world_from_rover,
+                        precomputed: given.as_ref(),
+                    };
+                    pipeline.run_stereo(&img.rgb, img.is_grey, &input, &mut result).map_err(|m| {
+                        match &f.disparity {
+                            Some(d) if m.starts_with("the disparity map") => {
+                                Error::Frame { path: d.clone(), message: m }
+                            }
+                            _ => frame_err(m),
+                        }
+                    })?;
+                }
+            }
             if img.is_grey && !told_grey && preset.model != ModelKind::SpectralResidual {
                 told_grey = true;
                 report(format!(
@@ -118,9 +226,16 @@ fn detect(preset: &Preset, input: &Path, out: Option<&Path>, maps: Option<&Path>
                     preset.model.id()
                 ));
             }
-            let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
             let record = FrameRecord::new(i, &name, &result);
-            hazards += record.hazards.len();
+            for h in &result.hazards {
+                match h.status {
+                    HazardStatus::Kept => {
+                        sum.hazards += 1;
+                        sum.placed += usize::from(h.position_cam_m.is_some());
+                    }
+                    _ => sum.filtered += 1,
+                }
+            }
             if let Some(w) = writer.as_mut() {
                 w.write(&record)?;
             }
@@ -128,11 +243,15 @@ fn detect(preset: &Preset, input: &Path, out: Option<&Path>, maps: Option<&Path>
                 let stem = path.file_stem().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
                 save_map_png(&dir.join(format!("{stem}_saliency.png")), &result.saliency)?;
                 save_binary_png(&dir.join(format!("{stem}_binary.png")), &result.binary)?;
+                save_overlay_png(&dir.join(format!("{stem}_boxes.png")), &img.rgb, &result)?;
+                if !result.disparity.is_empty() {
+                    result.disparity.save_png16(&dir.join(format!("{stem}_disparity.png")))?;
+                }
             }
             Ok(())
         })();
         if let Err(e) = frame {
-            failed += 1;
+            sum.failed += 1;
             report(format!("cairn: skipped frame {i}: {e}"));
         }
         if let Some(b) = &bar {
@@ -145,5 +264,6 @@ fn detect(preset: &Preset, input: &Path, out: Option<&Path>, maps: Option<&Path>
     if let Some(w) = writer {
         w.finish()?;
     }
-    Ok(Summary { frames: files.len(), failed, hazards, seconds: start.elapsed().as_secs_f64() })
+    sum.seconds = start.elapsed().as_secs_f64();
+    Ok(sum)
 }

@@ -1,6 +1,11 @@
 //! One JSON object per frame per line:
-//! `{"frame": i, "image": "<file name>", "width": W, "height": H, "hazards": [{"bbox": [x, y, w, h],
-//! "centre_px": [u, v], "area_px": n, "saliency": s}], "timings_ms": {"<stage>": ms}}`.
+//! `{"frame": i, "image": "<file name>", "width": W, "height": H, "disparity_source": "sgm_roi" |
+//! "sgm_full" | "precomputed" | null, "matched_px": n, "hazards": [{"bbox": [x, y, w, h],
+//! "centre_px": [u, v], "area_px": n, "saliency": s, "disparity_px": d | null, "depth_source":
+//! "centre" | "box_median" | "invalid" | "none", "position_cam_m": [x, y, z] | null,
+//! "position_world_m": [x, y, z] | null, "range_m", "diameter_m", "height_m": m | null,
+//! "status": "kept" | "too_small" | "too_large" | "too_far"}], "timings_ms": {"<stage>": ms}}`.
+//! Every blob that passed the pixel-area limits is listed; `status` says whether it is a hazard.
 //!
 //! Lines go to `<out>.partial` as each frame finishes (flushed, so a crash keeps every finished
 //! frame) and the file is renamed to `<out>` when the run ends.
@@ -12,7 +17,8 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 
 use crate::error::{Error, Result};
-use crate::pipeline::FrameResult;
+use crate::hazard::{DepthSource, HazardStatus};
+use crate::pipeline::{DisparitySource, FrameResult};
 
 /// One hazard in a frame record.
 #[derive(Clone, Debug, Serialize)]
@@ -25,6 +31,22 @@ pub struct HazardRecord {
     pub area_px: u32,
     /// Mean saliency over the blob.
     pub saliency: f32,
+    /// The disparity the hazard stands at (px).
+    pub disparity_px: Option<f64>,
+    /// Where that disparity came from.
+    pub depth_source: DepthSource,
+    /// The rock's centre in the camera frame (m).
+    pub position_cam_m: Option<[f64; 3]>,
+    /// The rock's centre in the world frame (m).
+    pub position_world_m: Option<[f64; 3]>,
+    /// Distance from the camera (m).
+    pub range_m: Option<f64>,
+    /// Width (m).
+    pub diameter_m: Option<f64>,
+    /// Height from the Golombek ratio (m).
+    pub height_m: Option<f64>,
+    /// Kept, or the filter that removed it.
+    pub status: HazardStatus,
 }
 
 /// One frame's line.
@@ -38,7 +60,11 @@ pub struct FrameRecord {
     pub width: usize,
     /// Frame height.
     pub height: usize,
-    /// The kept blobs.
+    /// Where the disparity came from (null without stereo).
+    pub disparity_source: Option<DisparitySource>,
+    /// Pixels matched, margins included.
+    pub matched_px: usize,
+    /// The kept blobs, placed and judged.
     pub hazards: Vec<HazardRecord>,
     /// Per-stage timings in milliseconds.
     pub timings_ms: serde_json::Map<String, serde_json::Value>,
@@ -48,13 +74,27 @@ impl FrameRecord {
     /// The record of `result` for frame `frame` from file `image`.
     #[must_use]
     pub fn new(frame: usize, image: &str, result: &FrameResult) -> Self {
+        let r3 = |v: Option<f64>| v.map(|x| (x * 1e3).round() / 1e3);
+        let p3 = |v: Option<[f64; 3]>| v.map(|p| p.map(|x| (x * 1e3).round() / 1e3));
         let hazards = result
-            .kept_blobs()
-            .map(|b| HazardRecord {
-                bbox: b.bbox,
-                centre_px: b.centre_px,
-                area_px: b.area_px,
-                saliency: round4(b.saliency),
+            .hazards
+            .iter()
+            .filter_map(|h| {
+                let b = result.blobs.get(h.blob)?;
+                Some(HazardRecord {
+                    bbox: b.bbox,
+                    centre_px: b.centre_px,
+                    area_px: b.area_px,
+                    saliency: round4(b.saliency),
+                    disparity_px: r3(h.disparity_px),
+                    depth_source: h.depth_source,
+                    position_cam_m: p3(h.position_cam_m),
+                    position_world_m: p3(h.position_world_m),
+                    range_m: r3(h.range_m),
+                    diameter_m: r3(h.diameter_m),
+                    height_m: r3(h.height_m),
+                    status: h.status,
+                })
             })
             .collect();
         let timings_ms = result
@@ -63,7 +103,16 @@ impl FrameRecord {
             .iter()
             .map(|(s, ms)| ((*s).to_string(), serde_json::Value::from(round4(*ms as f32))))
             .collect();
-        Self { frame, image: image.to_string(), width: result.width, height: result.height, hazards, timings_ms }
+        Self {
+            frame,
+            image: image.to_string(),
+            width: result.width,
+            height: result.height,
+            disparity_source: result.disparity_source,
+            matched_px: result.matched_px,
+            hazards,
+            timings_ms,
+        }
     }
 }
 

@@ -3,10 +3,12 @@
 use std::io::Cursor;
 use std::path::Path;
 
-use ::image::{GrayImage, ImageFormat};
+use ::image::{GrayImage, ImageFormat, RgbImage};
 
 use crate::error::{Error, Result};
-use crate::image::Plane;
+use crate::hazard::HazardStatus;
+use crate::image::{Plane, RgbSource, RowScratch};
+use crate::pipeline::FrameResult;
 use crate::preset::{Overwrite, write_atomic};
 use crate::segment::BinaryMap;
 
@@ -30,4 +32,88 @@ pub fn save_binary_png(path: &Path, map: &BinaryMap) -> Result<()> {
     let img = GrayImage::from_raw(map.width() as u32, map.height() as u32, px)
         .ok_or_else(|| Error::bad_input(path, "map size does not match its data"))?;
     save_grey(path, &img)
+}
+
+/// 3x5 bitmaps of the digits 0-9, rows top to bottom, 3 bits each (MSB left).
+const DIGITS: [[u8; 5]; 10] = [
+    [7, 5, 5, 5, 7],
+    [2, 6, 2, 2, 7],
+    [7, 1, 7, 4, 7],
+    [7, 1, 7, 1, 7],
+    [5, 5, 7, 1, 1],
+    [7, 4, 7, 1, 7],
+    [7, 4, 7, 5, 7],
+    [7, 1, 2, 2, 2],
+    [7, 5, 7, 5, 7],
+    [7, 5, 7, 1, 7],
+];
+
+/// The frame with each hazard's box drawn over it and numbered in JSONL order: green for
+/// hazards, orange for rocks filtered by size or range, yellow for boxes with no valid depth.
+pub fn save_overlay_png(path: &Path, img: &dyn RgbSource, result: &FrameResult) -> Result<()> {
+    let (w, h) = img.size();
+    let mut out = RgbImage::new(w as u32, h as u32);
+    let mut scratch = RowScratch::default();
+    for y in 0..h {
+        let [r, g, b] = img.rows(y, &mut scratch);
+        for x in 0..w {
+            let q = |v: f32| (v.clamp(0.0, 1.0) * 255.0 + 0.5) as u8;
+            out.put_pixel(x as u32, y as u32, ::image::Rgb([q(r[x]), q(g[x]), q(b[x])]));
+        }
+    }
+    let scale = (w.max(h) / 400).max(1) as u32;
+    for (n, hz) in result.hazards.iter().enumerate() {
+        let colour = match (hz.status, hz.position_cam_m.is_some()) {
+            (HazardStatus::Kept, true) => [40, 230, 60],
+            (HazardStatus::Kept, false) => [250, 230, 40],
+            _ => [255, 140, 0],
+        };
+        let [bx, by, bw, bh] = hz.bbox;
+        for t in 0..scale.max(2) {
+            draw_rect(&mut out, bx + t, by + t, bw.saturating_sub(2 * t), bh.saturating_sub(2 * t), colour);
+        }
+        draw_number(&mut out, n, bx + 3 * scale, by + 3 * scale, scale + 1, colour);
+    }
+    let mut bytes = Cursor::new(Vec::new());
+    out.write_to(&mut bytes, ImageFormat::Png).map_err(|e| Error::bad_input(path, e.to_string()))?;
+    write_atomic(path, bytes.get_ref(), Overwrite::Yes)
+}
+
+fn put(img: &mut RgbImage, x: u32, y: u32, c: [u8; 3]) {
+    if x < img.width() && y < img.height() {
+        img.put_pixel(x, y, ::image::Rgb(c));
+    }
+}
+
+fn draw_rect(img: &mut RgbImage, x: u32, y: u32, w: u32, h: u32, c: [u8; 3]) {
+    if w == 0 || h == 0 {
+        return;
+    }
+    for i in 0..w {
+        put(img, x + i, y, c);
+        put(img, x + i, y + h - 1, c);
+    }
+    for j in 0..h {
+        put(img, x, y + j, c);
+        put(img, x + w - 1, y + j, c);
+    }
+}
+
+fn draw_number(img: &mut RgbImage, n: usize, x: u32, y: u32, s: u32, c: [u8; 3]) {
+    let text = n.to_string();
+    for (k, ch) in text.bytes().enumerate() {
+        let glyph = DIGITS[usize::from(ch - b'0')];
+        let gx = x + k as u32 * 4 * s;
+        for (row, bits) in glyph.iter().enumerate() {
+            for col in 0..3u32 {
+                if bits >> (2 - col) & 1 == 1 {
+                    for dy in 0..s {
+                        for dx in 0..s {
+                            put(img, gx + col * s + dx, y + row as u32 * s + dy, c);
+                        }
+                    }
+                }
+            }
+        }
+    }
 }

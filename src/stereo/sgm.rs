@@ -795,10 +795,24 @@ impl Scratch {
         if p.min_texture > 0.0 {
             left.window_std(ay, crop.x0 + lo, crop.x0 + hi, &mut self.texture[lo..hi]);
         }
+        // Left of column D − 1 the search is cut short by the image edge: a point nearer than
+        // the column allows is not in the right image at all, and whatever matched instead
+        // would be made up. Such a pixel is kept only when the row's first fully searched
+        // columns show the scene there to be far enough to be seen (on rover ground the
+        // disparity changes slowly along a row); with no such evidence it stays invalid, as
+        // OpenCV leaves the whole strip.
+        let first_full = (nd - 1).saturating_sub(crop.x0);
+        let evidence = self.disp.get(first_full..(first_full + 32).min(cw)).unwrap_or_default();
+        let edge_limit = evidence
+            .iter()
+            .copied()
+            .filter(|&d| d > 0.0)
+            .fold(None, |m: Option<f32>, d| Some(m.map_or(d, |m| m.max(d))))
+            .map_or(f32::INFINITY, |d| d + p.lr_max_diff_px as f32);
         let row = out.row_mut(ay);
         for x in lo..hi {
             let d = self.disp[x];
-            if d <= 0.0 {
+            if d <= 0.0 || (crop.x0 + x + 1 < nd && (crop.x0 + x) as f32 <= edge_limit) {
                 continue;
             }
             let bd = (self.best[x] & 0xFF) as usize;
