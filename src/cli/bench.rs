@@ -157,7 +157,7 @@ fn sibling_right(left: &Path) -> Option<PathBuf> {
     let name = left.file_name()?.to_string_lossy().into_owned();
     let stem = left.file_stem()?.to_string_lossy().into_owned();
     let base = stem.strip_suffix("_left").or_else(|| stem.strip_suffix("-left"))?;
-    let sep = &stem[base.len()..base.len() + 1];
+    let sep = &stem[base.len()..=base.len()];
     let right = left.with_file_name(name.replacen(&stem, &format!("{base}{sep}right"), 1));
     right.is_file().then_some(right)
 }

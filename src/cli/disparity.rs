@@ -68,9 +68,9 @@ pub fn disparity(args: &DisparityArgs) -> anyhow::Result<ExitCode> {
     let ms = t.elapsed().as_secs_f64() * 1e3;
     let is_png = args.out.extension().is_some_and(|e| e.eq_ignore_ascii_case("png"));
     if is_png {
-        map.save_png16(&args.out)?
+        map.save_png16(&args.out)?;
     } else {
-        map.save_pfm(&args.out)?
+        map.save_pfm(&args.out)?;
     }
     eprintln!(
         "cairn: {}x{} disparity ({} disparities, {:.1} % valid) in {ms:.1} ms written to {}",

@@ -59,13 +59,13 @@ struct Summary {
 /// Where the frames come from.
 enum Frames {
     Mono(Vec<PathBuf>),
-    Stereo(StereoSequence),
+    Stereo(Box<StereoSequence>),
 }
 
 impl Frames {
     fn open(args: &RunArgs) -> anyhow::Result<Self> {
         if let (Some(l), Some(r), Some(rig)) = (&args.left, &args.right, &args.rig) {
-            return Ok(Frames::Stereo(StereoSequence::pair(l, r, rig)?));
+            return Ok(Frames::Stereo(Box::new(StereoSequence::pair(l, r, rig)?)));
         }
         let input = args.input.as_deref().context("give --input, or --left, --right and --rig")?;
         Self::open_path(input)
@@ -73,7 +73,7 @@ impl Frames {
 
     fn open_path(input: &Path) -> anyhow::Result<Self> {
         Ok(if is_stereo_sequence(input) {
-            Frames::Stereo(StereoSequence::open(input)?)
+            Frames::Stereo(Box::new(StereoSequence::open(input)?))
         } else {
             Frames::Mono(cairn::input::list_images(input)?)
         })

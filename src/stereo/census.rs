@@ -140,7 +140,7 @@ impl CensusWindow {
     }
 
     /// The compared pairs as offsets (dx_a, dy_a, dx_b, dy_b): bit = I(a) < I(b).
-    fn pairs(&self) -> Vec<[isize; 4]> {
+    fn pairs(self) -> Vec<[isize; 4]> {
         let (rx, ry) = self.radii();
         let (rx, ry) = (rx as isize, ry as isize);
         let mut out = Vec::new();
@@ -199,8 +199,10 @@ impl Census {
         self.ry = ry;
     }
 
-    /// Codes of columns `x0..x1` of row `y`, into `out` (`x1 − x0` long).
+    /// Codes of columns `x0..x1` of row `y`, into `out` (`x1 − x0` long). Always inlined, so
+    /// that the matcher's AVX-512 and AVX2 builds vectorise it with their instructions.
     #[inline(always)]
+    #[allow(clippy::inline_always)]
     pub fn row(&self, y: usize, x0: usize, x1: usize, out: &mut [u32]) {
         let n = x1 - x0;
         let out = &mut out[..n];

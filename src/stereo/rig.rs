@@ -369,7 +369,7 @@ mod tests {
             (SHORT.replace("fx:", "focal:"), "not a rig file: Unexpected field named `focal`"),
             (SHORT.replace("640", "\"640\""), "rig.ron:1:8: not a rig file: Expected integer"),
             ("(width: 640)".into(), "not a rig file"),
-            ("".into(), "not a rig file"),
+            (String::new(), "not a rig file"),
         ];
         for (text, want) in cases {
             let e = Rig::from_ron(&text, Path::new("rig.ron")).unwrap_err().to_string();

@@ -16,6 +16,10 @@
 //! (bottom→top and the two upward diagonals), where each finished row goes straight to the
 //! winner-take-all.
 
+// The kernels are `#[inline(always)]` on purpose: they must be compiled into each
+// `#[target_feature]` entry point (AVX-512, AVX2, baseline) to use its instructions.
+#![allow(clippy::inline_always)]
+
 use serde::{Deserialize, Serialize};
 
 use super::census::{Census, CensusWindow, Grey8};
@@ -95,7 +99,7 @@ impl StereoParams {
     /// Checks every value; the error names the field.
     pub fn validate(&self) -> Result<(), (&'static str, String)> {
         let d = self.num_disparities;
-        if d % 16 != 0 || !(16..=256).contains(&d) {
+        if !d.is_multiple_of(16) || !(16..=256).contains(&d) {
             return Err((
                 "num_disparities",
                 format!("num_disparities must be a multiple of 16 from 16 to 256, got {d}"),
@@ -306,7 +310,7 @@ mod simd {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,popcnt,bmi1,bmi2,lzcnt")]
     fn window_avx2(sgm: &mut Sgm, p: &StereoParams, crop: Rect, target: Rect, out: &mut DisparityMap) {
-        if p.num_disparities % 32 == 0 {
+        if p.num_disparities.is_multiple_of(32) {
             super::window_impl::<32>(sgm, p, crop, target, out);
         } else {
             super::window_impl::<16>(sgm, p, crop, target, out);
@@ -484,17 +488,14 @@ impl RowPaths<'_> {
         p2: u8,
     ) {
         let cur = y % 3;
-        match from {
-            Some((py, f)) => {
-                let (row, prev) = pick(&mut self.rows, cur, py % 3);
-                let (mins, prev_mins) = pick(&mut self.mins, cur, py % 3);
-                let o = &mut row[x * stride..(x + 1) * stride];
-                mins[x] = step::<L>(c, &prev[f * stride..(f + 1) * stride], prev_mins[f], p1, p2, o);
-            }
-            None => {
-                let o = &mut self.rows[cur][x * stride..(x + 1) * stride];
-                self.mins[cur][x] = start::<L>(c, o);
-            }
+        if let Some((py, f)) = from {
+            let (row, prev) = pick(&mut self.rows, cur, py % 3);
+            let (mins, prev_mins) = pick(&mut self.mins, cur, py % 3);
+            let o = &mut row[x * stride..(x + 1) * stride];
+            mins[x] = step::<L>(c, &prev[f * stride..(f + 1) * stride], prev_mins[f], p1, p2, o);
+        } else {
+            let o = &mut self.rows[cur][x * stride..(x + 1) * stride];
+            self.mins[cur][x] = start::<L>(c, o);
         }
     }
 
