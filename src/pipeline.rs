@@ -491,6 +491,66 @@ mod tests {
         }
     }
 
+    /// The rock scene as a stereo pair: the disc at 20 px of disparity, the ground at 6 px.
+    fn rock_pair() -> (RgbPlanes, RgbPlanes) {
+        let tex = |x: usize, y: usize| ((x * 7919 + y * 104_729) % 97) as f32 / 97.0;
+        let px = |u: usize, y: usize, rock: bool| {
+            let n = tex(u + 500, y) * 0.3;
+            if rock { [0.35 + n, 0.2 + n, 0.15 + n] } else { [0.5 + n, 0.4 + n, 0.3 + n] }
+        };
+        let in_rock = |x: usize, y: usize| {
+            let (dx, dy) = (x as f32 - 200.0, y as f32 - 150.0);
+            dx * dx + dy * dy < 400.0
+        };
+        let left = RgbPlanes::from_fn(320, 240, |x, y| px(x, y, in_rock(x, y)));
+        let right =
+            RgbPlanes::from_fn(
+                320,
+                240,
+                |x, y| if in_rock(x + 20, y) { px(x + 20, y, true) } else { px(x + 6, y, false) },
+            );
+        (left, right)
+    }
+
+    #[test]
+    fn a_stereo_frame_places_its_blobs_and_full_mode_matches_once() {
+        let (left, right) = rock_pair();
+        let rig = Rig::pinhole(320, 240, 250.0, 159.5, 119.5, 0.16);
+        let input = StereoInput { right: &right, rig: &rig, world_from_rover: None, precomputed: None };
+        let mut p = Pipeline::new(Preset { equalise: false, ..Preset::default() });
+        let mut out = FrameResult::default();
+        assert!(p.run_stereo(&left, false, &input, &mut out).is_ok());
+        assert_eq!(out.disparity_source, Some(DisparitySource::SgmRoi));
+        assert!(out.matched_px > 0 && out.matched_px < 320 * 240);
+        let rock = out.hazards.iter().find(|h| h.depth_source == crate::hazard::DepthSource::Centre).unwrap();
+        assert!((rock.disparity_px.unwrap() - 20.0).abs() < 0.5, "{rock:?}");
+        // Z = 250 · 0.16 / 20 = 2 m to the face.
+        assert!(rock.position_cam_m.unwrap()[2] > 2.0);
+        for stage in [stage::GREY_PAIR, stage::DISPARITY, stage::LOCALISE] {
+            assert!(out.timings.0.iter().any(|(s, _)| *s == stage), "{stage}");
+        }
+
+        let mut preset = p.preset().clone();
+        preset.stereo.mode = DisparityMode::Full;
+        p.set_preset(preset.clone());
+        assert!(p.run_stereo(&left, false, &input, &mut out).is_ok());
+        assert_eq!((out.disparity_source, out.matched_px), (Some(DisparitySource::SgmFull), 320 * 240));
+        // A threshold change re-thresholds and re-places, but does not match the frame again.
+        preset.threshold = crate::segment::ThresholdMode::Manual(0.9);
+        p.set_preset(preset);
+        p.rethreshold(&mut out);
+        assert!(!out.timings.0.iter().any(|(s, ms)| *s == stage::DISPARITY && *ms > 50.0));
+        assert_eq!(out.hazards.len(), out.kept_blobs().count());
+
+        // A right image of another size is refused, naming both sizes.
+        let small = RgbPlanes::new(160, 120);
+        let bad = StereoInput { right: &small, rig: &rig, world_from_rover: None, precomputed: None };
+        assert_eq!(
+            p.run_stereo(&left, false, &bad, &mut out),
+            Err("the right image is 160x120 but the left is 320x240".to_string())
+        );
+    }
+
     #[test]
     fn a_working_width_wider_than_the_image_is_an_error_not_a_panic() {
         let mut preset = Preset { model: ModelKind::Rudinac, ..Preset::default() };

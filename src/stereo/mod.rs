@@ -10,4 +10,4 @@ pub mod sgm;
 pub use census::{CensusWindow, Grey8};
 pub use disparity::{DisparityMap, is_valid};
 pub use rig::{Mount, Rig};
-pub use sgm::{DisparityMode, MatchStats, Paths, Rect, Sgm, StereoParams, Window};
+pub use sgm::{DisparityMode, Kernel, MatchStats, Paths, Rect, Sgm, StereoParams, Window};

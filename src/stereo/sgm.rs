@@ -193,9 +193,26 @@ pub struct Window {
     pub target: Rect,
 }
 
+/// Which build of the kernels runs: the best the CPU has, or a given one (for tests and
+/// comparisons). Asking for one the CPU lacks falls back to the baseline.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Kernel {
+    /// The best the CPU has.
+    #[default]
+    Auto,
+    /// AVX-512 (F, BW, VL, VPOPCNTDQ) with 64-lane chunks.
+    Avx512,
+    /// AVX2 with 32-lane chunks.
+    Avx2,
+    /// The target's baseline (SSE2 on x86-64) with 16-lane chunks.
+    Baseline,
+}
+
 /// The matcher, with the buffers it reuses from frame to frame.
 #[derive(Debug, Default)]
 pub struct Sgm {
+    /// The kernel build to run.
+    pub kernel: Kernel,
     left: Census,
     right: Census,
     cost: Vec<u8>,
@@ -277,24 +294,39 @@ mod simd {
     use super::{DisparityMap, Rect, Sgm, StereoParams};
 
     pub(super) fn window(sgm: &mut Sgm, p: &StereoParams, crop: Rect, target: Rect, out: &mut DisparityMap) {
-        let nd = p.num_disparities as usize;
         #[cfg(target_arch = "x86_64")]
         {
-            use std::arch::is_x86_feature_detected as has;
-            if has!("avx512f") && has!("avx512bw") && has!("avx512vl") && has!("avx512vpopcntdq") {
-                // SAFETY: the CPU has just been checked for every feature the function enables;
-                // the function itself is safe Rust.
-                unsafe { window_avx512(sgm, p, crop, target, out) };
-                return;
-            }
-            if has!("avx2") && has!("popcnt") {
-                // SAFETY: as above.
-                unsafe { window_avx2(sgm, p, crop, target, out) };
-                return;
+            use super::Kernel;
+            match sgm.kernel {
+                Kernel::Auto | Kernel::Avx512 if avx512() => {
+                    // SAFETY: the CPU has just been checked for every feature the function
+                    // enables; the function itself is safe Rust.
+                    unsafe { window_avx512(sgm, p, crop, target, out) };
+                    return;
+                }
+                Kernel::Auto | Kernel::Avx2 if avx2() => {
+                    // SAFETY: as above.
+                    unsafe { window_avx2(sgm, p, crop, target, out) };
+                    return;
+                }
+                _ => {}
             }
         }
-        let _ = nd;
         super::window_impl::<16>(sgm, p, crop, target, out);
+    }
+
+    /// The CPU runs the AVX-512 build.
+    #[cfg(target_arch = "x86_64")]
+    pub(super) fn avx512() -> bool {
+        use std::arch::is_x86_feature_detected as has;
+        has!("avx512f") && has!("avx512bw") && has!("avx512vl") && has!("avx512vpopcntdq") && avx2()
+    }
+
+    /// The CPU runs the AVX2 build.
+    #[cfg(target_arch = "x86_64")]
+    pub(super) fn avx2() -> bool {
+        use std::arch::is_x86_feature_detected as has;
+        has!("avx2") && has!("popcnt") && has!("bmi1") && has!("bmi2") && has!("lzcnt")
     }
 
     #[cfg(target_arch = "x86_64")]
@@ -944,6 +976,26 @@ mod tests {
             }
         }
         assert!(same as f64 > 0.97 * n as f64, "{same} of {n}");
+    }
+
+    #[test]
+    fn every_kernel_build_gives_the_same_map() {
+        let (l, r) = pair(300, 120, 12, 30, Rect { x0: 150, y0: 30, x1: 220, y1: 90 });
+        for paths in [Paths::Four, Paths::Eight] {
+            for nd in [48, 64] {
+                let p = StereoParams { paths, num_disparities: nd, ..StereoParams::default() };
+                let mut maps = Vec::new();
+                for kernel in [Kernel::Baseline, Kernel::Avx2, Kernel::Avx512] {
+                    let mut sgm = Sgm { kernel, ..Sgm::default() };
+                    let mut out = DisparityMap::default();
+                    sgm.full(&l, &r, &p, &mut out);
+                    maps.push(out);
+                }
+                assert!(maps[0].density() > 0.5, "{paths:?} {nd}");
+                assert_eq!(maps[0], maps[1], "{paths:?} {nd}: AVX2");
+                assert_eq!(maps[0], maps[2], "{paths:?} {nd}: AVX-512");
+            }
+        }
     }
 
     #[test]
