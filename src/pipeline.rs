@@ -359,7 +359,13 @@ impl Pipeline {
                 }
                 DisparityMode::Roi => {
                     let boxes: Vec<[u32; 4]> = out.kept_blobs().map(|b| b.bbox).collect();
-                    let windows = windows_for_boxes(&boxes, out.width, out.height, p.roi_margin_px as usize);
+                    let windows = windows_for_boxes(
+                        &boxes,
+                        out.width,
+                        out.height,
+                        p.roi_margin_px as usize,
+                        p.num_disparities as usize,
+                    );
                     let stats = self.sgm.windows(&self.grey_left, &self.grey_right, p, &windows, &mut out.disparity);
                     out.matched_px = stats.matched_px;
                     out.disparity_source = Some(DisparitySource::SgmRoi);

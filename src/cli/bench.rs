@@ -269,7 +269,7 @@ fn bench_stereo(
         if stage == "frame_total" {
             let windows: Vec<[u32; 4]> = result.kept_blobs().map(|b| b.bbox).collect();
             let p = pipeline.preset().stereo.clone();
-            let wins = windows_for_boxes(&windows, w, h, p.roi_margin_px as usize);
+            let wins = windows_for_boxes(&windows, w, h, p.roi_margin_px as usize, p.num_disparities as usize);
             let t = time_stage(runs("disparity_sgm_roi"), warm, || {
                 sgm.windows(&gl, &gr, &p, &wins, &mut disp);
             });

@@ -16,20 +16,33 @@ pub fn middle_half(bbox: [u32; 4]) -> Rect {
 }
 
 /// Matching windows covering the middle half of every box, `margin` pixels around each, clipped
-/// to the image and merged where that is no dearer.
+/// to the image and merged where that is no dearer. A window reaching into the strip left of
+/// column `num_disparities − 1`, where the search is cut short by the image edge, is widened to
+/// take in the first 32 fully searched columns: the evidence that the matcher needs to trust a
+/// pixel in the strip.
 #[must_use]
-pub fn windows_for_boxes(boxes: &[[u32; 4]], width: usize, height: usize, margin: usize) -> Vec<Window> {
+pub fn windows_for_boxes(
+    boxes: &[[u32; 4]],
+    width: usize,
+    height: usize,
+    margin: usize,
+    num_disparities: usize,
+) -> Vec<Window> {
+    let strip = num_disparities.saturating_sub(1);
     let mut out: Vec<Window> = boxes
         .iter()
         .map(|&b| {
             let t = middle_half(b);
             let target = Rect { x0: t.x0.min(width), y0: t.y0.min(height), x1: t.x1.min(width), y1: t.y1.min(height) };
-            let crop = Rect {
+            let mut crop = Rect {
                 x0: target.x0.saturating_sub(margin),
                 y0: target.y0.saturating_sub(margin),
                 x1: (target.x1 + margin).min(width),
                 y1: (target.y1 + margin).min(height),
             };
+            if target.x0 < strip {
+                crop.x1 = crop.x1.max((strip + 32).min(width));
+            }
             Window { crop, target }
         })
         .filter(|w| w.target.area() > 0)
@@ -68,7 +81,7 @@ mod tests {
 
     #[test]
     fn overlapping_windows_merge_and_distant_ones_do_not() {
-        let w = windows_for_boxes(&[[100, 100, 40, 40], [120, 110, 40, 40], [400, 300, 20, 20]], 640, 480, 16);
+        let w = windows_for_boxes(&[[100, 100, 40, 40], [120, 110, 40, 40], [400, 300, 20, 20]], 640, 480, 16, 64);
         assert_eq!(w.len(), 2);
         assert_eq!(w[0].target, Rect { x0: 110, y0: 110, x1: 150, y1: 140 });
         assert_eq!(w[0].crop, Rect { x0: 94, y0: 94, x1: 166, y1: 156 });
@@ -76,8 +89,15 @@ mod tests {
     }
 
     #[test]
+    fn a_window_in_the_left_edge_strip_reaches_the_first_fully_searched_columns() {
+        let w = windows_for_boxes(&[[10, 100, 40, 40]], 640, 480, 16, 128);
+        assert_eq!((w[0].crop.x0, w[0].crop.x1), (4, 127 + 32));
+        assert_eq!(w[0].target, Rect { x0: 20, y0: 110, x1: 40, y1: 130 });
+    }
+
+    #[test]
     fn windows_are_clipped_to_the_image() {
-        let w = windows_for_boxes(&[[600, 450, 40, 30]], 640, 480, 24);
+        let w = windows_for_boxes(&[[600, 450, 40, 30]], 640, 480, 24, 64);
         assert_eq!(w[0].crop.x1, 640);
         assert_eq!(w[0].crop.y1, 480);
         assert!(w[0].target.x1 <= 640 && w[0].target.y1 <= 480);

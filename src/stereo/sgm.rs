@@ -787,7 +787,9 @@ impl Scratch {
         };
         self.best[x] = best_key;
         let ambiguous = runner_up != u16::MAX && f32::from(runner_up) * (1.0 - p.uniqueness) < f32::from(best);
-        if bd == 0 || ambiguous {
+        // A winner at either end of the searched range may be a minimum cut off by it: the true
+        // match can lie beyond.
+        if bd == 0 || bd + 1 == valid || ambiguous {
             self.disp[x] = 0.0;
             return;
         }
@@ -796,7 +798,7 @@ impl Scratch {
             self.right_cost[r] = best;
             self.right_disp[r] = bd as u16;
         }
-        self.disp[x] = if p.subpixel && bd + 1 < valid {
+        self.disp[x] = if p.subpixel {
             // near = S(bd − 1), S(bd), S(bd + 1), since bd ≥ 1 here.
             let (a, b, c) = (f32::from(near[0]), f32::from(near[1]), f32::from(near[2]));
             let denom = a + c - 2.0 * b;
