@@ -18,6 +18,7 @@ pub mod preset;
 pub mod saliency;
 pub mod segment;
 pub mod stereo;
+pub mod synth;
 
 pub use error::{Error, Result};
 pub use pipeline::{FrameResult, Pipeline, Timings};

@@ -23,6 +23,8 @@ enum Command {
     Bench(cli::bench::BenchArgs),
     /// Full-frame left disparity of a rectified pair (PFM), optionally scored against truth.
     Disparity(cli::disparity::DisparityArgs),
+    /// Render a synthetic Mars-yard stereo sequence with ground truth.
+    Synth(cli::synth::SynthArgs),
     /// Score binary and saliency maps against ground-truth masks.
     Eval(cli::eval::EvalArgs),
     /// Score each saliency model, with and without equalisation, on a labelled image set.
@@ -43,6 +45,7 @@ fn main() -> ExitCode {
         Some(Command::Bench(args)) => cli::bench::bench(&args),
         Some(Command::Eval(args)) => cli::eval::eval(&args),
         Some(Command::Disparity(args)) => cli::disparity::disparity(&args),
+        Some(Command::Synth(args)) => cli::synth::synth(&args),
         Some(Command::Study(args)) => cli::study::study(&args),
         Some(Command::Tune(args)) => cli::study::tune(&args),
         Some(Command::Preset { file }) => cli::check_preset(&file),

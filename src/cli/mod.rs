@@ -5,6 +5,7 @@ pub mod disparity;
 pub mod eval;
 pub mod run;
 pub mod study;
+pub mod synth;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;

@@ -35,6 +35,10 @@ pub struct RunArgs {
     /// The pair's rig file (RON).
     #[arg(long, requires = "left")]
     pub rig: Option<PathBuf>,
+    /// Match the pair even when the sequence has a `disparity/` folder (to score the matcher on
+    /// a synthetic sequence, whose `disparity/` is the truth).
+    #[arg(long = "match")]
+    pub match_pairs: bool,
     /// Write one JSON object per frame to this file.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -90,7 +94,14 @@ impl Frames {
 /// `cairn run`.
 pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let preset = super::load_preset(args.preset.as_deref())?;
-    let frames = Frames::open(args)?;
+    let mut frames = Frames::open(args)?;
+    if args.match_pairs
+        && let Frames::Stereo(seq) = &mut frames
+    {
+        for f in &mut seq.frames {
+            f.disparity = None;
+        }
+    }
     let s = detect(&preset, &frames, args.out.as_deref(), args.save_maps.as_deref())?;
     print_summary(&s, args.out.as_deref(), args.save_maps.as_deref());
     Ok(if s.failed > 0 { ExitCode::FAILURE } else { ExitCode::SUCCESS })

@@ -2,6 +2,7 @@
 
 pub mod disparity;
 pub mod masks;
+pub mod sequence;
 pub mod study;
 
 pub use disparity::{DisparityScore, score_disparity};

@@ -1,0 +1,136 @@
+//! `cairn synth`: the rendered truth agrees with the geometry, is deterministic, and the detector
+//! scores well on an easy generated sequence end to end.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+
+use std::path::Path;
+use std::process::Command;
+
+fn cairn() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_cairn"))
+}
+
+fn synth(out: &Path, extra: &[&str]) {
+    let st = cairn().args(["synth", "--out"]).arg(out).args(extra).output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+}
+
+fn truth(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("truth/truth.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn truth_disparity_boxes_and_masks_agree_with_the_geometry() {
+    let dir = tempfile::tempdir().unwrap();
+    synth(dir.path(), &["--frames", "2", "--width", "320", "--height", "240", "--seed", "5"]);
+    let rig = cairn::stereo::Rig::load(&dir.path().join("rig.ron")).unwrap();
+    let t = truth(dir.path());
+    let rocks: std::collections::HashMap<u64, &serde_json::Value> =
+        t["rocks"].as_array().unwrap().iter().map(|r| (r["id"].as_u64().unwrap(), r)).collect();
+    let mut checked = 0;
+    for f in t["frames"].as_array().unwrap() {
+        let stem = f["image"].as_str().unwrap().trim_end_matches(".png");
+        let disp = cairn::stereo::DisparityMap::load(
+            &dir.path().join(format!("disparity/{stem}.png")),
+            cairn::image::LoadLimits::default(),
+        )
+        .unwrap();
+        let ids = image::open(dir.path().join(format!("truth/{stem}_ids.png"))).unwrap().into_luma16();
+        for v in f["rocks"].as_array().unwrap() {
+            let id = v["id"].as_u64().unwrap() as u16;
+            let b: Vec<u32> = v["bbox"].as_array().unwrap().iter().map(|x| x.as_u64().unwrap() as u32).collect();
+            let (mut n, mut zs) = (0, Vec::new());
+            for (x, y, p) in ids.enumerate_pixels() {
+                if p.0[0] != id {
+                    continue;
+                }
+                n += 1;
+                assert!(
+                    x >= b[0] && x < b[0] + b[2] && y >= b[1] && y < b[1] + b[3],
+                    "rock {id} pixel outside its box"
+                );
+                if let Some(d) = disp.get(x as usize, y as usize) {
+                    zs.push(rig.fx * rig.baseline_m / f64::from(d));
+                }
+            }
+            assert_eq!(n, v["visible_px"].as_u64().unwrap(), "rock {id}");
+            if n < 30 {
+                continue;
+            }
+            // Z from the exact disparity sits on the rock: within a diameter of its centroid.
+            zs.sort_by(f64::total_cmp);
+            let z = zs[zs.len() / 2];
+            let c = v["centroid_cam_m"][2].as_f64().unwrap();
+            let dia = rocks[&u64::from(id)]["diameter_m"].as_f64().unwrap();
+            assert!((z - c).abs() < dia, "rock {id}: Z {z} from disparity vs centroid {c} (diameter {dia})");
+            let range = v["range_m"].as_f64().unwrap();
+            let cc: Vec<f64> = v["centroid_cam_m"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+            assert!((range - (cc[0] * cc[0] + cc[1] * cc[1] + cc[2] * cc[2]).sqrt()).abs() < 1e-5);
+            checked += 1;
+        }
+    }
+    assert!(checked >= 5, "only {checked} rocks large enough to check");
+}
+
+#[test]
+fn the_same_seed_gives_the_same_bytes_and_another_seed_does_not() {
+    let (a, b, c) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let args = ["--frames", "2", "--width", "160", "--height", "120", "--preset-scene", "sandy"];
+    synth(a.path(), &args);
+    synth(b.path(), &args);
+    synth(c.path(), &[&args[..], &["--seed", "2"]].concat());
+    for rel in [
+        "rig.ron",
+        "poses.csv",
+        "left/0001.png",
+        "right/0000.png",
+        "disparity/0001.png",
+        "truth/0000_ids.png",
+        "truth/truth.json",
+    ] {
+        assert_eq!(std::fs::read(a.path().join(rel)).unwrap(), std::fs::read(b.path().join(rel)).unwrap(), "{rel}");
+    }
+    assert_ne!(
+        std::fs::read(a.path().join("left/0000.png")).unwrap(),
+        std::fs::read(c.path().join("left/0000.png")).unwrap()
+    );
+    // A second run into the same folder is refused: nothing is overwritten unasked.
+    let st = cairn().args(["synth", "--out"]).arg(a.path()).args(args).output().unwrap();
+    assert!(!st.status.success());
+    assert!(String::from_utf8_lossy(&st.stderr).contains("already holds a sequence"));
+}
+
+#[test]
+fn on_an_easy_sequence_the_default_preset_finds_and_places_the_rocks() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("sparse.ron");
+    // Few, dark rocks on light sand: the high-contrast case.
+    std::fs::write(&scene, "(rock_k: 0.03, min_diameter_m: 0.15, max_diameter_m: 0.8, rock_rgb: (0.12, 0.08, 0.07))")
+        .unwrap();
+    let seq = dir.path().join("seq");
+    synth(&seq, &["--frames", "6", "--seed", "3", "--scene", scene.to_str().unwrap()]);
+    let out = dir.path().join("h.jsonl");
+    // The hazard-camera preset: the default with the sky and horizon masked.
+    let preset = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/faster_hazcam.ron");
+    let st = cairn()
+        .args(["run", "--match", "--input"])
+        .arg(&seq)
+        .arg("--preset")
+        .arg(&preset)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let st = cairn().args(["eval", "--input"]).arg(&seq).arg("--hazards").arg(&out).output().unwrap();
+    let stdout = String::from_utf8_lossy(&st.stdout);
+    assert!(st.status.success(), "{stdout}{}", String::from_utf8_lossy(&st.stderr));
+    let last = stdout.lines().last().unwrap();
+    let field = |k: &str| -> f64 {
+        last.split_whitespace().find_map(|kv| kv.strip_prefix(&format!("{k}="))).unwrap().parse().unwrap()
+    };
+    // Generous bounds (the note has the real numbers).
+    assert!(field("R") >= 0.35, "{stdout}");
+    assert!(field("P") >= 0.5, "{stdout}");
+    assert!(field("rel_loc_err") <= 0.10, "{stdout}");
+    assert!(field("FP_frame") <= 2.0, "{stdout}");
+}
