@@ -9,7 +9,7 @@ fn cairn() -> Command {
 }
 
 fn assets() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/marsdata")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/demo/marsdata")
 }
 
 fn first_image() -> PathBuf {

@@ -1,4 +1,4 @@
-//! Whole-pipeline regression on the real Mastcam images bundled in `assets/marsdata` (with their
+//! Whole-pipeline regression on the real Mastcam images bundled in `assets/demo/marsdata` (with their
 //! MarsData rock masks): the number of hazards and the pixel F1 of the binary map against the
 //! mask must stay where they were when this test was written. A deliberate change to the
 //! detector updates the table below, with the reason in the commit.
@@ -11,7 +11,7 @@ use cairn::image::{LoadLimits, load_rgb};
 use cairn::{FrameResult, Pipeline, Preset};
 
 fn assets() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/marsdata")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/demo/marsdata")
 }
 
 fn mask(stem: &str) -> Vec<bool> {

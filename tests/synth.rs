@@ -64,7 +64,7 @@ fn truth_disparity_boxes_and_masks_agree_with_the_geometry() {
             assert!((z - c).abs() < dia, "rock {id}: Z {z} from disparity vs centroid {c} (diameter {dia})");
             let range = v["range_m"].as_f64().unwrap();
             let cc: Vec<f64> = v["centroid_cam_m"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
-            assert!((range - (cc[0] * cc[0] + cc[1] * cc[1] + cc[2] * cc[2]).sqrt()).abs() < 1e-5);
+            assert!((range - (cc[0] * cc[0] + cc[1] * cc[1] + cc[2] * cc[2]).sqrt()).abs() < 1e-3, "written to 0.1 mm");
             checked += 1;
         }
     }
@@ -133,4 +133,19 @@ fn on_an_easy_sequence_the_default_preset_finds_and_places_the_rocks() {
     assert!(field("P") >= 0.5, "{stdout}");
     assert!(field("rel_loc_err") <= 0.10, "{stdout}");
     assert!(field("FP_frame") <= 2.0, "{stdout}");
+}
+
+#[test]
+fn cairn_with_no_arguments_runs_and_scores_the_bundled_demo() {
+    let dir = tempfile::tempdir().unwrap();
+    let st = cairn().current_dir(dir.path()).output().unwrap();
+    let stderr = String::from_utf8_lossy(&st.stderr);
+    assert!(st.status.success(), "{stderr}");
+    assert!(stderr.contains("16 frames, 0 failed") && stderr.contains("against the truth: detection P="), "{stderr}");
+    for f in ["cairn-demo/sequence.jsonl", "cairn-demo/mastcam.jsonl", "cairn-demo/sequence_maps/0000_boxes.png"] {
+        assert!(dir.path().join(f).is_file(), "{f}");
+    }
+    let first = std::fs::read_to_string(dir.path().join("cairn-demo/sequence.jsonl")).unwrap();
+    let rec: serde_json::Value = serde_json::from_str(first.lines().next().unwrap()).unwrap();
+    assert_eq!(rec["disparity_source"], "sgm_roi", "the demo matches the pairs itself");
 }

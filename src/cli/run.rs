@@ -107,21 +107,59 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     Ok(if s.failed > 0 { ExitCode::FAILURE } else { ExitCode::SUCCESS })
 }
 
-/// `cairn` with no arguments: until the workbench lands, run the default preset on the bundled
-/// images and say where the results went.
+/// `cairn` with no arguments: until the workbench lands, run the detector on the bundled demo
+/// (the synthetic stereo sequence, scored against its truth, then the Mastcam images) and say
+/// where the results went.
 pub fn demo() -> anyhow::Result<ExitCode> {
     let assets = super::assets_dir();
-    let input = assets.join("marsdata/images");
-    let preset_path = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/default.ron");
-    let preset = if preset_path.is_file() { Preset::load(&preset_path)? } else { Preset::default() };
+    let presets = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets");
+    let load = |name: &str| -> anyhow::Result<Preset> {
+        let p = presets.join(name);
+        Ok(if p.is_file() { Preset::load(&p)? } else { Preset::default() })
+    };
     let out_dir = PathBuf::from("cairn-demo");
-    let maps = out_dir.join("maps");
-    let jsonl = out_dir.join("hazards.jsonl");
-    eprintln!("cairn: demo — default preset on the bundled images in {}", input.display());
+    let mut failed = 0;
+
+    let seq = assets.join("demo/sequence");
+    if is_stereo_sequence(&seq) {
+        let preset = load("faster_hazcam.ron")?;
+        let mut frames = Frames::open_path(&seq)?;
+        if let Frames::Stereo(s) = &mut frames {
+            for f in &mut s.frames {
+                f.disparity = None; // match the pairs: the folder's disparity is the truth
+            }
+        }
+        let (jsonl, maps) = (out_dir.join("sequence.jsonl"), out_dir.join("sequence_maps"));
+        eprintln!("cairn: demo 1/2 — the hazard-camera preset on the synthetic stereo sequence {}", seq.display());
+        let s = detect(&preset, &frames, Some(&jsonl), Some(&maps))?;
+        print_summary(&s, Some(&jsonl), Some(&maps));
+        failed += s.failed;
+        let targets = cairn::eval::sequence::Targets {
+            min_diameter_m: preset.hazard.min_diameter_m,
+            max_range_m: preset.hazard.max_range_m,
+            ..cairn::eval::sequence::Targets::default()
+        };
+        let sc = cairn::eval::sequence::evaluate_sequence(&seq, &jsonl, None, targets)?;
+        eprintln!(
+            "cairn: against the truth: detection P={:.2} R={:.2} F1={:.2}, {:.2} false positives per frame, position error {:.2} m ({:.1} % of range)",
+            sc.precision,
+            sc.recall,
+            sc.f1,
+            sc.fp_per_frame,
+            sc.mean_err_m,
+            100.0 * sc.mean_rel_err
+        );
+    }
+
+    let input = assets.join("demo/marsdata/images");
+    let preset = load("default.ron")?;
+    let (jsonl, maps) = (out_dir.join("mastcam.jsonl"), out_dir.join("mastcam_maps"));
+    eprintln!("cairn: demo 2/2 — the default preset on the bundled Mastcam images in {}", input.display());
     let s = detect(&preset, &Frames::open_path(&input)?, Some(&jsonl), Some(&maps))?;
     print_summary(&s, Some(&jsonl), Some(&maps));
+    failed += s.failed;
     eprintln!("cairn: see `cairn --help` for the commands; `cairn run --help` for running on your own images");
-    Ok(if s.failed > 0 { ExitCode::FAILURE } else { ExitCode::SUCCESS })
+    Ok(if failed > 0 { ExitCode::FAILURE } else { ExitCode::SUCCESS })
 }
 
 fn file_name(p: &Path) -> String {

@@ -141,7 +141,7 @@ pub struct VisibleRock {
     pub id: u32,
     /// Its box in the left image (x, y, w, h).
     pub bbox: [u32; 4],
-    /// Pixels of it in the left image.
+    /// Pixels of it in the left image (rocks showing fewer than [`MIN_LISTED_PX`] are not listed).
     pub visible_px: u32,
     /// Its centroid (on its axis at half its height) in the left camera frame (m).
     pub centroid_cam_m: [f64; 3],
@@ -278,9 +278,17 @@ fn round6(v: f64) -> f64 {
     (v * 1e6).round() / 1e6
 }
 
+fn round4(v: f64) -> f64 {
+    (v * 1e4).round() / 1e4
+}
+
 fn mix64(a: u64, b: u64) -> u64 {
     rng::mix(a.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ rng::mix(b))
 }
+
+/// Rocks showing fewer pixels than this are left out of a frame's list (they stay in the
+/// instance image): far specks that no detector could box.
+pub const MIN_LISTED_PX: u32 = 20;
 
 fn visible_rocks(scene: &Scene, view: &render::View, world_from_camera: &Isometry3<f64>) -> Vec<VisibleRock> {
     let mut boxes: std::collections::BTreeMap<u16, [u32; 5]> = std::collections::BTreeMap::new();
@@ -299,6 +307,7 @@ fn visible_rocks(scene: &Scene, view: &render::View, world_from_camera: &Isometr
     let camera_from_world = world_from_camera.inverse();
     boxes
         .into_iter()
+        .filter(|(_, b)| b[4] >= MIN_LISTED_PX)
         .filter_map(|(id, [x0, y0, x1, y1, n])| {
             let rock = scene.rocks.get(usize::from(id) - 1)?;
             let c = camera_from_world * Point3::from(rock.centroid_world_m);
@@ -306,8 +315,8 @@ fn visible_rocks(scene: &Scene, view: &render::View, world_from_camera: &Isometr
                 id: u32::from(id),
                 bbox: [x0, y0, x1 - x0 + 1, y1 - y0 + 1],
                 visible_px: n,
-                centroid_cam_m: [c.x, c.y, c.z].map(round6),
-                range_m: round6(c.coords.norm()),
+                centroid_cam_m: [c.x, c.y, c.z].map(round4),
+                range_m: round4(c.coords.norm()),
             })
         })
         .collect()

@@ -60,7 +60,7 @@ pub fn render(scene: &Scene, rig: &Rig, world_from_camera: &Isometry3<f64>, key:
                 }
                 let mut best: Option<Hit> = ground.map(|t| {
                     let p = origin + d * t;
-                    Hit { t, p, n: scene.normal(p.x, p.y), rock: None }
+                    Hit { t, p, n: scene.normal(p.x, p.y, p.z), rock: None }
                 });
                 for &ri in &tiles[(v / TILE) * tiles_x + u / TILE] {
                     let rock = &scene.rocks[ri];

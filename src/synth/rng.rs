@@ -30,6 +30,7 @@ impl Rng {
 }
 
 /// The SplitMix64 finaliser: a 64-bit hash.
+#[inline]
 #[must_use]
 pub fn mix(mut z: u64) -> u64 {
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
@@ -46,11 +47,21 @@ pub fn hash2(ix: i64, iy: i64, seed: u64) -> f64 {
     (h >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
 }
 
+/// ⌊x⌋ as an integer without a libm call (the baseline x86-64 target has no rounding
+/// instruction); `x` within ±2⁶².
+#[inline]
+#[must_use]
+pub fn floor_i64(x: f64) -> i64 {
+    let i = x as i64;
+    if (i as f64) > x { i - 1 } else { i }
+}
+
 /// Smooth value noise in [0, 1] at (x, y), lattice spacing 1.
+#[inline]
 #[must_use]
 pub fn value_noise(x: f64, y: f64, seed: u64) -> f64 {
-    let (fx, fy) = (x.floor(), y.floor());
-    let (ix, iy) = (fx as i64, fy as i64);
+    let (ix, iy) = (floor_i64(x), floor_i64(y));
+    let (fx, fy) = (ix as f64, iy as f64);
     let (tx, ty) = (x - fx, y - fy);
     // Quintic fade (Perlin 2002): continuous slope, so shading shows no lattice.
     let s = |t: f64| t * t * t * (t * (t * 6.0 - 15.0) + 10.0);

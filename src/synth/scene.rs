@@ -188,6 +188,11 @@ pub struct Scene {
     /// Lateral position of the wheel tracks (world y, m).
     pub track_y: f64,
     seed: u64,
+    /// sin and cos of the ripple direction.
+    ripple_dir: (f64, f64),
+    /// The slowly varying parts of the height (undulation, ripple patches and wobble) sampled
+    /// every 10 cm over the scene, so that marching a ray costs a lookup, not noise octaves.
+    smooth: Option<Fields>,
     /// Rock ids by 1 m cell of world (x, y), for shadow rays.
     grid: std::collections::HashMap<(i64, i64), Vec<usize>>,
 }
@@ -258,8 +263,12 @@ impl Scene {
             rocks: Vec::new(),
             track_y: rng.range(-0.4, 0.4),
             seed,
+            ripple_dir: params.ripple_dir_deg.to_radians().sin_cos(),
+            smooth: None,
             grid: std::collections::HashMap::new(),
         };
+        scene.smooth =
+            Some(Fields::sample(&scene, (x_range.0 - 4.0, x_range.1 + 10.0), (y_range.0 - 10.0, y_range.1 + 10.0)));
         let sampler = GolombekSampler::new(params.rock_k, params.min_diameter_m, params.max_diameter_m);
         let area = (x_range.1 - x_range.0) * (y_range.1 - y_range.0);
         let count = (sampler.per_m2 * area).round() as usize;
@@ -320,16 +329,34 @@ impl Scene {
         scene
     }
 
+    /// The smooth fields at (x, y): undulation height, ripple wobble, ripple patch strength.
+    fn smooth_at(&self, x: f64, y: f64) -> [f64; 3] {
+        if let Some(f) = &self.smooth
+            && let Some(v) = f.at(x, y)
+        {
+            return v;
+        }
+        self.smooth_exact(x, y)
+    }
+
+    fn smooth_exact(&self, x: f64, y: f64) -> [f64; 3] {
+        let p = &self.params;
+        [
+            p.undulation_m * 2.0 * (fbm(x, y, 6.0, 3, 0.45, salt(self.seed, 1)) - 0.5),
+            0.6 * value_noise(x * 0.7, y * 0.7, salt(self.seed, 2)),
+            value_noise(x * 0.25, y * 0.25, salt(self.seed, 3)),
+        ]
+    }
+
     /// Ground height (m) at world (x, y).
     #[must_use]
     pub fn height(&self, x: f64, y: f64) -> f64 {
         let p = &self.params;
-        let mut h = p.undulation_m * 2.0 * (fbm(x, y, 6.0, 3, 0.45, salt(self.seed, 1)) - 0.5);
+        let [undulation, wobble, patch] = self.smooth_at(x, y);
+        let mut h = undulation;
         if p.ripple_m > 0.0 {
-            let (s, c) = p.ripple_dir_deg.to_radians().sin_cos();
+            let (s, c) = self.ripple_dir;
             let along = x * c + y * s;
-            let wobble = 0.6 * value_noise(x * 0.7, y * 0.7, salt(self.seed, 2));
-            let patch = value_noise(x * 0.25, y * 0.25, salt(self.seed, 3));
             let phase = std::f64::consts::TAU * along / p.ripple_wavelength_m + std::f64::consts::TAU * wobble;
             h += p.ripple_m * patch * phase.sin();
         }
@@ -345,17 +372,19 @@ impl Scene {
         let mut w: f64 = 0.0;
         for off in [-0.6, 0.6] {
             let dy = (y - self.track_y - off) / 0.11;
-            w = w.max((-(dy * dy) * 0.5).exp());
+            if dy.abs() < 4.0 {
+                w = w.max((-(dy * dy) * 0.5).exp());
+            }
         }
         w
     }
 
-    /// Surface normal of the ground at (x, y).
+    /// Surface normal of the ground at (x, y), where the height is `h`.
     #[must_use]
-    pub fn normal(&self, x: f64, y: f64) -> Vector3<f64> {
-        let e = 0.01;
-        let hx = (self.height(x + e, y) - self.height(x - e, y)) / (2.0 * e);
-        let hy = (self.height(x, y + e) - self.height(x, y - e)) / (2.0 * e);
+    pub fn normal(&self, x: f64, y: f64, h: f64) -> Vector3<f64> {
+        let e = 0.005;
+        let hx = (self.height(x + e, y) - h) / e;
+        let hy = (self.height(x, y + e) - h) / e;
         Vector3::new(-hx, -hy, 1.0).normalize()
     }
 
@@ -386,9 +415,57 @@ impl Scene {
     /// Rocks whose footprint touches the 1 m cell holding (x, y).
     pub fn rocks_near(&self, x: f64, y: f64) -> impl Iterator<Item = &Rock> {
         self.grid
-            .get(&(x.floor() as i64, y.floor() as i64))
+            .get(&(super::rng::floor_i64(x), super::rng::floor_i64(y)))
             .into_iter()
             .flat_map(|v| v.iter().filter_map(|&i| self.rocks.get(i)))
+    }
+}
+
+/// Fields sampled on a regular grid, read back bilinearly.
+#[derive(Clone, Debug)]
+struct Fields {
+    x0: f64,
+    y0: f64,
+    nx: usize,
+    ny: usize,
+    data: Vec<[f32; 3]>,
+}
+
+impl Fields {
+    const STEP: f64 = 0.1;
+
+    fn sample(scene: &Scene, xr: (f64, f64), yr: (f64, f64)) -> Self {
+        let nx = ((xr.1 - xr.0) / Self::STEP).ceil() as usize + 2;
+        let ny = ((yr.1 - yr.0) / Self::STEP).ceil() as usize + 2;
+        let mut data = Vec::with_capacity(nx * ny);
+        for j in 0..ny {
+            for i in 0..nx {
+                let v = scene.smooth_exact(xr.0 + i as f64 * Self::STEP, yr.0 + j as f64 * Self::STEP);
+                data.push(v.map(|x| x as f32));
+            }
+        }
+        Self { x0: xr.0, y0: yr.0, nx, ny, data }
+    }
+
+    fn at(&self, x: f64, y: f64) -> Option<[f64; 3]> {
+        let (gx, gy) = ((x - self.x0) / Self::STEP, (y - self.y0) / Self::STEP);
+        if gx < 0.0 || gy < 0.0 {
+            return None;
+        }
+        let (i, j) = (gx as usize, gy as usize);
+        if i + 1 >= self.nx || j + 1 >= self.ny {
+            return None;
+        }
+        let (tx, ty) = (gx - i as f64, gy - j as f64);
+        let at = |i: usize, j: usize| self.data[j * self.nx + i];
+        let (a, b, c, d) = (at(i, j), at(i + 1, j), at(i, j + 1), at(i + 1, j + 1));
+        let mut out = [0.0; 3];
+        for k in 0..3 {
+            let top = f64::from(a[k]) + (f64::from(b[k]) - f64::from(a[k])) * tx;
+            let bottom = f64::from(c[k]) + (f64::from(d[k]) - f64::from(c[k])) * tx;
+            out[k] = top + (bottom - top) * ty;
+        }
+        Some(out)
     }
 }
 
