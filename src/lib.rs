@@ -19,6 +19,7 @@ pub mod saliency;
 pub mod segment;
 pub mod stereo;
 pub mod synth;
+pub mod track;
 
 pub use error::{Error, Result};
 pub use pipeline::{FrameResult, Pipeline, Timings};

@@ -17,6 +17,7 @@ use crate::preprocess::Region;
 use crate::saliency::{IttiParams, ModelKind, RudinacParams, SpectralParams, WorkingWidth};
 use crate::segment::{BlobLimits, ThresholdMode};
 use crate::stereo::StereoParams;
+use crate::track::TrackParams;
 
 /// The preset format version this program writes and the newest it reads.
 pub const PRESET_VERSION: u32 = 1;
@@ -47,6 +48,8 @@ pub struct Preset {
     pub stereo: StereoParams,
     /// Rock size model and hazard filters.
     pub hazard: HazardParams,
+    /// Tracking from frame to frame.
+    pub track: TrackParams,
 }
 
 impl Default for Preset {
@@ -65,6 +68,7 @@ impl Default for Preset {
             blobs: BlobLimits::default(),
             stereo: StereoParams::default(),
             hazard: HazardParams::default(),
+            track: TrackParams::default(),
         }
     }
 }
@@ -195,6 +199,7 @@ impl Preset {
         let in_section = |section: &'static str| move |(key, message)| Invalid { section: Some(section), key, message };
         self.stereo.validate().map_err(in_section("stereo"))?;
         self.hazard.validate().map_err(in_section("hazard"))?;
+        self.track.validate().map_err(in_section("track"))?;
         Ok(())
     }
 }

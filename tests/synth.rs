@@ -133,6 +133,9 @@ fn on_an_easy_sequence_the_default_preset_finds_and_places_the_rocks() {
     assert!(field("P") >= 0.5, "{stdout}");
     assert!(field("rel_loc_err") <= 0.10, "{stdout}");
     assert!(field("FP_frame") <= 2.0, "{stdout}");
+    // Static rocks seen from a smoothly moving rover keep their tracks.
+    assert!(field("IDSW") <= 1.0, "{stdout}");
+    assert!(field("MOTA") > 0.0 && field("IDF1") > 0.2, "{stdout}");
 }
 
 #[test]

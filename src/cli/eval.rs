@@ -158,6 +158,7 @@ fn eval_sequence(args: &EvalArgs, seq: &std::path::Path, hazards: &std::path::Pa
         100.0 * s.diameter_rel_err,
         s.height_err_m
     );
+    println!("tracking: MOTA {:.3}, IDF1 {:.3}, {} ID switches", s.mota, s.idf1, s.id_switches);
     if let Some(d) = &s.disparity {
         println!(
             "disparity (full-frame runs): bad-1 {:.2} %, bad-2 {:.2} %, mean abs error {:.3} px, {:.1} % matched",
@@ -169,8 +170,8 @@ fn eval_sequence(args: &EvalArgs, seq: &std::path::Path, hazards: &std::path::Pa
         write_atomic(path, text.as_bytes(), Overwrite::Yes)?;
     }
     println!(
-        "F1_det={:.3} P={:.3} R={:.3} loc_err_m={:.3} rel_loc_err={:.3} FP_frame={:.2}",
-        s.f1, s.precision, s.recall, s.mean_err_m, s.mean_rel_err, s.fp_per_frame
+        "F1_det={:.3} P={:.3} R={:.3} loc_err_m={:.3} rel_loc_err={:.3} FP_frame={:.2} MOTA={:.3} IDF1={:.3} IDSW={}",
+        s.f1, s.precision, s.recall, s.mean_err_m, s.mean_rel_err, s.fp_per_frame, s.mota, s.idf1, s.id_switches
     );
     Ok(ExitCode::SUCCESS)
 }

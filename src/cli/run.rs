@@ -58,6 +58,7 @@ struct Summary {
     filtered: usize,
     stereo: bool,
     seconds: f64,
+    tracks: Option<cairn::track::TrackStats>,
 }
 
 /// Where the frames come from.
@@ -179,6 +180,17 @@ fn print_summary(s: &Summary, out: Option<&Path>, maps: Option<&Path>) {
             "cairn: {} frames, {} failed, {} hazards ({} placed in 3D), {} rocks filtered by size or range, {fps:.1} frames/s",
             s.frames, s.failed, s.hazards, s.placed, s.filtered
         );
+        if let Some(t) = s.tracks.as_ref().filter(|t| t.frames > 1) {
+            let (mean, max) = t.length_mean_max();
+            eprintln!(
+                "cairn: tracks: {} confirmed, {mean:.1} frames long on average (longest {max}), {:.0} % of placed hazards in confirmed tracks, {:.1} tracks per frame, {} jumps, {} flickers",
+                t.lengths.len(),
+                100.0 * t.confirmed_share(),
+                t.tracks_per_frame(),
+                t.jumps,
+                t.flickers
+            );
+        }
     } else {
         eprintln!("cairn: {} frames, {} failed, {} hazards, {fps:.1} frames/s", s.frames, s.failed, s.hazards);
     }
@@ -212,6 +224,7 @@ fn detect(preset: &Preset, frames: &Frames, out: Option<&Path>, maps: Option<&Pa
     };
 
     let mut pipeline = Pipeline::new(preset.clone());
+    let mut tracker = cairn::track::Tracker::new(preset.track.clone());
     let mut result = FrameResult::default();
     let mut sum = Summary { frames: n_frames, stereo: matches!(frames, Frames::Stereo(_)), ..Summary::default() };
     let mut told_grey = false;
@@ -275,6 +288,7 @@ fn detect(preset: &Preset, frames: &Frames, out: Option<&Path>, maps: Option<&Pa
                     preset.model.id()
                 ));
             }
+            tracker.update(&mut result.hazards);
             let record = FrameRecord::new(i, &name, &result);
             for h in &result.hazards {
                 match h.status {
@@ -314,5 +328,6 @@ fn detect(preset: &Preset, frames: &Frames, out: Option<&Path>, maps: Option<&Pa
         w.finish()?;
     }
     sum.seconds = start.elapsed().as_secs_f64();
+    sum.tracks = Some(tracker.finish());
     Ok(sum)
 }

@@ -115,6 +115,14 @@ pub struct SequenceScore {
     /// Full-frame disparity scores, over the frames where cairn matched the whole frame and its
     /// map was given.
     pub disparity: Option<DisparityScore>,
+    /// Multiple-object tracking accuracy, 1 − (misses + false positives + ID switches) / targets
+    /// (Bernardin & Stiefelhagen 2008); hazards without a confirmed track count as detections.
+    pub mota: f64,
+    /// ID switches: a target matched to another track than the last time it was matched.
+    pub id_switches: usize,
+    /// Identity F1 (Ristani et al. 2016): the share of detections with the right identity under
+    /// the best one-to-one map between rocks and tracks.
+    pub idf1: f64,
 }
 
 #[derive(Default)]
@@ -140,6 +148,10 @@ pub fn evaluate_sequence(seq: &Path, hazards: &Path, maps: Option<&Path>, target
     let mut bins: Vec<Acc> = (0..4).map(|_| Acc::default()).collect();
     let (mut all, mut diam, mut diam_rel, mut height, mut sized) = (Acc::default(), 0.0, 0.0, 0.0, 0usize);
     let mut disparity_scores: Vec<DisparityScore> = Vec::new();
+    // Identity bookkeeping: each target's last track, and (rock, track) co-occurrences.
+    let mut last_track: HashMap<u32, u64> = HashMap::new();
+    let mut together: HashMap<(u32, u64), usize> = HashMap::new();
+    let mut predicted_total = 0usize;
     for (ln, line) in lines.lines().enumerate() {
         if line.trim().is_empty() {
             continue;
@@ -194,6 +206,12 @@ pub fn evaluate_sequence(seq: &Path, hazards: &Path, maps: Option<&Path>, target
             }
             s.true_positives += 1;
             let h = preds[pi];
+            if let Some(tid) = h["track_id"].as_u64() {
+                if last_track.insert(v.id, tid).is_some_and(|old| old != tid) {
+                    s.id_switches += 1;
+                }
+                *together.entry((v.id, tid)).or_default() += 1;
+            }
             let Some(p) = point(&h["position_cam_m"]) else {
                 s.matched_without_position += 1;
                 continue;
@@ -216,6 +234,9 @@ pub fn evaluate_sequence(seq: &Path, hazards: &Path, maps: Option<&Path>, target
         }
         s.targets += ft.rocks.iter().filter(|v| is_target(v)).count();
         s.false_positives += pred_used.iter().filter(|u| !**u).count();
+        // Hazards counted by IDF1: the false positives and the true positives (not those on
+        // don't-care rocks).
+        predicted_total += pred_used.iter().filter(|u| !**u).count();
         if let Some(dir) = maps
             && rec["disparity_source"] == "sgm_full"
         {
@@ -233,7 +254,39 @@ pub fn evaluate_sequence(seq: &Path, hazards: &Path, maps: Option<&Path>, target
     if s.frames == 0 {
         return Err(Error::bad_input(hazards, "no frames"));
     }
+    predicted_total += s.true_positives;
     let ratio = |a: usize, b: usize| if b == 0 { 0.0 } else { a as f64 / b as f64 };
+    let misses = s.targets - s.true_positives;
+    s.mota =
+        if s.targets == 0 { 0.0 } else { 1.0 - (misses + s.false_positives + s.id_switches) as f64 / s.targets as f64 };
+    // IDF1: the best one-to-one map of rocks to tracks by frames together.
+    let rock_ids: Vec<u32> = {
+        let mut v: Vec<u32> = together.keys().map(|k| k.0).collect();
+        v.sort_unstable();
+        v.dedup();
+        v
+    };
+    let track_ids: Vec<u64> = {
+        let mut v: Vec<u64> = together.keys().map(|k| k.1).collect();
+        v.sort_unstable();
+        v.dedup();
+        v
+    };
+    let idtp = if rock_ids.is_empty() {
+        0
+    } else {
+        let cost: Vec<Vec<f64>> = rock_ids
+            .iter()
+            .map(|r| track_ids.iter().map(|t| -(together.get(&(*r, *t)).copied().unwrap_or(0) as f64)).collect())
+            .collect();
+        crate::track::assign(&cost)
+            .iter()
+            .enumerate()
+            .filter_map(|(ri, ti)| ti.map(|ti| together.get(&(rock_ids[ri], track_ids[ti])).copied().unwrap_or(0)))
+            .sum::<usize>()
+    };
+    let denom = s.targets + predicted_total;
+    s.idf1 = if denom == 0 { 0.0 } else { 2.0 * idtp as f64 / denom as f64 };
     let predicted = s.true_positives + s.false_positives;
     s.precision = ratio(s.true_positives, predicted);
     s.recall = ratio(s.true_positives, s.targets);

@@ -59,6 +59,8 @@ pub struct Hazard {
     pub height_m: Option<f64>,
     /// Kept, or the filter that removed it.
     pub status: HazardStatus,
+    /// The confirmed track it belongs to (set by the tracker; `None` while tentative).
+    pub track_id: Option<u64>,
 }
 
 /// The disparity a box stands at: at its centre, else the median over the middle half of the
@@ -111,6 +113,7 @@ pub fn localise(
         diameter_m: None,
         height_m: None,
         status: HazardStatus::Kept,
+        track_id: None,
     };
     let Some((disp, rig)) = stereo else { return h };
     let (d, source) = sample_disparity(blob.bbox, blob.centre_px, disp);

@@ -4,7 +4,8 @@
 //! "centre_px": [u, v], "area_px": n, "saliency": s, "disparity_px": d | null, "depth_source":
 //! "centre" | "box_median" | "invalid" | "none", "position_cam_m": [x, y, z] | null,
 //! "position_world_m": [x, y, z] | null, "range_m", "diameter_m", "height_m": m | null,
-//! "status": "kept" | "too_small" | "too_large" | "too_far"}], "timings_ms": {"<stage>": ms}}`.
+//! "status": "kept" | "too_small" | "too_large" | "too_far", "track_id": n | null}],
+//! "timings_ms": {"<stage>": ms}}`.
 //! Every blob that passed the pixel-area limits is listed; `status` says whether it is a hazard.
 //!
 //! Lines go to `<out>.partial` as each frame finishes (flushed, so a crash keeps every finished
@@ -47,6 +48,8 @@ pub struct HazardRecord {
     pub height_m: Option<f64>,
     /// Kept, or the filter that removed it.
     pub status: HazardStatus,
+    /// The confirmed track it belongs to (null while tentative, or without tracking).
+    pub track_id: Option<u64>,
 }
 
 /// One frame's line.
@@ -94,6 +97,7 @@ impl FrameRecord {
                     diameter_m: r3(h.diameter_m),
                     height_m: r3(h.height_m),
                     status: h.status,
+                    track_id: h.track_id,
                 })
             })
             .collect();
