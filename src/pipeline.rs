@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use nalgebra::Isometry3;
 
-use crate::hazard::{Hazard, localise};
+use crate::hazard::{Hazard, MonoCamera, localise, place_on_ground};
 use crate::image::resize::BilinearResizer;
 use crate::image::{Plane, RgbBytes, RgbPlanes, RgbSource};
 use crate::preprocess::mask::fill_masked;
@@ -160,6 +160,7 @@ pub struct Pipeline {
     grey_left: Grey8,
     grey_right: Grey8,
     stereo: Option<StereoState>,
+    mono: Option<MonoCamera>,
 }
 
 impl Pipeline {
@@ -179,6 +180,7 @@ impl Pipeline {
             grey_left: Grey8::default(),
             grey_right: Grey8::default(),
             stereo: None,
+            mono: None,
         };
         p.set_preset(preset);
         p
@@ -215,12 +217,34 @@ impl Pipeline {
     /// not fit the frame.
     pub fn run(&mut self, img: &dyn RgbSource, is_grey: bool, out: &mut FrameResult) -> Result<(), String> {
         self.stereo = None;
+        self.mono = None;
         out.timings.0.clear();
         out.disparity.reset(0, 0);
         out.disparity_source = None;
         out.matched_px = 0;
         out.world_from_camera = None;
         self.detect(img, is_grey, out)
+    }
+
+    /// Runs every stage on a single image whose camera model and mount are known: the blobs are
+    /// placed on the ground plane under the rover.
+    pub fn run_mono(
+        &mut self,
+        img: &dyn RgbSource,
+        is_grey: bool,
+        camera: &MonoCamera,
+        out: &mut FrameResult,
+    ) -> Result<(), String> {
+        self.run(img, is_grey, out)?;
+        self.mono = Some(camera.clone());
+        out.world_from_camera = camera.world_from_rover.map(|wr| {
+            wr * nalgebra::Isometry3::from_parts(
+                nalgebra::Translation3::from(camera.model.c),
+                nalgebra::UnitQuaternion::from_rotation_matrix(&camera.model.rotation()),
+            )
+        });
+        self.relocalise(out);
+        Ok(())
     }
 
     /// Runs every stage on a stereo frame: detection on the left image, then disparity where
@@ -382,15 +406,19 @@ impl Pipeline {
         let stereo = self.stereo.as_ref().map(|st| (&out.disparity, &st.rig));
         let wfc = self.stereo.as_ref().and_then(|st| st.world_from_camera);
         let params = &self.preset.hazard;
+        let mono = if self.stereo.is_none() { self.mono.as_ref() } else { None };
         let hazards = out
             .blobs
             .iter()
             .enumerate()
             .filter(|(_, b)| b.status == crate::segment::BlobStatus::Kept)
-            .map(|(i, b)| localise(i, b, stereo, params, wfc.as_ref()))
+            .map(|(i, b)| match mono {
+                Some(cam) => place_on_ground(i, b, cam, params),
+                None => localise(i, b, stereo, params, wfc.as_ref()),
+            })
             .collect();
         out.hazards = hazards;
-        if self.stereo.is_some() {
+        if self.stereo.is_some() || self.mono.is_some() {
             out.timings.set(stage::LOCALISE, t);
         }
     }

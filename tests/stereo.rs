@@ -299,3 +299,58 @@ fn bench_with_a_right_image_times_the_stereo_stages() {
     assert_eq!(ft["input"], "pair_left");
     assert!(ft["params"]["boxes"].as_u64().unwrap() >= 1, "{ft}");
 }
+
+#[test]
+fn a_mono_image_with_a_pds_label_gets_ground_plane_positions() {
+    let dir = tempfile::tempdir().unwrap();
+    // A level camera 2 m up looking along rover x (MSL frame: z down), f = 100 px, 101×101 px,
+    // and a dark rock on light ground standing in the lower half.
+    let label = "PDS_VERSION_ID = PDS3
+GROUP = GEOMETRIC_CAMERA_MODEL_PARMS
+  MODEL_TYPE = CAHVOR
+  MODEL_COMPONENT_1 = (0.0,0.0,-2.0)
+  MODEL_COMPONENT_2 = (1.0,0.0,0.0)
+  MODEL_COMPONENT_3 = (50.0,100.0,0.0)
+  MODEL_COMPONENT_4 = (50.0,0.0,100.0)
+  MODEL_COMPONENT_5 = (1.0,0.0,0.0)
+  MODEL_COMPONENT_6 = (0.0,0.0,0.0)
+  REFERENCE_COORD_SYSTEM_NAME = \"ROVER_NAV_FRAME\"
+END_GROUP = GEOMETRIC_CAMERA_MODEL_PARMS
+GROUP = ROVER_COORD_SYSTEM_PARMS
+  ORIGIN_OFFSET_VECTOR = (10.0,0.0,0.0)
+  ORIGIN_ROTATION_QUATERNION = (1.0,0.0,0.0,0.0)
+END_GROUP = ROVER_COORD_SYSTEM_PARMS
+OBJECT = IMAGE
+  LINES = 101
+  LINE_SAMPLES = 101
+END_OBJECT = IMAGE
+END
+";
+    std::fs::write(dir.path().join("navcam_frame_1.LBL"), label).unwrap();
+    let img = image::RgbImage::from_fn(101, 101, |x, y| {
+        let n = (noise(x, y, 5) * 20.0) as u8;
+        if (40..61).contains(&x) && (70..91).contains(&y) {
+            image::Rgb([60 + n, 40, 30])
+        } else {
+            image::Rgb([190 + n / 2, 150, 110])
+        }
+    });
+    img.save(dir.path().join("navcam_frame_0.png")).unwrap();
+    let (ok, stderr, lines, _keep) = run(&["--input".as_ref(), dir.path().as_os_str()]);
+    assert!(ok, "{stderr}");
+    let h = lines[0]["hazards"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|h| h["depth_source"] == "ground_plane" && h["bbox"][1].as_u64().unwrap() > 50)
+        .unwrap_or_else(|| panic!("no ground-plane hazard: {}", lines[0]));
+    // The box's bottom row at v ≈ 90 looks 40 px below the axis: ground 5 m ahead, give or
+    // take the box's margin; world x = 10 m (the pose) + that.
+    let wp: Vec<f64> = h["position_world_m"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    assert!((14.0..17.5).contains(&wp[0]), "{h}");
+    assert!(wp[1].abs() < 0.5 && wp[2] > 0.0, "{h}");
+    // A label for another image size is that frame's error.
+    std::fs::write(dir.path().join("navcam_frame_1.LBL"), label.replace("LINES = 101", "LINES = 256")).unwrap();
+    let (ok, stderr, _, _keep) = run(&["--input".as_ref(), dir.path().as_os_str()]);
+    assert!(!ok && stderr.contains("the label's camera model is for 101x256 images"), "{stderr}");
+}

@@ -228,6 +228,7 @@ fn detect(preset: &Preset, frames: &Frames, out: Option<&Path>, maps: Option<&Pa
     let mut result = FrameResult::default();
     let mut sum = Summary { frames: n_frames, stereo: matches!(frames, Frames::Stereo(_)), ..Summary::default() };
     let mut told_grey = false;
+    let mut mono_placed = false;
     if let Frames::Stereo(seq) = frames
         && seq.has_poses
         && seq.rig.rover_from_camera.is_none()
@@ -247,7 +248,30 @@ fn detect(preset: &Preset, frames: &Frames, out: Option<&Path>, maps: Option<&Pa
             let img = load_rgb(&path, LoadLimits::default())?;
             let frame_err = |message: String| Error::Frame { path: path.clone(), message };
             match frames {
-                Frames::Mono(_) => pipeline.run(&img.rgb, img.is_grey, &mut result).map_err(frame_err)?,
+                Frames::Mono(_) => match cairn::input::pds::label_for(&path) {
+                    // A PDS label gives the camera model and the rover's pose: ground-plane positions.
+                    Some(label) => {
+                        let g = cairn::input::pds::LabelGeometry::load(&label)?;
+                        let (w, h) = (img.rgb.width(), img.rgb.height());
+                        if (g.width as usize, g.height as usize) != (w, h) {
+                            return Err(Error::Frame {
+                                path: label.clone(),
+                                message: format!(
+                                    "the label's camera model is for {}x{} images but {} is {w}x{h}",
+                                    g.width, g.height, name
+                                ),
+                            });
+                        }
+                        let cam = cairn::hazard::MonoCamera {
+                            model: g.camera,
+                            world_from_rover: g.world_from_rover,
+                            ground_z_m: 0.0,
+                        };
+                        mono_placed = true;
+                        pipeline.run_mono(&img.rgb, img.is_grey, &cam, &mut result).map_err(frame_err)?;
+                    }
+                    None => pipeline.run(&img.rgb, img.is_grey, &mut result).map_err(frame_err)?,
+                },
                 Frames::Stereo(seq) => {
                     let f = &seq.frames[i];
                     let right = load_rgb(&f.right, LoadLimits::default()).map_err(|e| match e {
@@ -328,6 +352,7 @@ fn detect(preset: &Preset, frames: &Frames, out: Option<&Path>, maps: Option<&Pa
         w.finish()?;
     }
     sum.seconds = start.elapsed().as_secs_f64();
+    sum.stereo |= mono_placed;
     sum.tracks = Some(tracker.finish());
     Ok(sum)
 }

@@ -20,6 +20,8 @@ pub enum DepthSource {
     Invalid,
     /// No stereo for this frame.
     None,
+    /// One camera: the ray through the box's bottom centre met the ground plane.
+    GroundPlane,
 }
 
 /// Why a hazard is kept or not.
@@ -136,15 +138,7 @@ pub fn localise(
         [p.x, p.y, p.z]
     });
     h.range_m = Some(range);
-    h.status = if diameter < params.min_diameter_m {
-        HazardStatus::TooSmall
-    } else if range > params.max_range_m {
-        HazardStatus::TooFar
-    } else if diameter > params.max_diameter_m {
-        HazardStatus::TooLarge
-    } else {
-        HazardStatus::Kept
-    };
+    h.status = super::rock::judge(diameter, range, params);
     h
 }
 

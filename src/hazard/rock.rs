@@ -54,6 +54,21 @@ impl HazardParams {
     }
 }
 
+/// The verdict on a rock of this diameter at this range.
+#[must_use]
+pub fn judge(diameter_m: f64, range_m: f64, params: &HazardParams) -> super::HazardStatus {
+    use super::HazardStatus;
+    if diameter_m < params.min_diameter_m {
+        HazardStatus::TooSmall
+    } else if range_m > params.max_range_m {
+        HazardStatus::TooFar
+    } else if diameter_m > params.max_diameter_m {
+        HazardStatus::TooLarge
+    } else {
+        HazardStatus::Kept
+    }
+}
+
 /// Distance (m) from the front face seen at the box centre to the rock's vertical axis, for a
 /// rock of diameter `d`.
 ///

@@ -1,6 +1,7 @@
 //! Stereo: the rig, 8-bit grey pairs, the census transform, semi-global matching over the frame
 //! or over regions of interest, and disparity files.
 
+pub mod cahvor;
 pub mod census;
 pub mod disparity;
 pub mod rig;

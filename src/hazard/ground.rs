@@ -1,0 +1,117 @@
+//! Hazards from one camera: each blob's ground contact (the bottom centre of its box) placed by
+//! intersecting its viewing ray with the ground plane under the rover, through the camera model
+//! and the camera's mount. No stereo is needed, so mono image sets (the Navcam drives) get
+//! positions, sizes and tracks; flat ground is assumed.
+
+use nalgebra::{Isometry3, Point3, Vector3};
+
+use super::localise::{DepthSource, Hazard, HazardStatus};
+use super::rock::{HazardParams, judge};
+use crate::segment::Blob;
+use crate::stereo::cahvor::Cahvor;
+
+/// One camera's geometry for a frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MonoCamera {
+    /// The camera model in the rover frame (x forward, y left, z up).
+    pub model: Cahvor,
+    /// The rover's pose, when known.
+    pub world_from_rover: Option<Isometry3<f64>>,
+    /// Height of the ground plane in the rover frame (m; 0 = the frame's origin is on the ground).
+    pub ground_z_m: f64,
+}
+
+/// Places blob number `index` on the ground plane.
+#[must_use]
+pub fn place_on_ground(index: usize, blob: &Blob, cam: &MonoCamera, params: &HazardParams) -> Hazard {
+    let mut h = Hazard {
+        blob: index,
+        bbox: blob.bbox,
+        disparity_px: None,
+        depth_source: DepthSource::Invalid,
+        position_cam_m: None,
+        position_world_m: None,
+        range_m: None,
+        diameter_m: None,
+        height_m: None,
+        status: HazardStatus::Kept,
+        track_id: None,
+    };
+    let [x, y, w, bh] = blob.bbox.map(f64::from);
+    // The contact point: the middle of the box's bottom row.
+    let (u, v) = (x + (w - 1.0) / 2.0, y + bh - 1.0);
+    let m = &cam.model;
+    let d = m.ray(u, v);
+    if d.z >= -1e-6 {
+        return h; // at or above the horizon: the ray never meets the ground
+    }
+    let t = (cam.ground_z_m - m.c.z) / d.z;
+    let contact = m.c + d * t;
+    let (fx, _, _, _) = m.pinhole();
+    // Depth along the optical axis sets the scale of the box.
+    let z_axis = t * d.dot(&m.a.normalize());
+    let diameter = w * z_axis / fx;
+    let height = diameter * params.height_ratio;
+    // The rock's axis stands half a diameter beyond the contact point, seen horizontally; its
+    // centroid half its height up.
+    let horiz = Vector3::new(d.x, d.y, 0.0).try_normalize(1e-12).unwrap_or_else(Vector3::x);
+    let centre = contact + horiz * (diameter / 2.0) + Vector3::z() * (height / 2.0);
+    let rot = m.rotation();
+    let cam_p = rot.inverse() * (centre - m.c);
+    let range = (centre - m.c).norm();
+    h.depth_source = DepthSource::GroundPlane;
+    h.position_cam_m = Some([cam_p.x, cam_p.y, cam_p.z]);
+    h.position_world_m = cam.world_from_rover.map(|wr| {
+        let p = wr * Point3::from(centre);
+        [p.x, p.y, p.z]
+    });
+    h.range_m = Some(range);
+    h.diameter_m = Some(diameter);
+    h.height_m = Some(height);
+    h.status = judge(diameter, range, params);
+    h
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::segment::BlobStatus;
+
+    /// A level pinhole camera 2 m up looking along rover x: f = 100 px, principal point (50, 50).
+    fn level() -> MonoCamera {
+        let model = Cahvor {
+            c: Vector3::new(0.0, 0.0, 2.0),
+            a: Vector3::x(),
+            h: Vector3::new(50.0, -100.0, 0.0),
+            v: Vector3::new(50.0, 0.0, -100.0),
+            o: Vector3::x(),
+            r: [0.0; 3],
+        };
+        MonoCamera { model, world_from_rover: Some(Isometry3::translation(10.0, 0.0, 0.0)), ground_z_m: 0.0 }
+    }
+
+    #[test]
+    fn a_box_resting_on_the_ground_is_placed_by_hand_computation() {
+        // Bottom row v = 90: 40 px below the centre, so the ray drops 2 m over 5 m: contact 5 m
+        // ahead. Width 21 px at 5 m: 1.05 m.
+        let blob = Blob {
+            bbox: [40, 80, 21, 11],
+            centre_px: [50.0, 85.0],
+            centroid_px: [50.0, 85.0],
+            area_px: 200,
+            saliency: 1.0,
+            status: BlobStatus::Kept,
+        };
+        let p = HazardParams { max_diameter_m: 3.0, ..HazardParams::default() };
+        let h = place_on_ground(0, &blob, &level(), &p);
+        assert_eq!(h.depth_source, DepthSource::GroundPlane);
+        let d = h.diameter_m.unwrap();
+        assert!((d - 1.05).abs() < 1e-9, "{d}");
+        let [wx, wy, wz] = h.position_world_m.unwrap();
+        assert!((wx - (10.0 + 5.0 + d / 2.0)).abs() < 1e-9 && wy.abs() < 1e-9 && (wz - d * 0.25).abs() < 1e-9);
+        assert_eq!(h.status, HazardStatus::TooFar, "5.5 m is past the 5 m limit");
+        // Above the horizon there is no ground.
+        let sky = Blob { bbox: [40, 10, 20, 20], ..blob };
+        assert_eq!(place_on_ground(0, &sky, &level(), &p).depth_source, DepthSource::Invalid);
+    }
+}
