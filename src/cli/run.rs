@@ -203,6 +203,9 @@ fn detect(preset: &Preset, frames: &Frames, out: Option<&Path>, maps: Option<&Pa
     if let Some(o) = out
         && let Some(parent) = o.parent().filter(|p| !p.as_os_str().is_empty())
     {
+        if parent.exists() && !parent.is_dir() {
+            anyhow::bail!("{}: is not a folder, so {} cannot be written there", parent.display(), o.display());
+        }
         std::fs::create_dir_all(parent)
             .with_context(|| format!("{}: cannot create the output folder", parent.display()))?;
     }
