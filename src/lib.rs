@@ -20,6 +20,7 @@ pub mod segment;
 pub mod stereo;
 pub mod synth;
 pub mod track;
+pub mod viz;
 
 pub use error::{Error, Result};
 pub use pipeline::{FrameResult, Pipeline, Timings};

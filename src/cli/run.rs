@@ -39,6 +39,18 @@ pub struct RunArgs {
     /// a synthetic sequence, whose `disparity/` is the truth).
     #[arg(long = "match")]
     pub match_pairs: bool,
+    /// Write a Rerun recording of the run to this file (view it with `rerun FILE`).
+    #[cfg(feature = "rerun")]
+    #[arg(long)]
+    pub rrd: Option<PathBuf>,
+    /// Start the Rerun viewer and stream the run to it (`pip install rerun-sdk==0.36.3`).
+    #[cfg(feature = "rerun")]
+    #[arg(long, conflicts_with = "rrd")]
+    pub spawn: bool,
+    /// Stream the run to a running Rerun viewer (default rerun+http://127.0.0.1:9876/proxy).
+    #[cfg(feature = "rerun")]
+    #[arg(long, num_args = 0..=1, default_missing_value = "", conflicts_with_all = ["rrd", "spawn"])]
+    pub connect: Option<String>,
     /// Write one JSON object per frame to this file.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -103,8 +115,52 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
             f.disparity = None;
         }
     }
-    let s = detect(&preset, &frames, args.out.as_deref(), args.save_maps.as_deref())?;
+    #[cfg(feature = "rerun")]
+    let target = match (&args.rrd, args.spawn, &args.connect) {
+        (Some(p), _, _) => Some(cairn::viz::rerun::Target::Save(p.clone())),
+        (None, true, _) => Some(cairn::viz::rerun::Target::Spawn),
+        (None, false, Some(url)) => Some(cairn::viz::rerun::Target::Connect((!url.is_empty()).then(|| url.clone()))),
+        _ => None,
+    };
+    #[cfg(feature = "rerun")]
+    let mut recording = target.as_ref().map(cairn::viz::rerun::Recording::start).transpose()?;
+    let mut observer = |i: usize,
+                        img: &dyn cairn::image::RgbSource,
+                        r: &FrameResult,
+                        cam: Option<Camera>,
+                        t: &cairn::track::Tracker|
+     -> cairn::Result<()> {
+        #[cfg(feature = "rerun")]
+        if let Some(rec) = recording.as_mut() {
+            let view = cam.map(|c| cairn::viz::rerun::CameraView {
+                fx: c.fx,
+                fy: c.fy,
+                cx: c.cx,
+                cy: c.cy,
+                baseline_m: c.baseline_m,
+                world_from_camera: r.world_from_camera,
+                world_from_rover: c.world_from_rover,
+            });
+            rec.log_frame(i, img, r, view.as_ref(), t)?;
+        }
+        #[cfg(not(feature = "rerun"))]
+        let _ = (i, img, r, cam, t);
+        Ok(())
+    };
+    let s = detect_observed(&preset, &frames, args.out.as_deref(), args.save_maps.as_deref(), &mut observer)?;
     print_summary(&s, args.out.as_deref(), args.save_maps.as_deref());
+    #[cfg(feature = "rerun")]
+    if let Some(rec) = recording {
+        let n = rec.finish()?;
+        match &target {
+            Some(cairn::viz::rerun::Target::Save(p)) => eprintln!(
+                "cairn: Rerun recording of {n} frames written to {} (view it with `rerun {}`)",
+                p.display(),
+                p.display()
+            ),
+            _ => eprintln!("cairn: {n} frames sent to the Rerun viewer"),
+        }
+    }
     Ok(if s.failed > 0 { ExitCode::FAILURE } else { ExitCode::SUCCESS })
 }
 
@@ -196,7 +252,38 @@ fn print_summary(s: &Summary, out: Option<&Path>, maps: Option<&Path>) {
     }
 }
 
+/// What a frame's camera is, for viewers.
+#[derive(Clone, Copy, Debug)]
+#[cfg_attr(not(feature = "rerun"), allow(dead_code))] // read by the Rerun recording only
+struct Camera {
+    fx: f64,
+    fy: f64,
+    cx: f64,
+    cy: f64,
+    baseline_m: f64,
+    world_from_rover: Option<nalgebra::Isometry3<f64>>,
+}
+
+type Observer<'a> = dyn FnMut(
+        usize,
+        &dyn cairn::image::RgbSource,
+        &FrameResult,
+        Option<Camera>,
+        &cairn::track::Tracker,
+    ) -> cairn::Result<()>
+    + 'a;
+
 fn detect(preset: &Preset, frames: &Frames, out: Option<&Path>, maps: Option<&Path>) -> anyhow::Result<Summary> {
+    detect_observed(preset, frames, out, maps, &mut |_, _, _, _, _| Ok(()))
+}
+
+fn detect_observed(
+    preset: &Preset,
+    frames: &Frames,
+    out: Option<&Path>,
+    maps: Option<&Path>,
+    observer: &mut Observer<'_>,
+) -> anyhow::Result<Summary> {
     if let Some(dir) = maps {
         std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create the maps folder", dir.display()))?;
     }
@@ -249,6 +336,7 @@ fn detect(preset: &Preset, frames: &Frames, out: Option<&Path>, maps: Option<&Pa
         };
         let frame = (|| -> cairn::Result<()> {
             let img = load_rgb(&path, LoadLimits::default())?;
+            let mut camera: Option<Camera> = None;
             let frame_err = |message: String| Error::Frame { path: path.clone(), message };
             match frames {
                 Frames::Mono(_) => match cairn::input::pds::label_for(&path) {
@@ -271,6 +359,9 @@ fn detect(preset: &Preset, frames: &Frames, out: Option<&Path>, maps: Option<&Pa
                             ground_z_m: 0.0,
                         };
                         mono_placed = true;
+                        let (fx, fy, cx, cy) = cam.model.pinhole();
+                        camera =
+                            Some(Camera { fx, fy, cx, cy, baseline_m: 0.0, world_from_rover: cam.world_from_rover });
                         pipeline.run_mono(&img.rgb, img.is_grey, &cam, &mut result).map_err(frame_err)?;
                     }
                     None => pipeline.run(&img.rgb, img.is_grey, &mut result).map_err(frame_err)?,
@@ -291,6 +382,14 @@ fn detect(preset: &Preset, frames: &Frames, out: Option<&Path>, maps: Option<&Pa
                             seq.root.join("poses.csv").display()
                         ));
                     }
+                    camera = Some(Camera {
+                        fx: seq.rig.fx,
+                        fy: seq.rig.fy,
+                        cx: seq.rig.cx,
+                        cy: seq.rig.cy,
+                        baseline_m: seq.rig.baseline_m,
+                        world_from_rover: f.world_from_rover,
+                    });
                     let input = StereoInput {
                         right: &right.rgb,
                         rig: &seq.rig,
@@ -316,6 +415,7 @@ fn detect(preset: &Preset, frames: &Frames, out: Option<&Path>, maps: Option<&Pa
                 ));
             }
             tracker.update(&mut result.hazards);
+            observer(i, &img.rgb, &result, camera, &tracker)?;
             let record = FrameRecord::new(i, &name, &result);
             for h in &result.hazards {
                 match h.status {

@@ -1,0 +1,294 @@
+//! The Rerun recording of a run: per frame on the `frame` timeline, the left image under a
+//! pinhole camera posed in the world, the saliency, binary and depth maps, every blob's box with
+//! its track and range, every kept hazard as a sphere coloured by track with the track's trail,
+//! and the rover's path. Written to a file, to a spawned viewer, or streamed to a running one.
+
+use std::collections::HashMap;
+use std::path::PathBuf;
+
+use nalgebra::Isometry3;
+use rerun::blueprint::{Blueprint, BlueprintActivation, Horizontal, Spatial2DView, Spatial3DView, Vertical};
+
+use crate::error::{Error, Result};
+use crate::hazard::HazardStatus;
+use crate::image::{RgbSource, RowScratch};
+use crate::pipeline::FrameResult;
+use crate::segment::BlobStatus;
+use crate::stereo::is_valid;
+use crate::track::Tracker;
+
+/// Where the recording goes.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Target {
+    /// An `.rrd` file.
+    Save(PathBuf),
+    /// A new viewer process (`rerun` on the PATH).
+    Spawn,
+    /// A running viewer, at this URL or the default `rerun+http://127.0.0.1:9876/proxy`.
+    Connect(Option<String>),
+}
+
+/// The camera of a frame, as the recording needs it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CameraView {
+    /// Focal lengths and principal point (px).
+    pub fx: f64,
+    /// Focal length along v (px).
+    pub fy: f64,
+    /// Principal point u (px).
+    pub cx: f64,
+    /// Principal point v (px).
+    pub cy: f64,
+    /// Baseline (m) for depth from disparity; 0 without stereo.
+    pub baseline_m: f64,
+    /// The camera's pose in the world (the camera frame itself when unknown).
+    pub world_from_camera: Option<Isometry3<f64>>,
+    /// The rover's pose in the world.
+    pub world_from_rover: Option<Isometry3<f64>>,
+}
+
+/// A live recording.
+pub struct Recording {
+    rec: rerun::RecordingStream,
+    path: Vec<[f32; 3]>,
+    frames: usize,
+}
+
+/// Entity paths, so that tests and blueprints agree.
+pub mod paths {
+    /// The rover's pose.
+    pub const ROVER: &str = "world/rover";
+    /// The rover's path.
+    pub const PATH: &str = "world/rover_path";
+    /// The camera: Transform3D + Pinhole.
+    pub const CAMERA: &str = "world/camera";
+    /// The left image (under the pinhole).
+    pub const IMAGE: &str = "world/camera/image";
+    /// Every blob's box (under the pinhole).
+    pub const BOXES: &str = "world/camera/image/blobs";
+    /// Depth from disparity (under the pinhole).
+    pub const DEPTH: &str = "world/camera/image/depth";
+    /// Kept hazards as spheres.
+    pub const HAZARDS: &str = "world/hazards";
+    /// Track trails.
+    pub const TRAILS: &str = "world/trails";
+    /// The saliency map.
+    pub const SALIENCY: &str = "maps/saliency";
+    /// The binary map.
+    pub const BINARY: &str = "maps/binary";
+}
+
+fn rr_err(e: impl std::fmt::Display) -> Error {
+    Error::bad_input("rerun", e.to_string())
+}
+
+/// A colour for a track id (or grey for none), spread around the hue circle.
+fn track_colour(id: Option<u64>) -> [u8; 3] {
+    let Some(id) = id else { return [160, 160, 160] };
+    let h = (id as f64 * 0.618_033_988_75).fract() * 6.0;
+    let (i, f) = (h.floor() as u32, h.fract());
+    let (v, s) = (235.0, 0.75);
+    let (p, q, t) = (v * (1.0 - s), v * (1.0 - s * f), v * (1.0 - s * (1.0 - f)));
+    let (r, g, b) = match i {
+        0 => (v, t, p),
+        1 => (q, v, p),
+        2 => (p, v, t),
+        3 => (p, q, v),
+        4 => (t, p, v),
+        _ => (v, p, q),
+    };
+    [r as u8, g as u8, b as u8]
+}
+
+fn f3(p: [f64; 3]) -> [f32; 3] {
+    p.map(|v| v as f32)
+}
+
+impl Recording {
+    /// Starts a recording to `target` with the cairn layout.
+    pub fn start(target: &Target) -> Result<Self> {
+        let b = rerun::RecordingStreamBuilder::new("cairn");
+        let rec = match target {
+            Target::Save(p) => {
+                b.save(p).map_err(|e| Error::bad_input(p, format!("cannot write the recording: {e}")))?
+            }
+            Target::Spawn => b.spawn().map_err(|e| {
+                rr_err(format!("cannot start the viewer (is `rerun` on the PATH? pip install rerun-sdk==0.36.3): {e}"))
+            })?,
+            Target::Connect(url) => {
+                let url = url.clone().unwrap_or_else(|| "rerun+http://127.0.0.1:9876/proxy".into());
+                b.connect_grpc_opts(url.clone())
+                    .map_err(|e| rr_err(format!("cannot connect to the viewer at {url}: {e}")))?
+            }
+        };
+        let blueprint = Blueprint::new(Horizontal::new([
+            Spatial3DView::new("3D").with_origin("world").into(),
+            Vertical::new([
+                Spatial2DView::new("camera").with_origin(paths::IMAGE).into(),
+                Horizontal::new([
+                    Spatial2DView::new("saliency").with_origin(paths::SALIENCY).into(),
+                    Spatial2DView::new("binary").with_origin(paths::BINARY).into(),
+                ])
+                .into(),
+            ])
+            .into(),
+        ]));
+        blueprint.send(&rec, BlueprintActivation::default()).map_err(rr_err)?;
+        // World: x forward/north, y left/west, z up.
+        rec.log_static("world", &rerun::ViewCoordinates::FLU()).map_err(rr_err)?;
+        Ok(Self { rec, path: Vec::new(), frames: 0 })
+    }
+
+    /// Logs frame `index`.
+    pub fn log_frame(
+        &mut self,
+        index: usize,
+        img: &dyn RgbSource,
+        result: &FrameResult,
+        camera: Option<&CameraView>,
+        tracker: &Tracker,
+    ) -> Result<()> {
+        let rec = &self.rec;
+        rec.set_time_sequence("frame", index as i64);
+        let (w, h) = (result.width, result.height);
+        let res = [w as u32, h as u32];
+        // The camera, posed in the world.
+        if let Some(cam) = camera {
+            let wfc = cam.world_from_camera.unwrap_or_else(Isometry3::identity);
+            let t = wfc.translation.vector;
+            let q = wfc.rotation.quaternion();
+            rec.log(
+                paths::CAMERA,
+                &rerun::Transform3D::from_translation_rotation(
+                    [t.x as f32, t.y as f32, t.z as f32],
+                    rerun::Quaternion::from_xyzw([q.i as f32, q.j as f32, q.k as f32, q.w as f32]),
+                ),
+            )
+            .map_err(rr_err)?;
+            rec.log(
+                paths::IMAGE,
+                &rerun::Pinhole::from_focal_length_and_resolution([cam.fx as f32, cam.fy as f32], [w as f32, h as f32])
+                    .with_principal_point([cam.cx as f32, cam.cy as f32])
+                    .with_image_plane_distance(1.0),
+            )
+            .map_err(rr_err)?;
+            if let Some(wr) = cam.world_from_rover {
+                let t = wr.translation.vector;
+                let q = wr.rotation.quaternion();
+                rec.log(
+                    paths::ROVER,
+                    &rerun::Transform3D::from_translation_rotation(
+                        [t.x as f32, t.y as f32, t.z as f32],
+                        rerun::Quaternion::from_xyzw([q.i as f32, q.j as f32, q.k as f32, q.w as f32]),
+                    ),
+                )
+                .map_err(rr_err)?;
+                self.path.push([t.x as f32, t.y as f32, t.z as f32]);
+                rec.log(paths::PATH, &rerun::LineStrips3D::new([self.path.clone()]).with_colors([[255, 220, 80]]))
+                    .map_err(rr_err)?;
+            }
+            // Depth (Z) from disparity, where there is one.
+            if !result.disparity.is_empty() && cam.baseline_m > 0.0 {
+                let fb = (cam.fx * cam.baseline_m) as f32;
+                let depth: Vec<u8> = result
+                    .disparity
+                    .data()
+                    .iter()
+                    .flat_map(|&d| (if is_valid(d) { fb / d } else { 0.0 }).to_le_bytes())
+                    .collect();
+                rec.log(
+                    paths::DEPTH,
+                    &rerun::DepthImage::from_data_type_and_bytes(depth, res, rerun::ChannelDatatype::F32)
+                        .with_meter(1.0),
+                )
+                .map_err(rr_err)?;
+            }
+        }
+        // The left image.
+        let mut rgb = Vec::with_capacity(w * h * 3);
+        let mut scratch = RowScratch::default();
+        for y in 0..h {
+            let [r, g, b] = img.rows(y, &mut scratch);
+            for x in 0..w {
+                for c in [r[x], g[x], b[x]] {
+                    rgb.push((c.clamp(0.0, 1.0) * 255.0 + 0.5) as u8);
+                }
+            }
+        }
+        rec.log(paths::IMAGE, &rerun::Image::from_rgb24(rgb, res)).map_err(rr_err)?;
+        // The maps.
+        let sal: Vec<u8> = result.saliency.data().iter().map(|&v| (v.clamp(0.0, 1.0) * 255.0 + 0.5) as u8).collect();
+        rec.log(paths::SALIENCY, &rerun::Image::from_l8(sal, res)).map_err(rr_err)?;
+        let bin: Vec<u8> = result.binary.data().iter().map(|&v| if v != 0 { 255 } else { 0 }).collect();
+        rec.log(paths::BINARY, &rerun::Image::from_l8(bin, res)).map_err(rr_err)?;
+        // Every blob's box: hazards coloured by track (or status), filtered blobs grey.
+        let hazard_of: HashMap<usize, &crate::hazard::Hazard> = result.hazards.iter().map(|hz| (hz.blob, hz)).collect();
+        let (mut mins, mut sizes, mut colours, mut labels) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for (i, b) in result.blobs.iter().enumerate() {
+            let [x, y, bw, bh] = b.bbox;
+            mins.push([x as f32, y as f32]);
+            sizes.push([bw as f32, bh as f32]);
+            let (colour, label) = match (b.status, hazard_of.get(&i)) {
+                (BlobStatus::Kept, Some(hz)) => {
+                    let range = hz.range_m.map_or_else(|| "no depth".to_string(), |r| format!("{r:.1} m"));
+                    let id = hz.track_id.map_or_else(|| "·".to_string(), |t| format!("#{t}"));
+                    let c = match hz.status {
+                        HazardStatus::Kept => track_colour(hz.track_id.or(Some(0))),
+                        _ => [255, 140, 0],
+                    };
+                    (c, format!("{id} {range}"))
+                }
+                _ => ([120, 120, 120], "filtered".to_string()),
+            };
+            colours.push(colour);
+            labels.push(label);
+        }
+        rec.log(
+            paths::BOXES,
+            &rerun::Boxes2D::from_mins_and_sizes(mins, sizes).with_colors(colours).with_labels(labels),
+        )
+        .map_err(rr_err)?;
+        // Kept hazards as spheres, and confirmed tracks' trails.
+        let (mut centres, mut radii, mut colours, mut labels) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for hz in result.hazards.iter().filter(|hz| hz.status == HazardStatus::Kept) {
+            let Some(p) = hz
+                .position_world_m
+                .or(hz.position_cam_m.filter(|_| camera.is_some_and(|c| c.world_from_camera.is_none())))
+            else {
+                continue;
+            };
+            centres.push(f3(p));
+            radii.push((hz.diameter_m.unwrap_or(0.2) / 2.0) as f32);
+            colours.push(track_colour(hz.track_id));
+            labels.push(hz.track_id.map_or_else(String::new, |t| format!("#{t}")));
+        }
+        rec.log(
+            paths::HAZARDS,
+            &rerun::Ellipsoids3D::from_centers_and_radii(centres, radii)
+                .with_colors(colours)
+                .with_labels(labels)
+                .with_fill_mode(rerun::FillMode::Solid),
+        )
+        .map_err(rr_err)?;
+        let mut strips = Vec::new();
+        let mut strip_colours = Vec::new();
+        for hz in &result.hazards {
+            if let Some(id) = hz.track_id
+                && let Some((_, trail)) = tracker.track(id)
+                && trail.len() > 1
+            {
+                strips.push(trail.iter().map(|&p| f3(p)).collect::<Vec<_>>());
+                strip_colours.push(track_colour(Some(id)));
+            }
+        }
+        rec.log(paths::TRAILS, &rerun::LineStrips3D::new(strips).with_colors(strip_colours)).map_err(rr_err)?;
+        self.frames += 1;
+        Ok(())
+    }
+
+    /// Flushes everything to the target.
+    pub fn finish(self) -> Result<usize> {
+        self.rec.flush_blocking().map_err(rr_err)?;
+        Ok(self.frames)
+    }
+}
