@@ -140,6 +140,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
                 baseline_m: c.baseline_m,
                 world_from_camera: r.world_from_camera,
                 world_from_rover: c.world_from_rover,
+                time_secs: c.time_secs,
             });
             rec.log_frame(i, img, r, view.as_ref(), t)?;
         }
@@ -262,6 +263,7 @@ struct Camera {
     cy: f64,
     baseline_m: f64,
     world_from_rover: Option<nalgebra::Isometry3<f64>>,
+    time_secs: Option<f64>,
 }
 
 type Observer<'a> = dyn FnMut(
@@ -360,8 +362,15 @@ fn detect_observed(
                         };
                         mono_placed = true;
                         let (fx, fy, cx, cy) = cam.model.pinhole();
-                        camera =
-                            Some(Camera { fx, fy, cx, cy, baseline_m: 0.0, world_from_rover: cam.world_from_rover });
+                        camera = Some(Camera {
+                            fx,
+                            fy,
+                            cx,
+                            cy,
+                            baseline_m: 0.0,
+                            world_from_rover: cam.world_from_rover,
+                            time_secs: g.start_time_secs(),
+                        });
                         pipeline.run_mono(&img.rgb, img.is_grey, &cam, &mut result).map_err(frame_err)?;
                     }
                     None => pipeline.run(&img.rgb, img.is_grey, &mut result).map_err(frame_err)?,
@@ -389,6 +398,7 @@ fn detect_observed(
                         cy: seq.rig.cy,
                         baseline_m: seq.rig.baseline_m,
                         world_from_rover: f.world_from_rover,
+                        time_secs: None,
                     });
                     let input = StereoInput {
                         right: &right.rgb,

@@ -5,7 +5,7 @@
 
 use nalgebra::{Isometry3, Point3, Vector3};
 
-use super::localise::{DepthSource, Hazard, HazardStatus};
+use super::localise::{DepthSource, Hazard};
 use super::rock::{HazardParams, judge};
 use crate::segment::Blob;
 use crate::stereo::cahvor::Cahvor;
@@ -24,19 +24,7 @@ pub struct MonoCamera {
 /// Places blob number `index` on the ground plane.
 #[must_use]
 pub fn place_on_ground(index: usize, blob: &Blob, cam: &MonoCamera, params: &HazardParams) -> Hazard {
-    let mut h = Hazard {
-        blob: index,
-        bbox: blob.bbox,
-        disparity_px: None,
-        depth_source: DepthSource::Invalid,
-        position_cam_m: None,
-        position_world_m: None,
-        range_m: None,
-        diameter_m: None,
-        height_m: None,
-        status: HazardStatus::Kept,
-        track_id: None,
-    };
+    let mut h = Hazard::unplaced(index, blob.bbox, DepthSource::Invalid);
     let [x, y, w, bh] = blob.bbox.map(f64::from);
     // The contact point: the middle of the box's bottom row.
     let (u, v) = (x + (w - 1.0) / 2.0, y + bh - 1.0);
@@ -75,6 +63,7 @@ pub fn place_on_ground(index: usize, blob: &Blob, cam: &MonoCamera, params: &Haz
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::hazard::HazardStatus;
     use crate::segment::BlobStatus;
 
     /// A level pinhole camera 2 m up looking along rover x: f = 100 px, principal point (50, 50).

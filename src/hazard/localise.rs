@@ -65,6 +65,26 @@ pub struct Hazard {
     pub track_id: Option<u64>,
 }
 
+impl Hazard {
+    /// A kept hazard for blob `index` with no position yet.
+    #[must_use]
+    pub fn unplaced(index: usize, bbox: [u32; 4], depth_source: DepthSource) -> Self {
+        Self {
+            blob: index,
+            bbox,
+            disparity_px: None,
+            depth_source,
+            position_cam_m: None,
+            position_world_m: None,
+            range_m: None,
+            diameter_m: None,
+            height_m: None,
+            status: HazardStatus::Kept,
+            track_id: None,
+        }
+    }
+}
+
 /// The disparity a box stands at: at its centre, else the median over the middle half of the
 /// box, else none.
 #[must_use]
@@ -104,19 +124,7 @@ pub fn localise(
     params: &HazardParams,
     world_from_camera: Option<&Isometry3<f64>>,
 ) -> Hazard {
-    let mut h = Hazard {
-        blob: index,
-        bbox: blob.bbox,
-        disparity_px: None,
-        depth_source: DepthSource::None,
-        position_cam_m: None,
-        position_world_m: None,
-        range_m: None,
-        diameter_m: None,
-        height_m: None,
-        status: HazardStatus::Kept,
-        track_id: None,
-    };
+    let mut h = Hazard::unplaced(index, blob.bbox, DepthSource::None);
     let Some((disp, rig)) = stereo else { return h };
     let (d, source) = sample_disparity(blob.bbox, blob.centre_px, disp);
     h.depth_source = source;

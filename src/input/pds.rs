@@ -208,6 +208,37 @@ impl LabelGeometry {
     }
 }
 
+impl LabelGeometry {
+    /// The image's start time in seconds since 1970-01-01 UTC, when the label gives one.
+    #[must_use]
+    pub fn start_time_secs(&self) -> Option<f64> {
+        self.start_time.as_deref().and_then(iso_utc_secs)
+    }
+}
+
+/// Seconds since the Unix epoch of an ISO-8601 UTC time `YYYY-MM-DDThh:mm:ss[.fff][Z]`.
+#[must_use]
+pub fn iso_utc_secs(s: &str) -> Option<f64> {
+    let s = s.trim().trim_end_matches('Z');
+    let (date, time) = s.split_once('T')?;
+    let mut d = date.split('-').map(str::parse::<i64>);
+    let (y, m, day) = (d.next()?.ok()?, d.next()?.ok()?, d.next()?.ok()?);
+    let mut t = time.split(':');
+    let (hh, mm) = (t.next()?.parse::<i64>().ok()?, t.next()?.parse::<i64>().ok()?);
+    let ss: f64 = t.next()?.parse().ok()?;
+    if !(1..=12).contains(&m) || !(1..=31).contains(&day) || !(0..24).contains(&hh) || !(0..60).contains(&mm) {
+        return None;
+    }
+    // Days from the civil date (Hinnant's algorithm).
+    let (y, m) = if m <= 2 { (y - 1, m + 9) } else { (y, m - 3) };
+    let era = y.div_euclid(400);
+    let yoe = y - era * 400;
+    let doy = (153 * m + 2) / 5 + day - 1;
+    let doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
+    let days = era * 146_097 + doe - 719_468;
+    Some((days * 86_400 + hh * 3600 + mm * 60) as f64 + ss)
+}
+
 /// The label of an image: `<stem>.LBL` (or `.lbl`) beside it, or a label whose stem differs from
 /// the image's in the last character only (PDS EDRs: `…M_.jpg` with `…M1.LBL`).
 #[must_use]
@@ -285,6 +316,12 @@ END
         // The rover's up stays (nearly) up in the world.
         assert!((w.rotation * Vector3::z()).z > 0.95);
         assert_eq!(g.start_time.as_deref(), Some("2014-11-02T23:52:40.988"));
+        // 2014-11-02 is day 16 376 after 1970-01-01.
+        let t = g.start_time_secs().unwrap();
+        assert!((t - (16_376.0 * 86_400.0 + 23.0 * 3600.0 + 52.0 * 60.0 + 40.988)).abs() < 1e-6, "{t}");
+        assert_eq!(iso_utc_secs("1970-01-01T00:00:00Z"), Some(0.0));
+        assert_eq!(iso_utc_secs("2000-03-01T00:00:00"), Some(951_868_800.0));
+        assert_eq!(iso_utc_secs("not a time"), None);
     }
 
     #[test]

@@ -1,4 +1,5 @@
-//! The Rerun recording of a run: per frame on the `frame` timeline, the left image under a
+//! The Rerun recording of a run: per frame on the `frame` timeline (and the `time` timeline when
+//! the frames have timestamps), the left image under a
 //! pinhole camera posed in the world, the saliency, binary and depth maps, every blob's box with
 //! its track and range, every kept hazard as a sphere coloured by track with the track's trail,
 //! and the rover's path. Written to a file, to a spawned viewer, or streamed to a running one.
@@ -45,6 +46,8 @@ pub struct CameraView {
     pub world_from_camera: Option<Isometry3<f64>>,
     /// The rover's pose in the world.
     pub world_from_rover: Option<Isometry3<f64>>,
+    /// When the image was taken (s since the Unix epoch), for the `time` timeline.
+    pub time_secs: Option<f64>,
 }
 
 /// A live recording.
@@ -100,6 +103,16 @@ fn track_colour(id: Option<u64>) -> [u8; 3] {
     [r as u8, g as u8, b as u8]
 }
 
+/// A rigid transform as Rerun's Transform3D.
+fn transform(iso: &Isometry3<f64>) -> rerun::Transform3D {
+    let t = iso.translation.vector;
+    let q = iso.rotation.quaternion();
+    rerun::Transform3D::from_translation_rotation(
+        [t.x as f32, t.y as f32, t.z as f32],
+        rerun::Quaternion::from_xyzw([q.i as f32, q.j as f32, q.k as f32, q.w as f32]),
+    )
+}
+
 fn f3(p: [f64; 3]) -> [f32; 3] {
     p.map(|v| v as f32)
 }
@@ -150,21 +163,15 @@ impl Recording {
     ) -> Result<()> {
         let rec = &self.rec;
         rec.set_time_sequence("frame", index as i64);
+        if let Some(t) = camera.and_then(|c| c.time_secs) {
+            rec.set_timestamp_secs_since_epoch("time", t);
+        }
         let (w, h) = (result.width, result.height);
         let res = [w as u32, h as u32];
         // The camera, posed in the world.
         if let Some(cam) = camera {
             let wfc = cam.world_from_camera.unwrap_or_else(Isometry3::identity);
-            let t = wfc.translation.vector;
-            let q = wfc.rotation.quaternion();
-            rec.log(
-                paths::CAMERA,
-                &rerun::Transform3D::from_translation_rotation(
-                    [t.x as f32, t.y as f32, t.z as f32],
-                    rerun::Quaternion::from_xyzw([q.i as f32, q.j as f32, q.k as f32, q.w as f32]),
-                ),
-            )
-            .map_err(rr_err)?;
+            rec.log(paths::CAMERA, &transform(&wfc)).map_err(rr_err)?;
             rec.log(
                 paths::IMAGE,
                 &rerun::Pinhole::from_focal_length_and_resolution([cam.fx as f32, cam.fy as f32], [w as f32, h as f32])
@@ -173,16 +180,8 @@ impl Recording {
             )
             .map_err(rr_err)?;
             if let Some(wr) = cam.world_from_rover {
+                rec.log(paths::ROVER, &transform(&wr)).map_err(rr_err)?;
                 let t = wr.translation.vector;
-                let q = wr.rotation.quaternion();
-                rec.log(
-                    paths::ROVER,
-                    &rerun::Transform3D::from_translation_rotation(
-                        [t.x as f32, t.y as f32, t.z as f32],
-                        rerun::Quaternion::from_xyzw([q.i as f32, q.j as f32, q.k as f32, q.w as f32]),
-                    ),
-                )
-                .map_err(rr_err)?;
                 self.path.push([t.x as f32, t.y as f32, t.z as f32]);
                 rec.log(paths::PATH, &rerun::LineStrips3D::new([self.path.clone()]).with_colors([[255, 220, 80]]))
                     .map_err(rr_err)?;
