@@ -126,11 +126,7 @@ pub fn eval(args: &EvalArgs) -> anyhow::Result<ExitCode> {
 /// `cairn eval --input SEQ --hazards FILE`.
 fn eval_sequence(args: &EvalArgs, seq: &std::path::Path, hazards: &std::path::Path) -> anyhow::Result<ExitCode> {
     let preset = super::load_preset(args.preset.as_deref())?;
-    let targets = Targets {
-        min_diameter_m: preset.hazard.min_diameter_m,
-        max_range_m: preset.hazard.max_range_m,
-        ..Targets::default()
-    };
+    let targets = Targets::for_hazards(&preset.hazard);
     let s = evaluate_sequence(seq, hazards, args.maps.as_deref(), targets)?;
     println!(
         "{} frames; target rocks (>= {} m wide, <= {} m away, >= {} px in view): {}",

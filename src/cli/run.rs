@@ -192,11 +192,7 @@ pub fn demo() -> anyhow::Result<ExitCode> {
         let s = detect(&preset, &frames, Some(&jsonl), Some(&maps))?;
         print_summary(&s, Some(&jsonl), Some(&maps));
         failed += s.failed;
-        let targets = cairn::eval::sequence::Targets {
-            min_diameter_m: preset.hazard.min_diameter_m,
-            max_range_m: preset.hazard.max_range_m,
-            ..cairn::eval::sequence::Targets::default()
-        };
+        let targets = cairn::eval::sequence::Targets::for_hazards(&preset.hazard);
         let sc = cairn::eval::sequence::evaluate_sequence(&seq, &jsonl, None, targets)?;
         eprintln!(
             "cairn: against the truth: detection P={:.2} R={:.2} F1={:.2}, {:.2} false positives per frame, position error {:.2} m ({:.1} % of range)",

@@ -28,10 +28,17 @@ pub struct Targets {
     pub min_visible_px: u32,
 }
 
+impl Targets {
+    /// The rocks that count under a preset's hazard limits.
+    #[must_use]
+    pub fn for_hazards(h: &crate::hazard::HazardParams) -> Self {
+        Self { min_diameter_m: h.min_diameter_m, max_range_m: h.max_range_m, min_visible_px: 50 }
+    }
+}
+
 impl Default for Targets {
     fn default() -> Self {
-        let h = crate::hazard::HazardParams::default();
-        Self { min_diameter_m: h.min_diameter_m, max_range_m: h.max_range_m, min_visible_px: 50 }
+        Self::for_hazards(&crate::hazard::HazardParams::default())
     }
 }
 
