@@ -6,8 +6,11 @@
 //! Otsu, 8-connected blobs). [`Pipeline::run`] takes one frame through all of it into a
 //! [`FrameResult`]; a [`Preset`] holds every parameter. Nothing here depends on a GUI.
 
+pub mod batch;
 pub mod error;
 pub mod eval;
+#[cfg(feature = "gui")]
+pub mod gui;
 pub mod hazard;
 pub mod image;
 pub mod input;

@@ -17,6 +17,12 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// Open the tuning workbench on an image, a folder of images or a stereo sequence (the
+    /// bundled demo, or the last source, when none is given). The default with no command.
+    #[cfg(feature = "gui")]
+    Gui(GuiArgs),
+    /// Run the detector on the bundled demo without a window and say where the results went.
+    Demo,
     /// Detect hazards in an image or a folder of images.
     Run(cli::run::RunArgs),
     /// Time each stage and print JSON lines comparable with the OpenCV peer.
@@ -38,6 +44,69 @@ enum Command {
     },
 }
 
+/// Arguments of `cairn gui`.
+#[cfg(feature = "gui")]
+#[derive(clap::Args, Debug, Default)]
+struct GuiArgs {
+    /// An image, a folder of images or a stereo sequence folder.
+    path: Option<PathBuf>,
+    /// Start from this preset instead of the parameters remembered from the last session.
+    #[arg(long)]
+    preset: Option<PathBuf>,
+    /// Pin this preset as B and show A and B side by side.
+    #[arg(long)]
+    compare: Option<PathBuf>,
+    /// The view to show first.
+    #[arg(long, value_enum)]
+    view: Option<GuiView>,
+    /// The frame to show first.
+    #[arg(long)]
+    frame: Option<usize>,
+}
+
+/// Views `cairn gui --view` can open on.
+#[cfg(feature = "gui")]
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+enum GuiView {
+    Hazards,
+    Input,
+    Saliency,
+    Binary,
+    Disparity,
+    FeatureGrid,
+    Compare,
+}
+
+#[cfg(feature = "gui")]
+fn gui(args: GuiArgs) -> anyhow::Result<ExitCode> {
+    use cairn::gui::View;
+    if let Some(p) = &args.path
+        && !p.exists()
+    {
+        // The window shows the fault too; say it here for a mistyped path on the command line.
+        eprintln!("cairn: {}: no such file or folder (the workbench shows the error)", p.display());
+    }
+    let view = args.view.map(|v| match v {
+        GuiView::Hazards => View::Hazards,
+        GuiView::Input => View::Input,
+        GuiView::Saliency => View::Saliency,
+        GuiView::Binary => View::Binary,
+        GuiView::Disparity => View::Disparity,
+        GuiView::FeatureGrid => View::FeatureGrid,
+        GuiView::Compare => View::Compare,
+    });
+    let launch = cairn::gui::Launch {
+        path: args.path,
+        demo: cli::assets_dir().join("demo/sequence"),
+        preset: args.preset,
+        compare: args.compare,
+        view,
+        frame: args.frame,
+    };
+    cairn::gui::run(launch).map_err(|e| anyhow::anyhow!("cannot open the workbench window: {e}"))?;
+    Ok(ExitCode::SUCCESS)
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
@@ -49,6 +118,12 @@ fn main() -> ExitCode {
         Some(Command::Study(args)) => cli::study::study(&args),
         Some(Command::Tune(args)) => cli::study::tune(&args),
         Some(Command::Preset { file }) => cli::check_preset(&file),
+        Some(Command::Demo) => cli::run::demo(),
+        #[cfg(feature = "gui")]
+        Some(Command::Gui(args)) => gui(args),
+        #[cfg(feature = "gui")]
+        None => gui(GuiArgs::default()),
+        #[cfg(not(feature = "gui"))]
         None => cli::run::demo(),
     };
     match result {

@@ -44,6 +44,55 @@ pub mod stage {
     pub const LOCALISE: &str = "localise";
 }
 
+/// The first stage a parameter change reaches: where the pipeline is re-entered after it, so a
+/// weight change only recombines the cached feature maps and a threshold change only
+/// re-thresholds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Reentry {
+    /// From the start: the model, equalisation, masks or a model's own parameters.
+    Features,
+    /// Recombine the feature maps: a channel weight.
+    Combine,
+    /// Threshold and blobs again.
+    Threshold,
+    /// Disparity and positions again: a stereo parameter.
+    Depth,
+    /// Positions and filters again: a hazard parameter.
+    Localise,
+}
+
+impl Reentry {
+    /// The earliest stage the change from `before` to `after` reaches; `None` when nothing the
+    /// frame's detection depends on changed (tracking parameters act across frames).
+    #[must_use]
+    pub fn between(before: &Preset, after: &Preset) -> Option<Self> {
+        let weights_of = |p: &Preset| {
+            let mut q = p.clone();
+            q.rudinac.w_i = 0.0;
+            q.rudinac.w_rg = 0.0;
+            q.rudinac.w_by = 0.0;
+            q.itti = crate::saliency::IttiParams::default();
+            q
+        };
+        let (b, a) = (weights_of(before), weights_of(after));
+        if (b.model, b.equalise, &b.masks, &b.spectral, &b.rudinac, &b.itti)
+            != (a.model, a.equalise, &a.masks, &a.spectral, &a.rudinac, &a.itti)
+        {
+            Some(Self::Features)
+        } else if before.rudinac != after.rudinac || before.itti != after.itti {
+            Some(Self::Combine)
+        } else if before.threshold != after.threshold || before.blobs != after.blobs {
+            Some(Self::Threshold)
+        } else if before.stereo != after.stereo {
+            Some(Self::Depth)
+        } else if before.hazard != after.hazard {
+            Some(Self::Localise)
+        } else {
+            None
+        }
+    }
+}
+
 /// Where a frame's disparity came from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -75,7 +124,8 @@ struct StereoState {
     world_from_camera: Option<Isometry3<f64>>,
     precomputed: bool,
     /// The full-frame map is made once per frame; blobs do not change it.
-    full_done: bool,
+    /// The parameters the full-frame map was matched with, once it has been.
+    full_done: Option<crate::stereo::StereoParams>,
 }
 
 /// How long each stage took on one frame, in milliseconds, in pipeline order.
@@ -284,7 +334,7 @@ impl Pipeline {
             rig: stereo.rig.clone(),
             world_from_camera: out.world_from_camera,
             precomputed,
-            full_done: false,
+            full_done: None,
         });
         self.detect(left, is_grey, out)
     }
@@ -374,12 +424,12 @@ impl Pipeline {
             let p = &self.preset.stereo;
             let t = Instant::now();
             match p.mode {
-                DisparityMode::Full if st.full_done => {}
+                DisparityMode::Full if st.full_done.as_ref() == Some(p) => {}
                 DisparityMode::Full => {
                     let stats = self.sgm.full(&self.grey_left, &self.grey_right, p, &mut out.disparity);
                     out.matched_px = stats.matched_px;
                     out.disparity_source = Some(DisparitySource::SgmFull);
-                    st.full_done = true;
+                    st.full_done = Some(p.clone());
                 }
                 DisparityMode::Roi => {
                     let boxes: Vec<[u32; 4]> = out.kept_blobs().map(|b| b.bbox).collect();
@@ -398,6 +448,23 @@ impl Pipeline {
             out.timings.set(stage::DISPARITY, t);
         }
         self.relocalise(out);
+    }
+
+    /// Switches to `preset` and redoes the frame in `out` from the first stage the change
+    /// reaches. `false` when the change needs the frame from the start ([`Reentry::Features`]):
+    /// the caller then runs the frame again.
+    pub fn update(&mut self, preset: Preset, out: &mut FrameResult) -> bool {
+        let reentry = Reentry::between(&self.preset, &preset);
+        self.set_preset(preset);
+        match reentry {
+            Some(Reentry::Features) => return false,
+            Some(Reentry::Combine) => self.recombine(out),
+            Some(Reentry::Threshold) => self.rethreshold(out),
+            Some(Reentry::Depth) => self.redepth(out),
+            Some(Reentry::Localise) => self.relocalise(out),
+            None => {}
+        }
+        true
     }
 
     /// Places the kept blobs again: after a change of the hazard parameters.

@@ -139,6 +139,46 @@ impl Preset {
         write_atomic(path, text.as_bytes(), overwrite)
     }
 
+    /// Writes the preset for deployment: `provenance` as `//` comment lines above it, then the
+    /// file is loaded back through the engine's own loader and must equal `self`.
+    pub fn export(&self, path: &Path, provenance: &[String], overwrite: Overwrite) -> Result<()> {
+        if let Err(inv) = self.validate() {
+            return Err(Error::Preset { path: path.to_path_buf(), location: None, message: inv.message });
+        }
+        let mut text = String::new();
+        for line in provenance {
+            for l in line.lines() {
+                text.push_str("// ");
+                text.push_str(l);
+                text.push('\n');
+            }
+        }
+        text.push_str(&self.to_ron());
+        text.push('\n');
+        write_atomic(path, text.as_bytes(), overwrite)?;
+        let back = Self::load(path)?;
+        if &back != self {
+            return Err(Error::Preset {
+                path: path.to_path_buf(),
+                location: None,
+                message: "the exported preset does not load back equal to the one in use".into(),
+            });
+        }
+        Ok(())
+    }
+
+    /// What differs from `before`: one entry per changed value, keyed by its path in the preset
+    /// (`rudinac.w_rg`, `threshold`), with both values as RON-like text.
+    #[must_use]
+    pub fn diff(&self, before: &Preset) -> Vec<Change> {
+        let (Ok(a), Ok(b)) = (serde_json::to_value(before), serde_json::to_value(self)) else {
+            return Vec::new();
+        };
+        let mut out = Vec::new();
+        diff_values("", &a, &b, &mut out);
+        out
+    }
+
     /// Checks every value against its documented range.
     pub fn validate(&self) -> std::result::Result<(), Invalid> {
         let bad = |key: &'static str, message: String| Err(Invalid { section: None, key, message });
@@ -253,6 +293,37 @@ pub(crate) fn locate_key(text: &str, key: &str) -> Option<(usize, usize)> {
     None
 }
 
+/// One changed value between two presets.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Change {
+    /// Its path in the preset, `section.key`.
+    pub key: String,
+    /// The value before.
+    pub from: String,
+    /// The value now.
+    pub to: String,
+}
+
+fn diff_values(prefix: &str, a: &serde_json::Value, b: &serde_json::Value, out: &mut Vec<Change>) {
+    use serde_json::Value;
+    match (a, b) {
+        (Value::Object(ma), Value::Object(mb)) if ma.keys().eq(mb.keys()) => {
+            for (k, va) in ma {
+                let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                diff_values(&key, va, &mb[k], out);
+            }
+        }
+        _ if a != b => {
+            let show = |v: &Value| match v {
+                Value::Number(n) => n.as_f64().map_or_else(|| n.to_string(), |f| format!("{}", f as f32)),
+                other => other.to_string(),
+            };
+            out.push(Change { key: prefix.to_string(), from: show(a), to: show(b) });
+        }
+        _ => {}
+    }
+}
+
 /// Writes `bytes` to `path` through a synced temporary file in the same folder and a rename, so
 /// the target is always either the old file or the new one, whole.
 pub fn write_atomic(path: &Path, bytes: &[u8], overwrite: Overwrite) -> Result<()> {
@@ -296,6 +367,34 @@ pub fn write_atomic(path: &Path, bytes: &[u8], overwrite: Overwrite) -> Result<(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn diff_names_each_changed_value_with_both_sides() {
+        let a = Preset::default();
+        let mut b = a.clone();
+        b.rudinac.w_rg = 0.75;
+        b.equalise = !a.equalise;
+        b.threshold = crate::segment::ThresholdMode::Manual(0.5);
+        let d = b.diff(&a);
+        let keys: Vec<&str> = d.iter().map(|c| c.key.as_str()).collect();
+        assert_eq!(keys, ["equalise", "rudinac.w_rg", "threshold"]);
+        assert_eq!(d[1].to, "0.75");
+        assert!(a.diff(&a).is_empty());
+    }
+
+    #[test]
+    fn an_exported_preset_loads_back_equal_and_keeps_its_provenance_comments() {
+        let Ok(dir) = tempfile::tempdir() else { panic!("tempdir") };
+        let path = dir.path().join("deploy.ron");
+        let mut p = Preset::default();
+        p.itti.w_o = 0.5;
+        let lines = vec!["cairn 0.1.0".to_string(), "tuned on assets/demo/sequence".to_string()];
+        assert!(p.export(&path, &lines, Overwrite::No).is_ok());
+        let Ok(text) = std::fs::read_to_string(&path) else { panic!("written") };
+        assert!(text.starts_with("// cairn 0.1.0\n// tuned on assets/demo/sequence\n"));
+        assert_eq!(Preset::load(&path).ok(), Some(p.clone()));
+        assert!(p.export(&path, &lines, Overwrite::No).is_err(), "an existing export is not overwritten");
+    }
 
     fn err_of(text: &str) -> String {
         match Preset::from_ron(text, Path::new("p.ron")) {

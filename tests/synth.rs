@@ -139,9 +139,9 @@ fn on_an_easy_sequence_the_default_preset_finds_and_places_the_rocks() {
 }
 
 #[test]
-fn cairn_with_no_arguments_runs_and_scores_the_bundled_demo() {
+fn cairn_demo_runs_and_scores_the_bundled_demo_headless() {
     let dir = tempfile::tempdir().unwrap();
-    let st = cairn().current_dir(dir.path()).output().unwrap();
+    let st = cairn().arg("demo").current_dir(dir.path()).output().unwrap();
     let stderr = String::from_utf8_lossy(&st.stderr);
     assert!(st.status.success(), "{stderr}");
     assert!(stderr.contains("16 frames, 0 failed") && stderr.contains("against the truth: detection P="), "{stderr}");

@@ -3,17 +3,13 @@
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::time::Instant;
 
 use anyhow::Context;
-use cairn::hazard::HazardStatus;
-use cairn::image::{LoadLimits, load_rgb};
-use cairn::input::sequence::{StereoSequence, is_stereo_sequence};
+use cairn::batch::{Notice, Summary, run_source};
+use cairn::input::frames::{Frame, FrameSource};
+use cairn::input::sequence::is_stereo_sequence;
 use cairn::output::{FrameRecord, JsonlWriter, save_binary_png, save_map_png, save_overlay_png};
-use cairn::pipeline::StereoInput;
-use cairn::saliency::ModelKind;
-use cairn::stereo::DisparityMap;
-use cairn::{Error, FrameResult, Pipeline, Preset};
+use cairn::{FrameResult, Preset};
 use clap::Args;
 
 /// Arguments of `cairn run`.
@@ -60,60 +56,21 @@ pub struct RunArgs {
     pub save_maps: Option<PathBuf>,
 }
 
-/// What a run did.
-#[derive(Default)]
-struct Summary {
-    frames: usize,
-    failed: usize,
-    hazards: usize,
-    placed: usize,
-    filtered: usize,
-    stereo: bool,
-    seconds: f64,
-    tracks: Option<cairn::track::TrackStats>,
-}
-
-/// Where the frames come from.
-enum Frames {
-    Mono(Vec<PathBuf>),
-    Stereo(Box<StereoSequence>),
-}
-
-impl Frames {
-    fn open(args: &RunArgs) -> anyhow::Result<Self> {
-        if let (Some(l), Some(r), Some(rig)) = (&args.left, &args.right, &args.rig) {
-            return Ok(Frames::Stereo(Box::new(StereoSequence::pair(l, r, rig)?)));
-        }
-        let input = args.input.as_deref().context("give --input, or --left, --right and --rig")?;
-        Self::open_path(input)
+/// Opens what the arguments name.
+fn open_frames(args: &RunArgs) -> anyhow::Result<FrameSource> {
+    if let (Some(l), Some(r), Some(rig)) = (&args.left, &args.right, &args.rig) {
+        return Ok(FrameSource::pair(l, r, rig)?);
     }
-
-    fn open_path(input: &Path) -> anyhow::Result<Self> {
-        Ok(if is_stereo_sequence(input) {
-            Frames::Stereo(Box::new(StereoSequence::open(input)?))
-        } else {
-            Frames::Mono(cairn::input::list_images(input)?)
-        })
-    }
-
-    fn len(&self) -> usize {
-        match self {
-            Frames::Mono(f) => f.len(),
-            Frames::Stereo(s) => s.frames.len(),
-        }
-    }
+    let input = args.input.as_deref().context("give --input, or --left, --right and --rig")?;
+    Ok(FrameSource::open(input)?)
 }
 
 /// `cairn run`.
 pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let preset = super::load_preset(args.preset.as_deref())?;
-    let mut frames = Frames::open(args)?;
-    if args.match_pairs
-        && let Frames::Stereo(seq) = &mut frames
-    {
-        for f in &mut seq.frames {
-            f.disparity = None;
-        }
+    let mut frames = open_frames(args)?;
+    if args.match_pairs {
+        frames.match_pairs();
     }
     #[cfg(feature = "rerun")]
     let target = match (&args.rrd, args.spawn, &args.connect) {
@@ -124,28 +81,13 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     };
     #[cfg(feature = "rerun")]
     let mut recording = target.as_ref().map(cairn::viz::rerun::Recording::start).transpose()?;
-    let mut observer = |i: usize,
-                        img: &dyn cairn::image::RgbSource,
-                        r: &FrameResult,
-                        cam: Option<Camera>,
-                        t: &cairn::track::Tracker|
-     -> cairn::Result<()> {
+    let mut observer = |frame: &Frame, r: &FrameResult, t: &cairn::track::Tracker| -> cairn::Result<()> {
         #[cfg(feature = "rerun")]
         if let Some(rec) = recording.as_mut() {
-            let view = cam.map(|c| cairn::viz::rerun::CameraView {
-                fx: c.fx,
-                fy: c.fy,
-                cx: c.cx,
-                cy: c.cy,
-                baseline_m: c.baseline_m,
-                world_from_camera: r.world_from_camera,
-                world_from_rover: c.world_from_rover,
-                time_secs: c.time_secs,
-            });
-            rec.log_frame(i, img, r, view.as_ref(), t)?;
+            rec.log_loaded_frame(frame, r, t)?;
         }
         #[cfg(not(feature = "rerun"))]
-        let _ = (i, img, r, cam, t);
+        let _ = (frame, r, t);
         Ok(())
     };
     let s = detect_observed(&preset, &frames, args.out.as_deref(), args.save_maps.as_deref(), &mut observer)?;
@@ -165,9 +107,9 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     Ok(if s.failed > 0 { ExitCode::FAILURE } else { ExitCode::SUCCESS })
 }
 
-/// `cairn` with no arguments: until the workbench lands, run the detector on the bundled demo
-/// (the synthetic stereo sequence, scored against its truth, then the Mastcam images) and say
-/// where the results went.
+/// `cairn demo` (and `cairn` with no arguments when built without the workbench): run the
+/// detector on the bundled demo (the synthetic stereo sequence, scored against its truth, then
+/// the Mastcam images) and say where the results went.
 pub fn demo() -> anyhow::Result<ExitCode> {
     let assets = super::assets_dir();
     let presets = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets");
@@ -181,12 +123,8 @@ pub fn demo() -> anyhow::Result<ExitCode> {
     let seq = assets.join("demo/sequence");
     if is_stereo_sequence(&seq) {
         let preset = load("faster_hazcam.ron")?;
-        let mut frames = Frames::open_path(&seq)?;
-        if let Frames::Stereo(s) = &mut frames {
-            for f in &mut s.frames {
-                f.disparity = None; // match the pairs: the folder's disparity is the truth
-            }
-        }
+        let mut frames = FrameSource::open(&seq)?;
+        frames.match_pairs(); // the folder's disparity is the truth
         let (jsonl, maps) = (out_dir.join("sequence.jsonl"), out_dir.join("sequence_maps"));
         eprintln!("cairn: demo 1/2 — the hazard-camera preset on the synthetic stereo sequence {}", seq.display());
         let s = detect(&preset, &frames, Some(&jsonl), Some(&maps))?;
@@ -209,15 +147,11 @@ pub fn demo() -> anyhow::Result<ExitCode> {
     let preset = load("default.ron")?;
     let (jsonl, maps) = (out_dir.join("mastcam.jsonl"), out_dir.join("mastcam_maps"));
     eprintln!("cairn: demo 2/2 — the default preset on the bundled Mastcam images in {}", input.display());
-    let s = detect(&preset, &Frames::open_path(&input)?, Some(&jsonl), Some(&maps))?;
+    let s = detect(&preset, &FrameSource::open(&input)?, Some(&jsonl), Some(&maps))?;
     print_summary(&s, Some(&jsonl), Some(&maps));
     failed += s.failed;
     eprintln!("cairn: see `cairn --help` for the commands; `cairn run --help` for running on your own images");
     Ok(if failed > 0 { ExitCode::FAILURE } else { ExitCode::SUCCESS })
-}
-
-fn file_name(p: &Path) -> String {
-    p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()
 }
 
 fn print_summary(s: &Summary, out: Option<&Path>, maps: Option<&Path>) {
@@ -228,12 +162,12 @@ fn print_summary(s: &Summary, out: Option<&Path>, maps: Option<&Path>) {
     if let Some(m) = maps {
         eprintln!("cairn: maps written to {}", m.display());
     }
-    if s.stereo {
+    if s.depth {
         eprintln!(
             "cairn: {} frames, {} failed, {} hazards ({} placed in 3D), {} rocks filtered by size or range, {fps:.1} frames/s",
             s.frames, s.failed, s.hazards, s.placed, s.filtered
         );
-        if let Some(t) = s.tracks.as_ref().filter(|t| t.frames > 1) {
+        if let Some(t) = Some(&s.tracks).filter(|t| t.frames > 1) {
             let (mean, max) = t.length_mean_max();
             eprintln!(
                 "cairn: tracks: {} confirmed, {mean:.1} frames long on average (longest {max}), {:.0} % of placed hazards in confirmed tracks, {:.1} tracks per frame, {} jumps, {} flickers",
@@ -249,35 +183,15 @@ fn print_summary(s: &Summary, out: Option<&Path>, maps: Option<&Path>) {
     }
 }
 
-/// What a frame's camera is, for viewers.
-#[derive(Clone, Copy, Debug)]
-#[cfg_attr(not(feature = "rerun"), allow(dead_code))] // read by the Rerun recording only
-struct Camera {
-    fx: f64,
-    fy: f64,
-    cx: f64,
-    cy: f64,
-    baseline_m: f64,
-    world_from_rover: Option<nalgebra::Isometry3<f64>>,
-    time_secs: Option<f64>,
+fn detect(preset: &Preset, frames: &FrameSource, out: Option<&Path>, maps: Option<&Path>) -> anyhow::Result<Summary> {
+    detect_observed(preset, frames, out, maps, &mut |_, _, _| Ok(()))
 }
 
-type Observer<'a> = dyn FnMut(
-        usize,
-        &dyn cairn::image::RgbSource,
-        &FrameResult,
-        Option<Camera>,
-        &cairn::track::Tracker,
-    ) -> cairn::Result<()>
-    + 'a;
-
-fn detect(preset: &Preset, frames: &Frames, out: Option<&Path>, maps: Option<&Path>) -> anyhow::Result<Summary> {
-    detect_observed(preset, frames, out, maps, &mut |_, _, _, _, _| Ok(()))
-}
+type Observer<'a> = dyn FnMut(&Frame, &FrameResult, &cairn::track::Tracker) -> cairn::Result<()> + 'a;
 
 fn detect_observed(
     preset: &Preset,
-    frames: &Frames,
+    frames: &FrameSource,
     out: Option<&Path>,
     maps: Option<&Path>,
     observer: &mut Observer<'_>,
@@ -311,157 +225,39 @@ fn detect_observed(
         None => eprintln!("{msg}"),
     };
 
-    let mut pipeline = Pipeline::new(preset.clone());
-    let mut tracker = cairn::track::Tracker::new(preset.track.clone());
-    let mut result = FrameResult::default();
-    let mut sum = Summary { frames: n_frames, stereo: matches!(frames, Frames::Stereo(_)), ..Summary::default() };
-    let mut told_grey = false;
-    let mut mono_placed = false;
-    if let Frames::Stereo(seq) = frames
-        && seq.has_poses
-        && seq.rig.rover_from_camera.is_none()
-    {
-        report(format!(
-            "cairn: {}: the rig gives no mount or rover_from_camera, so poses cannot place hazards in the world",
-            seq.root.join("rig.ron").display()
-        ));
-    }
-    let start = Instant::now();
-    for i in 0..n_frames {
-        let (path, name) = match frames {
-            Frames::Mono(files) => (files[i].clone(), file_name(&files[i])),
-            Frames::Stereo(seq) => (seq.frames[i].left.clone(), seq.frames[i].name.clone()),
-        };
-        let frame = (|| -> cairn::Result<()> {
-            let img = load_rgb(&path, LoadLimits::default())?;
-            let mut camera: Option<Camera> = None;
-            let frame_err = |message: String| Error::Frame { path: path.clone(), message };
-            match frames {
-                Frames::Mono(_) => match cairn::input::pds::label_for(&path) {
-                    // A PDS label gives the camera model and the rover's pose: ground-plane positions.
-                    Some(label) => {
-                        let g = cairn::input::pds::LabelGeometry::load(&label)?;
-                        let (w, h) = (img.rgb.width(), img.rgb.height());
-                        if (g.width as usize, g.height as usize) != (w, h) {
-                            return Err(Error::Frame {
-                                path: label.clone(),
-                                message: format!(
-                                    "the label's camera model is for {}x{} images but {} is {w}x{h}",
-                                    g.width, g.height, name
-                                ),
-                            });
-                        }
-                        let cam = cairn::hazard::MonoCamera {
-                            model: g.camera,
-                            world_from_rover: g.world_from_rover,
-                            ground_z_m: 0.0,
-                        };
-                        mono_placed = true;
-                        let (fx, fy, cx, cy) = cam.model.pinhole();
-                        camera = Some(Camera {
-                            fx,
-                            fy,
-                            cx,
-                            cy,
-                            baseline_m: 0.0,
-                            world_from_rover: cam.world_from_rover,
-                            time_secs: g.start_time_secs(),
-                        });
-                        pipeline.run_mono(&img.rgb, img.is_grey, &cam, &mut result).map_err(frame_err)?;
-                    }
-                    None => pipeline.run(&img.rgb, img.is_grey, &mut result).map_err(frame_err)?,
-                },
-                Frames::Stereo(seq) => {
-                    let f = &seq.frames[i];
-                    let right = load_rgb(&f.right, LoadLimits::default()).map_err(|e| match e {
-                        Error::Io { cause, .. } if cause.kind() == std::io::ErrorKind::NotFound => {
-                            frame_err(format!("no right image {}", f.right.display()))
-                        }
-                        other => other,
-                    })?;
-                    let given =
-                        f.disparity.as_deref().map(|d| DisparityMap::load(d, LoadLimits::default())).transpose()?;
-                    if seq.has_poses && f.world_from_rover.is_none() {
-                        report(format!(
-                            "cairn: frame {i} ({name}) has no pose in {}: its world positions are left null",
-                            seq.root.join("poses.csv").display()
-                        ));
-                    }
-                    camera = Some(Camera {
-                        fx: seq.rig.fx,
-                        fy: seq.rig.fy,
-                        cx: seq.rig.cx,
-                        cy: seq.rig.cy,
-                        baseline_m: seq.rig.baseline_m,
-                        world_from_rover: f.world_from_rover,
-                        time_secs: None,
-                    });
-                    let input = StereoInput {
-                        right: &right.rgb,
-                        rig: &seq.rig,
-                        world_from_rover: f.world_from_rover,
-                        precomputed: given.as_ref(),
-                    };
-                    pipeline.run_stereo(&img.rgb, img.is_grey, &input, &mut result).map_err(|m| {
-                        match &f.disparity {
-                            Some(d) if m.starts_with("the disparity map") => {
-                                Error::Frame { path: d.clone(), message: m }
-                            }
-                            _ => frame_err(m),
-                        }
-                    })?;
-                }
+    let mut on_frame = |frame: &Frame, result: &FrameResult, tracker: &cairn::track::Tracker| -> cairn::Result<()> {
+        observer(frame, result, tracker)?;
+        if let Some(w) = writer.as_mut() {
+            w.write(&FrameRecord::new(frame.index, &frame.name, result))?;
+        }
+        if let Some(dir) = maps {
+            let stem = frame.path.file_stem().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            save_map_png(&dir.join(format!("{stem}_saliency.png")), &result.saliency)?;
+            save_binary_png(&dir.join(format!("{stem}_binary.png")), &result.binary)?;
+            save_overlay_png(&dir.join(format!("{stem}_boxes.png")), &frame.image.rgb, result)?;
+            if !result.disparity.is_empty() {
+                result.disparity.save_png16(&dir.join(format!("{stem}_disparity.png")))?;
             }
-            if img.is_grey && !told_grey && preset.model != ModelKind::SpectralResidual {
-                told_grey = true;
-                report(format!(
-                    "cairn: {} has no colour: the colour channels are zero and the {} model falls back to intensity",
-                    path.display(),
-                    preset.model.id()
-                ));
-            }
-            tracker.update(&mut result.hazards);
-            observer(i, &img.rgb, &result, camera, &tracker)?;
-            let record = FrameRecord::new(i, &name, &result);
-            for h in &result.hazards {
-                match h.status {
-                    HazardStatus::Kept => {
-                        sum.hazards += 1;
-                        sum.placed += usize::from(h.position_cam_m.is_some());
-                    }
-                    _ => sum.filtered += 1,
-                }
-            }
-            if let Some(w) = writer.as_mut() {
-                w.write(&record)?;
-            }
-            if let Some(dir) = maps {
-                let stem = path.file_stem().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-                save_map_png(&dir.join(format!("{stem}_saliency.png")), &result.saliency)?;
-                save_binary_png(&dir.join(format!("{stem}_binary.png")), &result.binary)?;
-                save_overlay_png(&dir.join(format!("{stem}_boxes.png")), &img.rgb, &result)?;
-                if !result.disparity.is_empty() {
-                    result.disparity.save_png16(&dir.join(format!("{stem}_disparity.png")))?;
-                }
-            }
-            Ok(())
-        })();
-        if let Err(e) = frame {
-            sum.failed += 1;
-            report(format!("cairn: skipped frame {i}: {e}"));
         }
         if let Some(b) = &bar {
             b.inc(1);
         }
-    }
+        Ok(())
+    };
+    let mut on_notice = |n: Notice| {
+        if matches!(n, Notice::Skipped { .. })
+            && let Some(b) = &bar
+        {
+            b.inc(1);
+        }
+        report(format!("cairn: {n}"));
+    };
+    let sum = run_source(frames, preset, None, &mut on_frame, &mut on_notice);
     if let Some(b) = bar {
         b.finish_and_clear();
     }
     if let Some(w) = writer {
         w.finish()?;
     }
-    sum.seconds = start.elapsed().as_secs_f64();
-    sum.stereo |= mono_placed;
-    sum.tracks = Some(tracker.finish());
     Ok(sum)
 }

@@ -50,8 +50,35 @@ impl Region {
         Ok(())
     }
 
-    /// True when the pixel centre (u + 0.5, v + 0.5) / size lies inside.
-    fn contains(&self, px: f32, py: f32) -> bool {
+    /// Moves the region by (dx, dy) in frame fractions, kept inside the frame.
+    pub fn translate(&mut self, dx: f32, dy: f32) {
+        let (lo_x, hi_x, lo_y, hi_y) = match self {
+            Region::Rect { x0, y0, x1, y1 } => (*x0, *x1, *y0, *y1),
+            Region::Polygon(pts) => pts.iter().fold((1.0f32, 0.0f32, 1.0f32, 0.0f32), |(a, b, c, d), &(x, y)| {
+                (a.min(x), b.max(x), c.min(y), d.max(y))
+            }),
+        };
+        let dx = dx.clamp(-lo_x, 1.0 - hi_x);
+        let dy = dy.clamp(-lo_y, 1.0 - hi_y);
+        match self {
+            Region::Rect { x0, y0, x1, y1 } => {
+                *x0 += dx;
+                *x1 += dx;
+                *y0 += dy;
+                *y1 += dy;
+            }
+            Region::Polygon(pts) => {
+                for (x, y) in pts {
+                    *x += dx;
+                    *y += dy;
+                }
+            }
+        }
+    }
+
+    /// True when the point (px, py), in frame fractions, lies inside.
+    #[must_use]
+    pub fn contains(&self, px: f32, py: f32) -> bool {
         match self {
             Region::Rect { x0, y0, x1, y1 } => px >= *x0 && px < *x1 && py >= *y0 && py < *y1,
             Region::Polygon(pts) => {
@@ -196,6 +223,19 @@ const FILL_SIGMA_PX: f32 = 2.0;
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_moved_region_stays_inside_the_frame() {
+        let mut r = Region::Rect { x0: 0.6, y0: 0.1, x1: 0.9, y1: 0.3 };
+        r.translate(0.5, -0.5);
+        let Region::Rect { x0, y0, x1, y1 } = r else { panic!("still a rectangle") };
+        for (got, want) in [(x0, 0.7), (y0, 0.0), (x1, 1.0), (y1, 0.2)] {
+            assert!((got - want).abs() < 1e-6, "{got} != {want}");
+        }
+        let mut p = Region::Polygon(vec![(0.1, 0.1), (0.3, 0.1), (0.2, 0.4)]);
+        p.translate(0.1, 0.0);
+        assert!(p.contains(0.3, 0.2) && !p.contains(0.15, 0.2));
+    }
 
     #[test]
     fn rectangle_excludes_exactly_the_pixels_whose_centres_it_covers() {

@@ -13,6 +13,7 @@ use rerun::blueprint::{Blueprint, BlueprintActivation, Horizontal, Spatial2DView
 use crate::error::{Error, Result};
 use crate::hazard::HazardStatus;
 use crate::image::{RgbSource, RowScratch};
+use crate::input::frames::Frame;
 use crate::pipeline::FrameResult;
 use crate::segment::BlobStatus;
 use crate::stereo::is_valid;
@@ -150,6 +151,22 @@ impl Recording {
         // World: x forward/north, y left/west, z up.
         rec.log_static("world", &rerun::ViewCoordinates::FLU()).map_err(rr_err)?;
         Ok(Self { rec, path: Vec::new(), frames: 0 })
+    }
+
+    /// Logs a frame loaded from a [`FrameSource`](crate::input::frames::FrameSource), with its
+    /// camera and pose.
+    pub fn log_loaded_frame(&mut self, frame: &Frame, result: &FrameResult, tracker: &Tracker) -> Result<()> {
+        let view = frame.camera.map(|c| CameraView {
+            fx: c.fx,
+            fy: c.fy,
+            cx: c.cx,
+            cy: c.cy,
+            baseline_m: c.baseline_m,
+            world_from_camera: result.world_from_camera,
+            world_from_rover: c.world_from_rover,
+            time_secs: c.time_secs,
+        });
+        self.log_frame(frame.index, &frame.image.rgb, result, view.as_ref(), tracker)
     }
 
     /// Logs frame `index`.

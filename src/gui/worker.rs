@@ -1,0 +1,394 @@
+//! The compute worker: one thread that owns the pipelines and their caches, fed by a
+//! latest-value-wins mailbox. While a slider is dragged only the newest request is run; each
+//! answer carries the generation of the request it answers, so the UI drops stale ones.
+
+use std::collections::HashMap;
+use std::sync::{Arc, Condvar, Mutex, PoisonError};
+use std::time::Instant;
+
+use eframe::egui::{self, ColorImage};
+
+use super::images::{binary_image, disparity_image, plane_image, rgb_image};
+use crate::eval::truth::{LiveScore, TruthMask, load_truth, truth_path};
+use crate::image::LoadLimits;
+use crate::input::frames::{CameraInfo, Frame, FrameSource};
+use crate::pipeline::Reentry;
+use crate::track::{TrackStats, Tracker};
+use crate::{FrameResult, Pipeline, Preset};
+
+/// What the UI asks for: frame `frame` of `source` under `preset` (and under `b`, when A/B is
+/// on).
+#[derive(Clone)]
+pub struct Request {
+    /// Counts up with every request; answers carry it back.
+    pub generation: u64,
+    /// The open source, and an id that changes when another is opened.
+    pub source: Arc<FrameSource>,
+    /// See `source`.
+    pub source_id: u64,
+    /// The frame to show.
+    pub frame: usize,
+    /// The parameters being tuned (A).
+    pub preset: Preset,
+    /// The pinned parameters (B), for side-by-side comparison.
+    pub b: Option<Preset>,
+}
+
+/// How far the worker went back for an answer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Work {
+    /// The frame was loaded and every stage ran.
+    Full,
+    /// The pipeline was re-entered at this stage.
+    From(Reentry),
+    /// Nothing the frame depends on changed.
+    Nothing,
+}
+
+/// The pinned tuning's view of the frame.
+pub struct BSide {
+    /// Its binary map.
+    pub binary: ColorImage,
+    /// Its result.
+    pub result: FrameResult,
+    /// Its score, when the frame has truth.
+    pub score: Option<LiveScore>,
+}
+
+/// Tracks on the frames shown so far.
+#[derive(Clone, Debug, Default)]
+pub struct TrackView {
+    /// The first frame tracked with the current parameters.
+    pub from: usize,
+    /// Each track's box centres (px), oldest first, on the frames since `from`.
+    pub trails: Vec<(u64, Vec<[f32; 2]>)>,
+    /// The tracker's figures since `from`.
+    pub stats: TrackStats,
+}
+
+/// One answer.
+pub struct Shown {
+    /// The request's generation.
+    pub generation: u64,
+    /// The frame shown.
+    pub frame: usize,
+    /// Its file name.
+    pub name: String,
+    /// Everything the pipeline made.
+    pub result: FrameResult,
+    /// The camera, when the frame has one.
+    pub camera: Option<CameraInfo>,
+    /// The input image, when the frame changed since the last answer.
+    pub input: Option<ColorImage>,
+    /// The equalised input (when equalisation is on), when it changed.
+    pub equalised: Option<ColorImage>,
+    /// The feature maps by name, when they changed.
+    pub features: Option<Vec<(String, ColorImage)>>,
+    /// The final saliency map.
+    pub saliency: ColorImage,
+    /// The binary map.
+    pub binary: ColorImage,
+    /// The disparity map, with stereo.
+    pub disparity: Option<ColorImage>,
+    /// The frame's truth, when the source has it (and a message when it could not be read).
+    pub truth: Option<Result<TruthMask, String>>,
+    /// The live score against the truth.
+    pub score: Option<LiveScore>,
+    /// The pinned tuning, when A/B is on.
+    pub b: Option<BSide>,
+    /// Tracks.
+    pub tracks: TrackView,
+    /// What the worker redid.
+    pub work: Work,
+    /// Wall time of the answer on the worker, image conversion included (ms).
+    pub compute_ms: f64,
+}
+
+/// An answer, or what went wrong with the frame.
+pub enum Answer {
+    /// The frame, computed.
+    Shown(Box<Shown>),
+    /// The frame could not be loaded or run.
+    Failed {
+        /// The request's generation.
+        generation: u64,
+        /// The frame.
+        frame: usize,
+        /// One line naming the file and the fault.
+        message: String,
+    },
+}
+
+impl Answer {
+    /// The generation answered.
+    #[must_use]
+    pub fn generation(&self) -> u64 {
+        match self {
+            Answer::Shown(s) => s.generation,
+            Answer::Failed { generation, .. } => *generation,
+        }
+    }
+}
+
+#[derive(Default)]
+struct Slot<T> {
+    value: Mutex<Option<T>>,
+    ready: Condvar,
+}
+
+/// The UI's handle on the worker thread.
+pub struct Worker {
+    requests: Arc<Slot<Option<Request>>>,
+    answers: Arc<Mutex<Option<Answer>>>,
+    busy: Arc<std::sync::atomic::AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Worker {
+    /// Starts the thread; it asks `ctx` to repaint when an answer lands.
+    #[must_use]
+    pub fn spawn(ctx: egui::Context) -> Self {
+        let requests: Arc<Slot<Option<Request>>> = Arc::default();
+        let answers: Arc<Mutex<Option<Answer>>> = Arc::default();
+        let busy: Arc<std::sync::atomic::AtomicBool> = Arc::default();
+        let (rq, an, bz) = (Arc::clone(&requests), Arc::clone(&answers), Arc::clone(&busy));
+        let thread = std::thread::Builder::new()
+            .name("cairn-worker".into())
+            .spawn(move || {
+                let mut state = State::default();
+                loop {
+                    let req = {
+                        let mut slot = rq.value.lock().unwrap_or_else(PoisonError::into_inner);
+                        loop {
+                            if let Some(r) = slot.take() {
+                                break r;
+                            }
+                            slot = rq.ready.wait(slot).unwrap_or_else(PoisonError::into_inner);
+                        }
+                    };
+                    // `None` is the request to stop.
+                    let Some(req) = req else { return };
+                    bz.store(true, std::sync::atomic::Ordering::Release);
+                    let answer = state.answer(&req);
+                    *an.lock().unwrap_or_else(PoisonError::into_inner) = Some(answer);
+                    bz.store(false, std::sync::atomic::Ordering::Release);
+                    ctx.request_repaint();
+                }
+            })
+            .ok();
+        Self { requests, answers, busy, thread }
+    }
+
+    /// Posts a request, replacing any the worker has not started yet.
+    pub fn request(&self, req: Request) {
+        *self.requests.value.lock().unwrap_or_else(PoisonError::into_inner) = Some(Some(req));
+        self.requests.ready.notify_one();
+    }
+
+    /// The newest answer, if one landed since the last call.
+    #[must_use]
+    pub fn take_answer(&self) -> Option<Answer> {
+        self.answers.lock().unwrap_or_else(PoisonError::into_inner).take()
+    }
+
+    /// True while the worker computes.
+    #[must_use]
+    pub fn is_busy(&self) -> bool {
+        self.busy.load(std::sync::atomic::Ordering::Acquire)
+            || self.requests.value.lock().unwrap_or_else(PoisonError::into_inner).is_some()
+    }
+
+    /// True when the thread could be started.
+    #[must_use]
+    pub fn is_running(&self) -> bool {
+        self.thread.as_ref().is_some_and(|t| !t.is_finished())
+    }
+}
+
+impl Drop for Worker {
+    fn drop(&mut self) {
+        *self.requests.value.lock().unwrap_or_else(PoisonError::into_inner) = Some(None);
+        self.requests.ready.notify_one();
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+/// What the worker keeps between requests.
+struct State {
+    source_id: Option<u64>,
+    frame: Option<Frame>,
+    a: Pipeline,
+    ra: FrameResult,
+    a_valid: bool,
+    b: Pipeline,
+    rb: FrameResult,
+    b_key: Option<(usize, Preset)>,
+    truth: Option<(usize, Option<Result<TruthMask, String>>)>,
+    tracks: TrackState,
+    equalise_shown: bool,
+}
+
+impl Default for State {
+    fn default() -> Self {
+        Self {
+            source_id: None,
+            frame: None,
+            a: Pipeline::new(Preset::default()),
+            ra: FrameResult::default(),
+            a_valid: false,
+            b: Pipeline::new(Preset::default()),
+            rb: FrameResult::default(),
+            b_key: None,
+            truth: None,
+            tracks: TrackState::default(),
+            equalise_shown: false,
+        }
+    }
+}
+
+impl State {
+    fn answer(&mut self, req: &Request) -> Answer {
+        let t = Instant::now();
+        let failed = |message: String| Answer::Failed { generation: req.generation, frame: req.frame, message };
+        if self.source_id != Some(req.source_id) {
+            self.source_id = Some(req.source_id);
+            self.frame = None;
+            self.b_key = None;
+            self.truth = None;
+            self.tracks = TrackState::default();
+        }
+        let mut new_frame = false;
+        if self.frame.as_ref().is_none_or(|f| f.index != req.frame) {
+            self.a_valid = false;
+            self.b_key = None;
+            self.frame = None;
+            match req.source.load(req.frame, LoadLimits::default()) {
+                Ok(f) => self.frame = Some(f),
+                Err(e) => return failed(e.to_string()),
+            }
+            new_frame = true;
+        }
+        let Some(frame) = self.frame.as_ref() else { return failed("no frame".into()) };
+        let rig = req.source.rig();
+
+        let reentry = Reentry::between(self.a.preset(), &req.preset);
+        let work = if self.a_valid && self.a.update(req.preset.clone(), &mut self.ra) {
+            reentry.map_or(Work::Nothing, Work::From)
+        } else {
+            self.a.set_preset(req.preset.clone());
+            if let Err(e) = frame.run(&mut self.a, rig, &mut self.ra) {
+                self.a_valid = false;
+                return failed(e.to_string());
+            }
+            self.a_valid = true;
+            Work::Full
+        };
+        self.tracks.step(req.frame, &req.preset, &mut self.ra.hazards);
+
+        let b = match &req.b {
+            Some(bp) => {
+                let key = (req.frame, bp.clone());
+                if self.b_key.as_ref() != Some(&key) {
+                    self.b.set_preset(bp.clone());
+                    if let Err(e) = frame.run(&mut self.b, rig, &mut self.rb) {
+                        return failed(format!("B: {e}"));
+                    }
+                    self.b_key = Some(key);
+                }
+                Some(())
+            }
+            None => None,
+        };
+
+        if self.truth.as_ref().is_none_or(|(i, _)| *i != req.frame) {
+            let truth = truth_path(&req.source, req.frame).map(|p| load_truth(&p).map_err(|e| e.to_string()));
+            self.truth = Some((req.frame, truth));
+        }
+        let truth = self.truth.as_ref().and_then(|(_, t)| t.clone());
+        let score_of = |r: &FrameResult| truth.as_ref().and_then(|t| t.as_ref().ok()).and_then(|t| t.score(&r.binary));
+
+        let features_changed = work == Work::Full;
+        let equalise_changed = features_changed || self.equalise_shown != req.preset.equalise;
+        self.equalise_shown = req.preset.equalise;
+        let shown = Shown {
+            generation: req.generation,
+            frame: req.frame,
+            name: frame.name.clone(),
+            camera: frame.camera,
+            input: new_frame.then(|| rgb_image(&frame.image.rgb)),
+            equalised: (equalise_changed
+                && req.preset.equalise
+                && crate::image::RgbSource::size(&self.ra.equalised) != (0, 0))
+                .then(|| rgb_image(&self.ra.equalised)),
+            features: features_changed
+                .then(|| self.ra.features.iter().map(|m| (m.name.clone(), plane_image(&m.map))).collect()),
+            saliency: plane_image(&self.ra.saliency),
+            binary: binary_image(&self.ra.binary),
+            disparity: (!self.ra.disparity.is_empty()).then(|| disparity_image(&self.ra.disparity)),
+            score: score_of(&self.ra),
+            b: b.map(|()| BSide {
+                binary: binary_image(&self.rb.binary),
+                result: self.rb.clone(),
+                score: score_of(&self.rb),
+            }),
+            truth,
+            tracks: self.tracks.view(),
+            result: self.ra.clone(),
+            work,
+            compute_ms: t.elapsed().as_secs_f64() * 1e3,
+        };
+        Answer::Shown(Box::new(shown))
+    }
+}
+
+/// Tracking across the frames the user steps through: continued while they step forward one
+/// frame at a time with the same parameters, started again at the current frame otherwise.
+#[derive(Default)]
+struct TrackState {
+    tracker: Tracker,
+    before: Tracker,
+    preset: Option<Preset>,
+    from: usize,
+    last: Option<usize>,
+    trails: HashMap<u64, Vec<(usize, [f32; 2])>>,
+}
+
+impl TrackState {
+    fn step(&mut self, frame: usize, preset: &Preset, hazards: &mut [crate::hazard::Hazard]) {
+        let same = self.preset.as_ref() == Some(preset);
+        match self.last {
+            Some(last) if same && frame == last => {
+                self.tracker = self.before.clone();
+                for t in self.trails.values_mut() {
+                    t.retain(|(f, _)| *f != frame);
+                }
+            }
+            Some(last) if same && frame == last + 1 => self.before = self.tracker.clone(),
+            _ => {
+                self.tracker = Tracker::new(preset.track.clone());
+                self.before = self.tracker.clone();
+                self.preset = Some(preset.clone());
+                self.from = frame;
+                self.trails.clear();
+            }
+        }
+        self.tracker.update(hazards);
+        for h in hazards.iter() {
+            if let Some(id) = h.track_id {
+                let [x, y, w, bh] = h.bbox;
+                let c = [x as f32 + w as f32 / 2.0, y as f32 + bh as f32 / 2.0];
+                self.trails.entry(id).or_default().push((frame, c));
+            }
+        }
+        self.last = Some(frame);
+    }
+
+    fn view(&self) -> TrackView {
+        let mut trails: Vec<(u64, Vec<[f32; 2]>)> =
+            self.trails.iter().map(|(&id, t)| (id, t.iter().map(|(_, c)| *c).collect())).collect();
+        trails.sort_by_key(|(id, _)| *id);
+        TrackView { from: self.from, trails, stats: self.tracker.finish() }
+    }
+}

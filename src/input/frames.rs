@@ -1,0 +1,287 @@
+//! A run's frames, whatever their layout: an image, a folder of images (each perhaps with a PDS
+//! label that gives its camera and pose), or a stereo sequence. One loader for `cairn run`, the
+//! workbench and the Rerun recording, so they read a folder the same way.
+
+use std::path::{Path, PathBuf};
+
+use nalgebra::Isometry3;
+
+use super::pds::{LabelGeometry, label_for};
+use super::sequence::{StereoSequence, is_stereo_sequence};
+use crate::error::{Error, Result};
+use crate::hazard::MonoCamera;
+use crate::image::{LoadLimits, LoadedImage, load_rgb};
+use crate::pipeline::StereoInput;
+use crate::stereo::{DisparityMap, Rig};
+use crate::{FrameResult, Pipeline};
+
+/// Where the frames come from.
+#[derive(Clone, Debug)]
+pub enum FrameSource {
+    /// Single images in file-name order.
+    Mono(Vec<PathBuf>),
+    /// A stereo sequence (or one pair).
+    Stereo(Box<StereoSequence>),
+}
+
+/// The camera a frame was taken with, for viewers (pinhole terms in pixels).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CameraInfo {
+    /// Focal length along u (px).
+    pub fx: f64,
+    /// Focal length along v (px).
+    pub fy: f64,
+    /// Principal point u (px).
+    pub cx: f64,
+    /// Principal point v (px).
+    pub cy: f64,
+    /// Stereo baseline (m); 0 for a single camera.
+    pub baseline_m: f64,
+    /// The rover's pose in the world, when known.
+    pub world_from_rover: Option<Isometry3<f64>>,
+    /// When the image was taken (s since the Unix epoch), when its label says.
+    pub time_secs: Option<f64>,
+}
+
+/// What a frame carries besides its (left) image.
+#[derive(Debug)]
+pub enum FrameKind {
+    /// An image alone: detection only.
+    Image,
+    /// An image with a camera model and mount from its PDS label: ground-plane placement.
+    Mono(MonoCamera),
+    /// A stereo pair, perhaps with a precomputed disparity map.
+    Stereo {
+        /// The right image.
+        right: LoadedImage,
+        /// The sequence's map for this frame.
+        disparity: Option<DisparityMap>,
+        /// Where that map was read from.
+        disparity_path: Option<PathBuf>,
+    },
+}
+
+/// One frame, loaded.
+#[derive(Debug)]
+pub struct Frame {
+    /// Its position in the source.
+    pub index: usize,
+    /// The (left) image's file name.
+    pub name: String,
+    /// The (left) image's path.
+    pub path: PathBuf,
+    /// The (left) image.
+    pub image: LoadedImage,
+    /// Depth and pose sources.
+    pub kind: FrameKind,
+    /// The camera, when the frame has one.
+    pub camera: Option<CameraInfo>,
+    /// The rover's pose, when known.
+    pub world_from_rover: Option<Isometry3<f64>>,
+    /// True when the source has poses but none for this frame.
+    pub pose_missing: bool,
+}
+
+impl FrameSource {
+    /// Opens an image file, a folder of images, or a stereo sequence folder.
+    pub fn open(path: &Path) -> Result<Self> {
+        Ok(if is_stereo_sequence(path) {
+            FrameSource::Stereo(Box::new(StereoSequence::open(path)?))
+        } else {
+            FrameSource::Mono(super::list_images(path)?)
+        })
+    }
+
+    /// One rectified pair with its rig file.
+    pub fn pair(left: &Path, right: &Path, rig: &Path) -> Result<Self> {
+        Ok(FrameSource::Stereo(Box::new(StereoSequence::pair(left, right, rig)?)))
+    }
+
+    /// How many frames.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        match self {
+            FrameSource::Mono(f) => f.len(),
+            FrameSource::Stereo(s) => s.frames.len(),
+        }
+    }
+
+    /// True when there are no frames.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// True for a stereo sequence.
+    #[must_use]
+    pub fn is_stereo(&self) -> bool {
+        matches!(self, FrameSource::Stereo(_))
+    }
+
+    /// The stereo sequence, if this is one.
+    #[must_use]
+    pub fn stereo(&self) -> Option<&StereoSequence> {
+        match self {
+            FrameSource::Stereo(s) => Some(s),
+            FrameSource::Mono(_) => None,
+        }
+    }
+
+    /// The rig, for a stereo source.
+    #[must_use]
+    pub fn rig(&self) -> Option<&Rig> {
+        self.stereo().map(|s| &s.rig)
+    }
+
+    /// Ignores the sequence's `disparity/` maps, so the pairs are matched (a synthetic
+    /// sequence's maps are its truth).
+    pub fn match_pairs(&mut self) {
+        if let FrameSource::Stereo(s) = self {
+            for f in &mut s.frames {
+                f.disparity = None;
+            }
+        }
+    }
+
+    /// The folder the source was opened from (the image's folder for a single image).
+    #[must_use]
+    pub fn root(&self) -> PathBuf {
+        match self {
+            FrameSource::Stereo(s) => s.root.clone(),
+            FrameSource::Mono(files) => match files.as_slice() {
+                [one] => one.parent().map(Path::to_path_buf).unwrap_or_default(),
+                many => many.first().and_then(|f| f.parent()).map(Path::to_path_buf).unwrap_or_default(),
+            },
+        }
+    }
+
+    /// The (left) image path of frame `i`.
+    #[must_use]
+    pub fn path(&self, i: usize) -> Option<&Path> {
+        match self {
+            FrameSource::Mono(f) => f.get(i).map(PathBuf::as_path),
+            FrameSource::Stereo(s) => s.frames.get(i).map(|f| f.left.as_path()),
+        }
+    }
+
+    /// The (left) image file name of frame `i`.
+    #[must_use]
+    pub fn name(&self, i: usize) -> String {
+        self.path(i).and_then(Path::file_name).map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()
+    }
+
+    /// Loads frame `i`: images, labels, the precomputed disparity. The error names the file.
+    pub fn load(&self, i: usize, limits: LoadLimits) -> Result<Frame> {
+        let Some(path) = self.path(i).map(Path::to_path_buf) else {
+            return Err(Error::bad_input(self.root(), format!("there is no frame {i}: the source has {}", self.len())));
+        };
+        let name = self.name(i);
+        let image = load_rgb(&path, limits)?;
+        let (w, h) = (image.rgb.width(), image.rgb.height());
+        match self {
+            FrameSource::Mono(_) => {
+                let Some(label) = label_for(&path) else {
+                    return Ok(Frame {
+                        index: i,
+                        name,
+                        path,
+                        image,
+                        kind: FrameKind::Image,
+                        camera: None,
+                        world_from_rover: None,
+                        pose_missing: false,
+                    });
+                };
+                let g = LabelGeometry::load(&label)?;
+                if (g.width as usize, g.height as usize) != (w, h) {
+                    return Err(Error::Frame {
+                        path: label.clone(),
+                        message: format!(
+                            "the label's camera model is for {}x{} images but {name} is {w}x{h}",
+                            g.width, g.height
+                        ),
+                    });
+                }
+                let cam = MonoCamera { model: g.camera, world_from_rover: g.world_from_rover, ground_z_m: 0.0 };
+                let (fx, fy, cx, cy) = cam.model.pinhole();
+                let camera = CameraInfo {
+                    fx,
+                    fy,
+                    cx,
+                    cy,
+                    baseline_m: 0.0,
+                    world_from_rover: cam.world_from_rover,
+                    time_secs: g.start_time_secs(),
+                };
+                Ok(Frame {
+                    index: i,
+                    name,
+                    path,
+                    image,
+                    world_from_rover: cam.world_from_rover,
+                    kind: FrameKind::Mono(cam),
+                    camera: Some(camera),
+                    pose_missing: false,
+                })
+            }
+            FrameSource::Stereo(seq) => {
+                let f = &seq.frames[i];
+                let right = load_rgb(&f.right, limits).map_err(|e| match e {
+                    Error::Io { cause, .. } if cause.kind() == std::io::ErrorKind::NotFound => {
+                        Error::Frame { path: path.clone(), message: format!("no right image {}", f.right.display()) }
+                    }
+                    other => other,
+                })?;
+                let disparity = f.disparity.as_deref().map(|d| DisparityMap::load(d, limits)).transpose()?;
+                let rig = &seq.rig;
+                let camera = CameraInfo {
+                    fx: rig.fx,
+                    fy: rig.fy,
+                    cx: rig.cx,
+                    cy: rig.cy,
+                    baseline_m: rig.baseline_m,
+                    world_from_rover: f.world_from_rover,
+                    time_secs: None,
+                };
+                Ok(Frame {
+                    index: i,
+                    name,
+                    path,
+                    image,
+                    kind: FrameKind::Stereo { right, disparity, disparity_path: f.disparity.clone() },
+                    camera: Some(camera),
+                    world_from_rover: f.world_from_rover,
+                    pose_missing: seq.has_poses && f.world_from_rover.is_none(),
+                })
+            }
+        }
+    }
+}
+
+impl Frame {
+    /// Runs every stage of `pipeline` on the frame: detection, then depth as far as the frame
+    /// allows (stereo with `rig`, ground plane from a label). The error names the file at fault.
+    pub fn run(&self, pipeline: &mut Pipeline, rig: Option<&Rig>, out: &mut FrameResult) -> Result<()> {
+        let frame_err = |message: String| Error::Frame { path: self.path.clone(), message };
+        let img = &self.image;
+        match (&self.kind, rig) {
+            // A stereo frame without a rig cannot happen from a `FrameSource`; run it as an image.
+            (FrameKind::Image, _) | (FrameKind::Stereo { .. }, None) => {
+                pipeline.run(&img.rgb, img.is_grey, out).map_err(frame_err)
+            }
+            (FrameKind::Mono(cam), _) => pipeline.run_mono(&img.rgb, img.is_grey, cam, out).map_err(frame_err),
+            (FrameKind::Stereo { right, disparity, disparity_path }, Some(rig)) => {
+                let input = StereoInput {
+                    right: &right.rgb,
+                    rig,
+                    world_from_rover: self.world_from_rover,
+                    precomputed: disparity.as_ref(),
+                };
+                pipeline.run_stereo(&img.rgb, img.is_grey, &input, out).map_err(|m| match disparity_path {
+                    Some(d) if m.starts_with("the disparity map") => Error::Frame { path: d.clone(), message: m },
+                    _ => frame_err(m),
+                })
+            }
+        }
+    }
+}
