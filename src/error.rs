@@ -87,6 +87,12 @@ impl Error {
         Self::Io { path: path.as_ref().to_path_buf(), action, cause: source }
     }
 
+    /// A decoder's complaint about `path`, on one line (decoders end some messages with a newline).
+    pub fn decode(path: impl AsRef<Path>, reason: impl std::fmt::Display) -> Self {
+        let reason = reason.to_string().split_whitespace().collect::<Vec<_>>().join(" ");
+        Self::Decode { path: path.as_ref().to_path_buf(), reason }
+    }
+
     /// A content error on `path`.
     pub fn bad_input(path: impl AsRef<Path>, message: impl Into<String>) -> Self {
         Self::BadInput { path: path.as_ref().to_path_buf(), message: message.into() }

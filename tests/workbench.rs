@@ -241,3 +241,181 @@ fn the_demo_sequence_plays_forward_with_tracks() {
     assert_eq!(s.tracks.from, 0, "stepping forward one frame at a time keeps tracking");
     assert_eq!(s.tracks.stats.frames, 4);
 }
+
+fn png(path: &Path, w: u32, h: u32) {
+    let img = image::RgbImage::from_fn(w, h, |x, y| image::Rgb([(x * 7 % 255) as u8, (y * 5 % 255) as u8, 90]));
+    assert!(img.save(path).is_ok());
+}
+
+/// A two-frame stereo sequence of textured 96x64 pairs.
+fn sequence(dir: &Path, rig: &str) {
+    for side in ["left", "right"] {
+        assert!(std::fs::create_dir_all(dir.join(side)).is_ok());
+        for n in ["a.png", "b.png"] {
+            png(&dir.join(side).join(n), 96, 64);
+        }
+    }
+    assert!(std::fs::write(dir.join("rig.ron"), rig).is_ok());
+}
+
+const RIG: &str = "(width: 96, height: 64, fx: 80.0, fy: 80.0, cx: 47.5, cy: 31.5, baseline_m: 0.1)";
+
+type Setup = fn(&Path) -> PathBuf;
+
+/// Bad inputs opened in the workbench: each shows its error in the window, naming the file.
+#[test]
+fn every_bad_input_opened_in_the_workbench_shows_its_error_in_the_window() {
+    let cases: Vec<(&str, Setup, &str)> = vec![
+        (
+            "empty file",
+            |d| {
+                assert!(std::fs::write(d.join("e.png"), b"").is_ok());
+                d.join("e.png")
+            },
+            "e.png: not a readable image",
+        ),
+        (
+            "text named .png",
+            |d| {
+                assert!(std::fs::write(d.join("x.png"), b"hello").is_ok());
+                d.join("x.png")
+            },
+            "x.png: not a readable image",
+        ),
+        (
+            "truncated JPEG",
+            |d| {
+                let img = image::RgbImage::from_fn(64, 64, |x, y| image::Rgb([x as u8, y as u8, 7]));
+                assert!(img.save(d.join("full.jpg")).is_ok());
+                let Ok(b) = std::fs::read(d.join("full.jpg")) else { panic!("written") };
+                assert!(std::fs::write(d.join("t.jpg"), &b[..b.len() / 3]).is_ok());
+                d.join("t.jpg")
+            },
+            "t.jpg: not a readable image",
+        ),
+        ("missing path", |d| d.join("nowhere"), "nowhere: cannot open input"),
+        (
+            "folder without images",
+            |d| {
+                assert!(std::fs::write(d.join("notes.txt"), b"x").is_ok());
+                d.to_path_buf()
+            },
+            "no images",
+        ),
+        (
+            "sequence without right/",
+            |d| {
+                sequence(d, RIG);
+                assert!(std::fs::remove_dir_all(d.join("right")).is_ok());
+                d.to_path_buf()
+            },
+            "right/",
+        ),
+        (
+            "rig with zero focal length",
+            |d| {
+                sequence(d, "(width: 96, height: 64, fx: 0.0, fy: 80.0, cx: 47.5, cy: 31.5, baseline_m: 0.1)");
+                d.to_path_buf()
+            },
+            "rig.ron",
+        ),
+        (
+            "rig for another image size",
+            |d| {
+                sequence(d, "(width: 640, height: 480, fx: 80.0, fy: 80.0, cx: 47.5, cy: 31.5, baseline_m: 0.1)");
+                d.to_path_buf()
+            },
+            "640x480",
+        ),
+        (
+            "missing right image",
+            |d| {
+                sequence(d, RIG);
+                assert!(std::fs::remove_file(d.join("right/a.png")).is_ok());
+                d.to_path_buf()
+            },
+            "no right image",
+        ),
+        (
+            "right image of another size",
+            |d| {
+                sequence(d, RIG);
+                png(&d.join("right/a.png"), 90, 64);
+                d.to_path_buf()
+            },
+            "the right image is 90x64",
+        ),
+        (
+            "disparity map of the wrong size",
+            |d| {
+                sequence(d, RIG);
+                assert!(std::fs::create_dir_all(d.join("disparity")).is_ok());
+                let mut b = b"Pf\n10 10\n-1\n".to_vec();
+                b.extend(std::iter::repeat_n(0u8, 400));
+                assert!(std::fs::write(d.join("disparity/a.pfm"), b).is_ok());
+                d.to_path_buf()
+            },
+            "a.pfm",
+        ),
+        (
+            "poses with a bad number",
+            |d| {
+                sequence(d, RIG);
+                assert!(std::fs::write(d.join("poses.csv"), "0,1,2,x,1,0,0,0\n").is_ok());
+                d.to_path_buf()
+            },
+            "poses.csv:1",
+        ),
+    ];
+    for (name, setup, says) in cases {
+        let Ok(dir) = tempfile::tempdir() else { panic!("tempdir") };
+        let path = setup(dir.path());
+        let settings = Settings { saved: Some(rudinac()), ..Settings::default() };
+        let wb = Workbench::new(settings, Some(path), &assets().join("sequence"));
+        let mut h =
+            Harness::builder().with_size([1500.0, 950.0]).build_ui_state(|ui, wb: &mut Workbench| wb.show(ui), wb);
+        settle(&mut h);
+        let Some(e) = h.state().error().map(str::to_owned) else { panic!("{name}: no error shown") };
+        assert!(e.contains(says), "{name}: {e:?} does not say {says:?}");
+        assert!(!e.contains('\n'), "{name}: one line: {e:?}");
+        assert!(h.query_all_by_label_contains(says).next().is_some(), "{name}: the error is on screen");
+    }
+}
+
+#[test]
+fn a_bad_frame_in_a_sequence_is_reported_and_the_next_frame_still_shows() {
+    let Ok(dir) = tempfile::tempdir() else { panic!("tempdir") };
+    sequence(dir.path(), RIG);
+    assert!(std::fs::write(dir.path().join("left/a.png"), b"broken").is_ok());
+    let settings = Settings { saved: Some(rudinac()), ..Settings::default() };
+    let wb = Workbench::new(settings, Some(dir.path().to_path_buf()), &assets().join("sequence"));
+    let mut h = Harness::builder().with_size([1500.0, 950.0]).build_ui_state(|ui, wb: &mut Workbench| wb.show(ui), wb);
+    settle(&mut h);
+    assert!(h.state().error().is_some_and(|e| e.contains("a.png")));
+    h.key_press(Key::ArrowRight);
+    settle(&mut h);
+    assert!(h.state().error().is_none(), "{:?}", h.state().error());
+    assert_eq!(h.state().shown().map(|s| s.frame), Some(1));
+}
+
+#[test]
+fn opening_a_preset_over_unsaved_changes_asks_first() {
+    let mut h = harness(mastcam(), rudinac());
+    settle(&mut h);
+    h.get_by_role_and_label(egui::accesskit::Role::Slider, "w_RG").set_value_accesskit(0.05);
+    h.step();
+    let tuned = h.state().preset().clone();
+    h.get_by_label("File").click();
+    h.run_steps(3);
+    h.get_by_label("Open preset…").click();
+    h.run_steps(2);
+    type_path(&mut h, &Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/itti.ron"));
+    h.get_by_label("Open").click();
+    h.run_steps(3);
+    assert!(h.query_by_label("Discard").is_some(), "asked before the tuning is dropped");
+    assert_eq!(h.state().preset(), &tuned, "nothing dropped yet");
+    h.get_by_label("Keep them").click();
+    h.run_steps(2);
+    assert_eq!(h.state().preset(), &tuned, "kept");
+    assert!(h.query_by_label("Discard").is_none());
+}

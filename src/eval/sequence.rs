@@ -348,7 +348,7 @@ fn read_ids(path: &PathBuf) -> Result<HashMap<(usize, usize), u16>> {
     let img = ::image::ImageReader::open(path)
         .map_err(|e| Error::io(path, "cannot read truth", e))?
         .decode()
-        .map_err(|e| Error::Decode { path: path.clone(), reason: e.to_string() })?
+        .map_err(|e| Error::decode(path, e))?
         .into_luma16();
     let w = img.width() as usize;
     Ok(img.as_raw().iter().enumerate().filter(|(_, v)| **v != 0).map(|(i, &v)| ((i % w, i / w), v)).collect())

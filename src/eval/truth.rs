@@ -54,7 +54,7 @@ pub fn load_truth(path: &Path) -> Result<TruthMask> {
         let img = ::image::ImageReader::open(path)
             .map_err(|e| Error::io(path, "cannot read truth", e))?
             .decode()
-            .map_err(|e| Error::Decode { path: path.to_path_buf(), reason: e.to_string() })?
+            .map_err(|e| Error::decode(path, e))?
             .into_luma16();
         (img.width() as usize, img.height() as usize, img.as_raw().iter().map(|&v| v != 0).collect())
     } else {

@@ -29,8 +29,6 @@ pub struct Settings {
     pub saved: Option<Preset>,
     /// Playback rate (frames per second).
     pub rate_fps: f32,
-    /// Match the pairs even when the sequence has a `disparity/` folder.
-    pub match_pairs: bool,
     /// The main view.
     pub view: View,
 }
@@ -79,6 +77,17 @@ pub(super) enum Modal {
     Path { purpose: PathPurpose, text: String },
     /// The file exists: overwrite it?
     Overwrite { path: PathBuf, purpose: PathPurpose },
+    /// The parameters have unsaved changes: drop them?
+    Discard { then: Discard },
+}
+
+/// What replaces unsaved parameters once the user agrees.
+#[derive(Clone, Debug)]
+pub(super) enum Discard {
+    /// Another preset file.
+    Open(PathBuf),
+    /// The saved preset.
+    Revert,
 }
 
 /// What a path window is for.
@@ -248,7 +257,6 @@ impl Workbench {
         {
             self.open_preset(&p);
         }
-        self.settings.match_pairs = true;
         self.open_source(&demo);
     }
 
@@ -265,7 +273,8 @@ impl Workbench {
         self.source_path = Some(path.to_path_buf());
         match FrameSource::open(path) {
             Ok(mut s) => {
-                if self.settings.match_pairs {
+                // The demo's `disparity/` is its truth: match its pairs, as `cairn demo` does.
+                if path == self.demo {
                     s.match_pairs();
                 }
                 self.source = Some(Arc::new(s));
@@ -290,6 +299,22 @@ impl Workbench {
                 self.note(format!("opened preset {}", path.display()));
             }
             Err(e) => self.note(format!("cairn: {e}")),
+        }
+    }
+
+    /// Replaces the parameters, asking first when that would drop unsaved changes.
+    pub(super) fn replace_parameters(&mut self, then: Discard) {
+        if self.is_dirty() {
+            self.modal = Some(Modal::Discard { then });
+        } else {
+            self.discard_into(then);
+        }
+    }
+
+    pub(super) fn discard_into(&mut self, then: Discard) {
+        match then {
+            Discard::Open(p) => self.open_preset(&p),
+            Discard::Revert => self.preset = self.saved.clone(),
         }
     }
 
@@ -515,7 +540,7 @@ impl Workbench {
         });
         if let Some(p) = dropped.first() {
             if p.extension().is_some_and(|e| e.eq_ignore_ascii_case("ron")) && !p.ends_with("rig.ron") {
-                self.open_preset(p);
+                self.replace_parameters(Discard::Open(p.clone()));
             } else {
                 self.open_source(p);
             }

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use eframe::egui::{self, RichText};
 
-use super::app::{Modal, PathPurpose, Workbench};
+use super::app::{Discard, Modal, PathPurpose, Workbench};
 use crate::{Overwrite, Preset};
 
 impl Workbench {
@@ -30,7 +30,7 @@ impl Workbench {
                     self.ask_path(PathPurpose::SavePresetAs);
                 }
                 if ui.add_enabled(self.is_dirty(), egui::Button::new("Revert to saved")).clicked() {
-                    self.preset = self.saved.clone();
+                    self.replace_parameters(Discard::Revert);
                 }
                 if ui.button("Export for deployment…").clicked() {
                     self.ask_path(PathPurpose::Export);
@@ -264,14 +264,43 @@ impl Workbench {
                 });
                 Modal::Overwrite { path, purpose }
             }
+            discard @ Modal::Discard { .. } => discard,
         };
-        if keep && action.is_none() {
-            self.modal = Some(modal);
+        let modal = match modal {
+            Modal::Discard { then } => {
+                let mut go = false;
+                egui::Window::new("Discard unsaved changes?").collapsible(false).resizable(false).show(ctx, |ui| {
+                    let n = self.preset.diff(&self.saved).len();
+                    ui.label(format!(
+                        "The parameters have {n} unsaved changes. Discard them? (Save or Save As keeps them.)"
+                    ));
+                    ui.horizontal(|ui| {
+                        go = ui.button("Discard").clicked();
+                        if ui.button("Keep them").clicked() {
+                            keep = false;
+                        }
+                    });
+                });
+                if go {
+                    self.discard_into(then);
+                    keep = false;
+                    None
+                } else {
+                    Some(Modal::Discard { then })
+                }
+            }
+            other => Some(other),
+        };
+        if keep
+            && action.is_none()
+            && let Some(m) = modal
+        {
+            self.modal = Some(m);
         }
         if let Some((purpose, path, overwrite)) = action {
             match purpose {
                 PathPurpose::OpenSource => self.open_source(&path),
-                PathPurpose::OpenPreset => self.open_preset(&path),
+                PathPurpose::OpenPreset => self.replace_parameters(Discard::Open(path)),
                 PathPurpose::SavePresetAs | PathPurpose::Export => {
                     if overwrite {
                         self.overwrite_ok.push(path.clone());

@@ -45,7 +45,7 @@ pub fn load_rgb(path: &Path, limits: LoadLimits) -> Result<LoadedImage> {
 
 /// Decodes image bytes; `path` only names the source in errors and hints the format.
 pub fn decode_rgb(path: &Path, bytes: &[u8], limits: LoadLimits) -> Result<LoadedImage> {
-    let decode_err = |reason: String| Error::Decode { path: path.to_path_buf(), reason };
+    let decode_err = |reason: String| Error::decode(path, reason);
     if bytes.is_empty() {
         return Err(decode_err("the file is empty".into()));
     }
