@@ -419,3 +419,45 @@ fn opening_a_preset_over_unsaved_changes_asks_first() {
     assert_eq!(h.state().preset(), &tuned, "kept");
     assert!(h.query_by_label("Discard").is_none());
 }
+
+#[cfg(feature = "rerun")]
+#[test]
+fn send_to_rerun_logs_every_frame_of_the_sequence_under_the_current_preset() {
+    let Ok(dir) = tempfile::tempdir() else { panic!("tempdir") };
+    let rrd = dir.path().join("sent.rrd");
+    let wb = Workbench::new(Settings::default(), None, &assets().join("sequence"));
+    let mut h = Harness::builder().with_size([1500.0, 950.0]).build_ui_state(|ui, wb: &mut Workbench| wb.show(ui), wb);
+    settle(&mut h);
+    h.get_by_role_and_label(egui::accesskit::Role::TextInput, "to").click();
+    h.run_steps(2);
+    h.get_by_role_and_label(egui::accesskit::Role::TextInput, "to").type_text(&rrd.display().to_string());
+    h.run_steps(2);
+    h.get_by_label("Send to Rerun").click();
+    let start = Instant::now();
+    while !h.state().messages().iter().any(|m| m.contains("sent ")) {
+        h.step();
+        assert!(start.elapsed() < Duration::from_mins(3), "{:?}", h.state().messages());
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let Some(m) = h.state().messages().iter().find(|m| m.contains("sent ")) else { panic!("reported") };
+    assert!(m.contains("sent 16 frames") && m.contains("0 skipped"), "{m}");
+    let Ok(meta) = std::fs::metadata(&rrd) else { panic!("the recording was written") };
+    assert!(meta.len() > 10_000, "{} bytes", meta.len());
+}
+
+#[test]
+fn a_batch_run_covers_the_sequence_and_scores_it_against_the_truth() {
+    let wb = Workbench::new(Settings::default(), None, &assets().join("sequence"));
+    let mut h = Harness::builder().with_size([1500.0, 950.0]).build_ui_state(|ui, wb: &mut Workbench| wb.show(ui), wb);
+    settle(&mut h);
+    h.get_by_label("Run over the sequence").click();
+    let start = Instant::now();
+    while h.query_by_label("Close the plot").is_none() {
+        h.step();
+        assert!(start.elapsed() < Duration::from_mins(3), "{:?}", h.state().messages());
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let Some(m) = h.state().messages().iter().find(|m| m.starts_with("batch run")) else { panic!("reported") };
+    assert!(m.contains("16 frames, 0 skipped"), "{m}");
+    assert!(h.query_all_by_label_contains("mean object F1").next().is_some(), "scored against the truth");
+}

@@ -31,6 +31,29 @@ pub struct Settings {
     pub rate_fps: f32,
     /// The main view.
     pub view: View,
+    /// Overlays on the Hazards view.
+    pub overlays: Overlays,
+}
+
+/// What the Hazards view draws over the image (one switch each, as the checkboxes show them).
+#[allow(clippy::struct_excessive_bools)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct Overlays {
+    /// The truth mask, when the source has one.
+    pub truth: bool,
+    /// The fixed-region masks.
+    pub masks: bool,
+    /// Blobs and hazards that were filtered out.
+    pub filtered: bool,
+    /// Track trails.
+    pub trails: bool,
+}
+
+impl Default for Overlays {
+    fn default() -> Self {
+        Self { truth: true, masks: true, filtered: true, trails: true }
+    }
 }
 
 /// What the centre shows large.
@@ -454,7 +477,7 @@ impl Workbench {
                     .iter()
                     .map(|&r| {
                         if r {
-                            egui::Color32::from_rgba_unmultiplied(40, 140, 255, 90)
+                            egui::Color32::from_rgba_unmultiplied(40, 140, 255, 60)
                         } else {
                             egui::Color32::TRANSPARENT
                         }

@@ -142,27 +142,32 @@ pub fn start_batch(source: Arc<FrameSource>, preset: Preset, ctx: egui::Context)
 /// "Send to Rerun": the outcome is a line to show.
 pub type RerunJob = Job<Result<String, String>>;
 
-/// Logs the whole source under `preset` to a spawned viewer (`url` empty) or to the viewer at
-/// `url`.
+/// Logs the whole source under `preset` to a spawned viewer (`url` empty), to the viewer at
+/// `url`, or into a recording file when `url` ends in `.rrd`.
 #[cfg(feature = "rerun")]
 pub fn start_rerun(source: Arc<FrameSource>, preset: Preset, url: String, ctx: egui::Context) -> RerunJob {
     use crate::viz::rerun::{Recording, Target};
     let total = source.len();
     Job::spawn(total, ctx.clone(), move |cancel, progress| {
-        let target = if url.trim().is_empty() { Target::Spawn } else { Target::Connect(Some(url.trim().to_string())) };
+        let url = url.trim();
+        let to_file = std::path::Path::new(url).extension().is_some_and(|e| e.eq_ignore_ascii_case("rrd"));
+        let target = if url.is_empty() {
+            Target::Spawn
+        } else if to_file {
+            Target::Save(url.into())
+        } else {
+            Target::Connect(Some(url.to_string()))
+        };
         let mut rec = Recording::start(&target).map_err(|e| format!("cairn: {e}"))?;
-        let mut notices = 0usize;
         let mut on_frame = |f: &crate::input::frames::Frame, r: &crate::FrameResult, t: &crate::track::Tracker| {
             rec.log_loaded_frame(f, r, t)?;
             progress.fetch_add(1, Ordering::Relaxed);
             ctx.request_repaint();
             Ok(())
         };
-        let summary = run_source(&source, &preset, Some(cancel), &mut on_frame, &mut |_| notices += 1);
+        let summary = run_source(&source, &preset, Some(cancel), &mut on_frame, &mut |_| {});
         let n = rec.finish().map_err(|e| format!("cairn: {e}"))?;
-        Ok(format!(
-            "sent {n} frames to the Rerun viewer ({} skipped, {} hazards kept)",
-            summary.failed, summary.hazards
-        ))
+        let to = if to_file { format!("to {url}") } else { "to the Rerun viewer".into() };
+        Ok(format!("sent {n} frames {to} ({} skipped, {} hazards kept)", summary.failed, summary.hazards))
     })
 }

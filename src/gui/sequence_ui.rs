@@ -74,18 +74,20 @@ impl Workbench {
         if ui
             .add_enabled(self.source.is_some() && !running, egui::Button::new("Send to Rerun"))
             .on_hover_text(
-                "Log the whole sequence with the current preset to the Rerun viewer (spawned, or the URL given)",
+                "Log the whole sequence with the current preset to the Rerun viewer: a new one, the one at the URL typed beside, or a .rrd file",
             )
             .clicked()
             && let Some(src) = self.source.clone()
         {
             self.rerun = Some(jobs::start_rerun(src, self.preset.clone(), self.rerun_url.clone(), ui.ctx().clone()));
         }
+        let label = ui.label(RichText::new("to").small());
         ui.add(
             egui::TextEdit::singleline(&mut self.rerun_url)
-                .hint_text("spawn a viewer, or rerun+http://…")
-                .desired_width(190.0),
-        );
+                .hint_text("a new viewer, rerun+http://…, or FILE.rrd")
+                .desired_width(230.0),
+        )
+        .labelled_by(label.id);
         if let Some(r) = &self.rerun
             && r.done.is_none()
         {

@@ -55,7 +55,21 @@ impl Workbench {
             return;
         }
         self.thumbnails_ui(ui);
-        ui.separator();
+        if self.settings.view == View::Hazards {
+            ui.horizontal(|ui| {
+                let o = &mut self.settings.overlays;
+                ui.label(RichText::new("Show:").small());
+                ui.checkbox(&mut o.truth, "truth");
+                ui.checkbox(&mut o.masks, "masks");
+                ui.checkbox(&mut o.filtered, "filtered");
+                ui.checkbox(&mut o.trails, "trails");
+                ui.label(
+                    RichText::new("kept boxes green, filtered orange (reason), small blobs grey; truth blue").small(),
+                );
+            });
+        } else {
+            ui.separator();
+        }
         let view = self.settings.view.clone();
         match view {
             View::FeatureGrid => self.feature_grid_ui(ui),
@@ -157,11 +171,11 @@ impl Workbench {
         let maps = self.tex.features.clone();
         egui::ScrollArea::vertical().id_salt("grid").show(ui, |ui| {
             let cols = ((ui.available_width() / 150.0).floor() as usize).max(1);
+            let w = (ui.available_width() / cols as f32 - 8.0).max(60.0);
             egui::Grid::new("features").spacing([6.0, 6.0]).show(ui, |ui| {
                 for (i, (name, t)) in maps.iter().enumerate() {
                     ui.vertical(|ui| {
                         let size = t.size_vec2();
-                        let w = 140.0;
                         let h = w * size.y / size.x.max(1.0);
                         if ui
                             .add(egui::Image::new(t).fit_to_exact_size(Vec2::new(w, h)).sense(Sense::click()))
@@ -252,11 +266,16 @@ impl Workbench {
             .filter(|p| p[0] >= 0.0 && p[1] >= 0.0 && p[0] < size.x && p[1] < size.y);
 
         if overlays {
-            if let Some(t) = &self.tex.truth {
+            let o = self.settings.overlays;
+            if o.truth
+                && let Some(t) = &self.tex.truth
+            {
                 painter.image(t.id(), place.rect, uv, Color32::WHITE);
             }
-            self.paint_masks(&painter, place, size);
-            self.paint_hazards(&painter, place);
+            if o.masks || drawing {
+                self.paint_masks(&painter, place, size);
+            }
+            self.paint_hazards(&painter, place, area, o);
             if drawing {
                 self.mask_interaction(&resp, place, size);
             }
@@ -308,22 +327,21 @@ impl Workbench {
         }
     }
 
-    fn paint_hazards(&self, painter: &egui::Painter, place: Placement) {
+    fn paint_hazards(&self, painter: &egui::Painter, place: Placement, area: Rect, o: super::app::Overlays) {
         let Some(s) = &self.shown else { return };
         let font = egui::FontId::proportional(12.0);
-        for b in s.result.blobs.iter().filter(|b| b.status != BlobStatus::Kept) {
+        for b in s.result.blobs.iter().filter(|b| o.filtered && b.status != BlobStatus::Kept) {
             let [x, y, w, h] = b.bbox.map(|v| v as f32);
             let r = Rect::from_min_max(place.to_screen([x, y]), place.to_screen([x + w, y + h]));
             painter.rect_stroke(r, 0.0, Stroke::new(1.0, SMALL_BLOB), egui::StrokeKind::Outside);
         }
-        for (id, trail) in &s.tracks.trails {
+        for (_, trail) in s.tracks.trails.iter().filter(|_| o.trails) {
             let pts: Vec<Pos2> = trail.iter().map(|c| place.to_screen(*c)).collect();
             if pts.len() > 1 {
-                painter.add(egui::Shape::line(pts.clone(), Stroke::new(2.0, TRAIL)));
+                painter.add(egui::Shape::line(pts, Stroke::new(2.0, TRAIL)));
             }
-            let _ = id;
         }
-        for h in &s.result.hazards {
+        for h in s.result.hazards.iter().filter(|h| o.filtered || h.status == HazardStatus::Kept) {
             let [x, y, w, bh] = h.bbox.map(|v| v as f32);
             let r = Rect::from_min_max(place.to_screen([x, y]), place.to_screen([x + w, y + bh]));
             let (color, width) = if h.status == HazardStatus::Kept { (KEPT, 2.0) } else { (FILTERED, 1.2) };
@@ -343,9 +361,12 @@ impl Workbench {
             if h.status != HazardStatus::Kept {
                 let _ = write!(label, " ({})", status_text(h.status));
             }
-            let pos = r.left_top() - Vec2::new(0.0, 2.0);
             let galley = painter.layout_no_wrap(label, font.clone(), color);
-            let bg = Rect::from_min_size(pos - Vec2::new(0.0, galley.size().y), galley.size()).expand(1.0);
+            // Above the box, kept inside the view.
+            let gs = galley.size();
+            let x = r.left().clamp(area.left(), (area.right() - gs.x).max(area.left()));
+            let y = (r.top() - 2.0 - gs.y).max(area.top());
+            let bg = Rect::from_min_size(Pos2::new(x, y), gs).expand(1.0);
             painter.rect_filled(bg, 2.0, Color32::from_black_alpha(170));
             painter.galley(bg.min + Vec2::splat(1.0), galley, color);
         }
@@ -461,14 +482,15 @@ impl Workbench {
         let Some(s) = &self.shown else { return };
         let kept = s.result.hazards.iter().filter(|h| h.status == HazardStatus::Kept).count();
         ui.strong(format!("Hazards: {kept} kept, {} filtered", s.result.hazards.len() - kept));
-        egui::Grid::new("hazards").striped(true).num_columns(6).show(ui, |ui| {
-            for h in ["id", "range", "diameter", "height", "status", "depth"] {
+        egui::Grid::new("hazards").striped(true).num_columns(7).show(ui, |ui| {
+            for h in ["id", "box (px)", "range", "diameter", "height", "status", "depth"] {
                 ui.label(RichText::new(h).small().strong());
             }
             ui.end_row();
             let m = |v: Option<f64>| v.map_or_else(|| "–".to_string(), |v| format!("{v:.2} m"));
             for h in &s.result.hazards {
                 ui.label(h.track_id.map_or_else(|| "–".into(), |id| format!("#{id}")));
+                ui.label(RichText::new(format!("{}×{}", h.bbox[2], h.bbox[3])).small());
                 ui.label(m(h.range_m));
                 ui.label(m(h.diameter_m));
                 ui.label(m(h.height_m));
@@ -519,6 +541,33 @@ impl Workbench {
     }
 
     fn hover_ui(&self, ui: &mut egui::Ui) {
+        self.hover_values_ui(ui);
+        let (Some(s), Some([x, y])) = (&self.shown, self.hover_px) else { return };
+        if s.result.features.len() <= 4 {
+            return;
+        }
+        let (w, h) = (s.result.width as f32, s.result.height as f32);
+        egui::CollapsingHeader::new(format!("all {} feature maps at the cursor", s.result.features.len()))
+            .id_salt("hover_features")
+            .show(ui, |ui| {
+                egui::Grid::new("hover_f").num_columns(2).striped(true).show(ui, |ui| {
+                    for m in &s.result.features {
+                        let (mw, mh) = (m.map.width(), m.map.height());
+                        if mw == 0 || mh == 0 {
+                            continue;
+                        }
+                        let (mx, my) = ((x / w * mw as f32) as usize, (y / h * mh as f32) as usize);
+                        if let Some(v) = m.map.get(mx.min(mw - 1), my.min(mh - 1)) {
+                            ui.label(RichText::new(&m.name).small());
+                            ui.label(RichText::new(format!("{v:.3}")).small());
+                            ui.end_row();
+                        }
+                    }
+                });
+            });
+    }
+
+    fn hover_values_ui(&self, ui: &mut egui::Ui) {
         let (Some(s), Some([x, y])) = (&self.shown, self.hover_px) else {
             ui.label(RichText::new("hover over the image to read every map at that pixel").small());
             return;
@@ -558,6 +607,12 @@ impl Workbench {
                     ui.label("invalid");
                 }
                 ui.end_row();
+            }
+            if s.result.features.len() > 4 {
+                ui.label(RichText::new("feature maps").small());
+                ui.label(RichText::new("(below)").small());
+                ui.end_row();
+                return;
             }
             for m in &s.result.features {
                 let (mw, mh) = (m.map.width(), m.map.height());

@@ -1,0 +1,61 @@
+//! Memory over a long run: a generated 1000-frame stereo sequence through the same loop as
+//! `cairn run` (matching, tracking, JSONL written frame by frame), with the resident and peak
+//! memory of the process sampled along the way. Memory must stay flat: the peak after the last
+//! frame should equal the peak after the first few. Linux only (/proc/self/status).
+//! `cargo bench --bench memory` (CAIRN_MEMORY_FRAMES=N for another length).
+#![allow(missing_docs, clippy::unwrap_used, clippy::expect_used)]
+
+use std::path::Path;
+
+use cairn::batch::run_source;
+use cairn::input::frames::FrameSource;
+use cairn::output::{FrameRecord, JsonlWriter};
+use cairn::synth::{ImageFormat, SynthParams, write_sequence};
+use cairn::{Overwrite, Preset};
+
+/// (resident, peak) in MiB, from /proc/self/status.
+fn memory_mib() -> (f64, f64) {
+    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+    let field = |k: &str| -> f64 {
+        status
+            .lines()
+            .find_map(|l| l.strip_prefix(k))
+            .and_then(|v| v.split_whitespace().next())
+            .and_then(|v| v.parse::<f64>().ok())
+            .map_or(f64::NAN, |kib| kib / 1024.0)
+    };
+    (field("VmRSS:"), field("VmHWM:"))
+}
+
+fn main() {
+    let frames: usize = std::env::var("CAIRN_MEMORY_FRAMES").ok().and_then(|v| v.parse().ok()).unwrap_or(1000);
+    let dir = std::env::temp_dir().join(format!("cairn-memory-{frames}"));
+    if !dir.join("rig.ron").is_file() {
+        eprintln!("generating a {frames}-frame sequence in {} …", dir.display());
+        let p = SynthParams { frames, width: 512, height: 384, format: ImageFormat::Jpeg, ..SynthParams::default() };
+        write_sequence(&p, &dir, Overwrite::Yes, |_| {}).unwrap();
+    }
+    let mut source = FrameSource::open(&dir).unwrap();
+    source.match_pairs();
+    let preset = Preset::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/faster_hazcam.ron")).unwrap();
+    let out = std::env::temp_dir().join(format!("cairn-memory-{frames}.jsonl"));
+    let mut writer = JsonlWriter::create(&out).unwrap();
+    let marks = [1, 10, frames / 4, frames / 2, 3 * frames / 4, frames];
+    let mut on_frame = |f: &cairn::input::frames::Frame, r: &cairn::FrameResult, _: &cairn::track::Tracker| {
+        writer.write(&FrameRecord::new(f.index, &f.name, r))?;
+        if marks.contains(&(f.index + 1)) {
+            let (rss, peak) = memory_mib();
+            println!(
+                "{{\"bench\":\"memory\",\"frames_done\":{},\"rss_mib\":{rss:.1},\"peak_mib\":{peak:.1}}}",
+                f.index + 1
+            );
+        }
+        Ok(())
+    };
+    let sum = run_source(&source, &preset, None, &mut on_frame, &mut |n| eprintln!("cairn: {n}"));
+    writer.finish().unwrap();
+    println!(
+        "{{\"bench\":\"memory_summary\",\"frames\":{},\"failed\":{},\"hazards\":{},\"seconds\":{:.1}}}",
+        sum.done, sum.failed, sum.hazards, sum.seconds
+    );
+}
