@@ -518,6 +518,31 @@ mod tests {
     use super::*;
     use crate::preprocess::Region;
 
+    #[test]
+    fn each_change_re_enters_at_the_first_stage_it_reaches() {
+        let base = Preset::default();
+        let with = |f: &dyn Fn(&mut Preset)| {
+            let mut p = base.clone();
+            f(&mut p);
+            Reentry::between(&base, &p)
+        };
+        assert_eq!(with(&|_| {}), None);
+        assert_eq!(with(&|p| p.equalise = !p.equalise), Some(Reentry::Features));
+        assert_eq!(with(&|p| p.model = ModelKind::Rudinac), Some(Reentry::Features));
+        assert_eq!(with(&|p| p.rudinac.chroma_floor = 0.2), Some(Reentry::Features));
+        assert_eq!(with(&|p| p.rudinac.w_rg = 0.9), Some(Reentry::Combine));
+        assert_eq!(with(&|p| p.itti.w_o = 0.0), Some(Reentry::Combine));
+        assert_eq!(with(&|p| p.threshold = crate::segment::ThresholdMode::Manual(0.4)), Some(Reentry::Threshold));
+        assert_eq!(with(&|p| p.blobs.min_area_px = 3), Some(Reentry::Threshold));
+        assert_eq!(with(&|p| p.stereo.p2 = 200), Some(Reentry::Depth));
+        assert_eq!(with(&|p| p.hazard.max_range_m = 9.0), Some(Reentry::Localise));
+        assert_eq!(with(&|p| p.track.gate_m = 2.0), None);
+        assert_eq!(
+            with(&|p| p.masks.push(Region::Rect { x0: 0.0, y0: 0.0, x1: 0.5, y1: 0.5 })),
+            Some(Reentry::Features)
+        );
+    }
+
     /// Sandy ground with a darker, redder disc at (200, 150), radius 20.
     fn rock_scene_pixel(x: usize, y: usize) -> [f32; 3] {
         let n = (((x * 7919 + y * 104_729) % 97) as f32 / 97.0 - 0.5) * 0.04;

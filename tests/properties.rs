@@ -75,3 +75,46 @@ proptest! {
         }
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 24, ..ProptestConfig::default() })]
+
+    /// The workbench's stage cache is exact: re-entering the pipeline part way after a change
+    /// gives what running the frame from the start under the new parameters gives.
+    #[test]
+    fn re_entering_after_a_change_equals_running_from_the_start(
+        seed in any::<u64>(),
+        model in prop_oneof![Just(ModelKind::Rudinac), Just(ModelKind::Itti)],
+        weights in (0.0f32..1.0, 0.0f32..1.0, 0.01f32..1.0),
+        level in 0.05f32..0.95,
+        min_area in 0u32..200,
+        change in 0usize..3,
+    ) {
+        let img = image(160, 120, Content::Noise(seed));
+        let before = Preset { model, equalise: false, ..Preset::default() };
+        let mut after = before.clone();
+        match change {
+            0 => {
+                after.rudinac.w_i = weights.0;
+                after.rudinac.w_rg = weights.1;
+                after.rudinac.w_by = weights.2;
+                after.itti.w_i = weights.0;
+                after.itti.w_c = weights.1;
+                after.itti.w_o = weights.2;
+            }
+            1 => after.threshold = ThresholdMode::Manual(level),
+            _ => after.blobs.min_area_px = min_area,
+        }
+        let mut cached = Pipeline::new(before);
+        let mut out = FrameResult::default();
+        prop_assert!(cached.run(&img, false, &mut out).is_ok());
+        prop_assert!(cached.update(after.clone(), &mut out), "a weight, threshold or blob change re-enters");
+        let mut fresh = FrameResult::default();
+        prop_assert!(Pipeline::new(after).run(&img, false, &mut fresh).is_ok());
+        prop_assert_eq!(&out.saliency, &fresh.saliency);
+        prop_assert_eq!(out.threshold, fresh.threshold);
+        prop_assert_eq!(&out.binary, &fresh.binary);
+        prop_assert_eq!(&out.blobs, &fresh.blobs);
+        prop_assert_eq!(&out.hazards, &fresh.hazards);
+    }
+}

@@ -461,3 +461,32 @@ fn a_batch_run_covers_the_sequence_and_scores_it_against_the_truth() {
     assert!(m.contains("16 frames, 0 skipped"), "{m}");
     assert!(h.query_all_by_label_contains("mean object F1").next().is_some(), "scored against the truth");
 }
+
+#[test]
+fn a_rectangle_drawn_on_the_image_becomes_a_mask_and_delete_removes_it() {
+    let mut h = harness(mastcam(), rudinac());
+    settle(&mut h);
+    h.get_by_label("rectangle").click();
+    h.run_steps(2);
+    // The middle of the large view (between the 330 px left and 340 px right panels).
+    let (a, b) = (egui::pos2(700.0, 450.0), egui::pos2(820.0, 560.0));
+    h.hover_at(a);
+    h.step();
+    h.drag_at(a);
+    h.step();
+    for i in 1..=6 {
+        h.hover_at(a + (b - a) * (i as f32 / 6.0));
+        h.step();
+    }
+    h.drop_at(b);
+    h.run_steps(2);
+    let masks = h.state().preset().masks.clone();
+    assert_eq!(masks.len(), 1, "one rectangle drawn");
+    let cairn::preprocess::Region::Rect { x0, y0, x1, y1 } = masks[0] else { panic!("a rectangle") };
+    assert!(x1 > x0 && y1 > y0 && (0.0..=1.0).contains(&x0) && (0.0..=1.0).contains(&y1), "{:?}", masks[0]);
+    settle(&mut h);
+    assert_eq!(h.state().shown().map(|s| s.work), Some(Work::Full), "a new mask recomputes from the start");
+    h.key_press(Key::Delete);
+    h.run_steps(2);
+    assert!(h.state().preset().masks.is_empty(), "Delete removed the selected mask");
+}

@@ -165,6 +165,8 @@ pub struct Workbench {
     worker: Option<Worker>,
     generation: u64,
     requested: Option<(u64, usize, Preset, Option<Preset>)>,
+    /// The newest generation answered (shown or failed).
+    answered: u64,
     pub(super) shown: Option<Box<Shown>>,
     pub(super) frame_error: Option<(usize, String)>,
     pub(super) tex: Textures,
@@ -210,6 +212,7 @@ impl Workbench {
             worker: None,
             generation: 0,
             requested: None,
+            answered: 0,
             shown: None,
             frame_error: None,
             tex: Textures::default(),
@@ -292,6 +295,8 @@ impl Workbench {
         self.frame_error = None;
         self.tex = Textures::default();
         self.requested = None;
+        // Answers still in flight are for the old source.
+        self.answered = self.generation;
         self.batch = None;
         self.source_path = Some(path.to_path_buf());
         match FrameSource::open(path) {
@@ -362,9 +367,7 @@ impl Workbench {
     /// True while the worker has not answered the newest request.
     #[must_use]
     pub fn is_computing(&self) -> bool {
-        let answered =
-            self.shown.as_ref().map(|s| s.generation).max(self.frame_error.as_ref().map(|_| self.generation));
-        self.requested.as_ref().is_some_and(|(g, ..)| answered != Some(*g))
+        self.requested.as_ref().is_some_and(|(g, ..)| self.answered < *g)
             || self.worker.as_ref().is_some_and(Worker::is_busy)
     }
 
@@ -446,9 +449,10 @@ impl Workbench {
 
     fn take_answers(&mut self, ctx: &egui::Context) {
         let Some(answer) = self.worker.as_ref().and_then(Worker::take_answer) else { return };
-        if self.shown.as_ref().is_some_and(|s| s.generation > answer.generation()) {
-            return; // an older answer than the one on screen
+        if answer.generation() < self.answered {
+            return; // older than the one on screen
         }
+        self.answered = answer.generation();
         match answer {
             Answer::Shown(s) => {
                 self.frame_error = None;
@@ -458,6 +462,11 @@ impl Workbench {
             Answer::Failed { frame, message, .. } => {
                 if self.frame_error.as_ref().is_none_or(|(f, m)| *f != frame || *m != message) {
                     self.note(format!("cairn: {message}"));
+                }
+                // Keep nothing of another frame on screen under this frame's error.
+                if self.shown.as_ref().is_some_and(|s| s.frame != frame) {
+                    self.shown = None;
+                    self.tex = Textures::default();
                 }
                 self.frame_error = Some((frame, message));
                 self.playing = false;
