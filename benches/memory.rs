@@ -35,6 +35,10 @@ fn main() {
         let p = SynthParams { frames, width: 512, height: 384, format: ImageFormat::Jpeg, ..SynthParams::default() };
         write_sequence(&p, &dir, Overwrite::Yes, |_| {}).unwrap();
     }
+    // Generating the sequence is not what is measured: reset the peak (Linux: "5" clears VmHWM).
+    let _ = std::fs::write("/proc/self/clear_refs", "5");
+    let (rss0, peak0) = memory_mib();
+    println!("{{\"bench\":\"memory\",\"frames_done\":0,\"rss_mib\":{rss0:.1},\"peak_mib\":{peak0:.1}}}");
     let mut source = FrameSource::open(&dir).unwrap();
     source.match_pairs();
     let preset = Preset::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/faster_hazcam.ron")).unwrap();
