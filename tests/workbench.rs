@@ -376,6 +376,7 @@ fn every_bad_input_opened_in_the_workbench_shows_its_error_in_the_window() {
             Harness::builder().with_size([1500.0, 950.0]).build_ui_state(|ui, wb: &mut Workbench| wb.show(ui), wb);
         settle(&mut h);
         let Some(e) = h.state().error().map(str::to_owned) else { panic!("{name}: no error shown") };
+        eprintln!("{name} | {e}");
         assert!(e.contains(says), "{name}: {e:?} does not say {says:?}");
         assert!(!e.contains('\n'), "{name}: one line: {e:?}");
         assert!(h.query_all_by_label_contains(says).next().is_some(), "{name}: the error is on screen");
