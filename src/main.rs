@@ -103,7 +103,11 @@ fn gui(args: GuiArgs) -> anyhow::Result<ExitCode> {
         view,
         frame: args.frame,
     };
-    cairn::gui::run(launch).map_err(|e| anyhow::anyhow!("cannot open the workbench window: {e}"))?;
+    cairn::gui::run(launch).map_err(|e| {
+        anyhow::anyhow!(
+            "cannot open the workbench window ({e}); without a display, `cairn demo` and `cairn run` work headless"
+        )
+    })?;
     Ok(ExitCode::SUCCESS)
 }
 

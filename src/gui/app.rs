@@ -178,6 +178,7 @@ pub struct Workbench {
     pub(super) selected_mask: Option<usize>,
     pub(super) batch: Option<BatchJob>,
     pub(super) rerun: Option<RerunJob>,
+    #[cfg_attr(not(feature = "rerun"), allow(dead_code))] // typed beside "Send to Rerun"
     pub(super) rerun_url: String,
     pub(super) messages: Vec<String>,
     pub(super) modal: Option<Modal>,
