@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Screenshots of the running workbench under Xvfb, for the README.
-#   apt-get install -y xvfb imagemagick libgl1-mesa-dri   (once)
+#   apt-get install -y xvfb imagemagick libgl1-mesa-dri xdotool   (once; xdotool for the tracking shot)
 #   bash screenshots/make.sh            (from the repository root; builds the release binary)
 # Each shot starts the real app on the bundled demo, waits for the worker, grabs the X screen.
 set -euo pipefail
@@ -27,9 +27,29 @@ shot() { # name, wait seconds, cairn gui arguments...
   echo "screenshots/$name.png"
 }
 
+# Steps through the sequence with the arrow key, so tracking runs frame by frame.
+tracks_shot() {
+  DISPLAY=$DISPLAY_NUM "$BIN" gui "$SEQ" --preset presets/faster_hazcam.ron --frame 0 --view hazards >/dev/null 2>&1 &
+  local app=$!
+  sleep 6
+  local win
+  win=$(DISPLAY=$DISPLAY_NUM xdotool search --name cairn | head -1)
+  DISPLAY=$DISPLAY_NUM xdotool windowfocus "$win" mousemove 700 500
+  for _ in $(seq 1 9); do
+    DISPLAY=$DISPLAY_NUM xdotool key Right
+    sleep 1
+  done
+  sleep 2
+  DISPLAY=$DISPLAY_NUM import -window root screenshots/workbench_tracks.png
+  kill $app 2>/dev/null || true
+  wait $app 2>/dev/null || true
+  echo screenshots/workbench_tracks.png
+}
+
 SEQ=assets/demo/sequence
 MASTCAM=assets/demo/marsdata/images
 shot workbench_hazards 8 "$SEQ" --preset presets/faster_hazcam.ron --frame 6 --view hazards
 shot workbench_itti_grid 10 "$SEQ" --preset presets/itti.ron --frame 6 --view feature-grid
 shot workbench_binary_histogram 8 "$MASTCAM" --preset presets/rudinac.ron --view binary
 shot workbench_compare 10 "$MASTCAM" --preset presets/mars_mastcam.ron --compare presets/rudinac.ron --view compare
+if command -v xdotool >/dev/null; then tracks_shot; else echo "xdotool missing: no tracking shot"; fi
