@@ -231,6 +231,11 @@ fn the_demo_sequence_plays_forward_with_tracks() {
     let wb = Workbench::new(settings, None, &assets().join("sequence"));
     let mut h = Harness::builder().with_size([1500.0, 950.0]).build_ui_state(|ui, wb: &mut Workbench| wb.show(ui), wb);
     settle(&mut h);
+    assert!(
+        h.state().preset_path().is_some_and(|p| p.ends_with("presets/faster_hazcam.ron")),
+        "the demo opens under the hazard-camera preset: {:?}",
+        h.state().preset_path()
+    );
     assert!(h.state().shown().is_some_and(|s| s.result.disparity_source.is_some()), "stereo on the demo");
     for _ in 0..3 {
         h.key_press(Key::ArrowRight);

@@ -278,9 +278,10 @@ impl Workbench {
     /// Opens the bundled demo: the synthetic stereo sequence with the hazard-camera preset.
     pub fn open_demo(&mut self) {
         let demo = self.demo.clone();
-        let preset = demo.parent().and_then(Path::parent).map(|root| root.join("presets/faster_hazcam.ron"));
+        // The project's presets/ beside assets/ (assets/demo/sequence → the crate's root).
+        let preset = demo.ancestors().map(|d| d.join("presets/faster_hazcam.ron")).find(|p| p.is_file());
         if self.settings.preset.is_none()
-            && let Some(p) = preset.filter(|p| p.is_file())
+            && let Some(p) = preset
         {
             self.open_preset(&p);
         }
@@ -345,6 +346,12 @@ impl Workbench {
             Discard::Open(p) => self.open_preset(&p),
             Discard::Revert => self.preset = self.saved.clone(),
         }
+    }
+
+    /// The preset file the parameters came from.
+    #[must_use]
+    pub fn preset_path(&self) -> Option<&Path> {
+        self.preset_path.as_deref()
     }
 
     /// The parameters being tuned.
