@@ -496,3 +496,22 @@ fn a_rectangle_drawn_on_the_image_becomes_a_mask_and_delete_removes_it() {
     h.run_steps(2);
     assert!(h.state().preset().masks.is_empty(), "Delete removed the selected mask");
 }
+
+#[test]
+fn parameters_the_engine_refuses_are_reported_in_the_window_and_the_worker_carries_on() {
+    let mut h = harness(mastcam(), rudinac());
+    settle(&mut h);
+    // All three weights at zero: refused by the preset's own check.
+    for w in ["w_I", "w_RG", "w_BY"] {
+        h.get_by_role_and_label(egui::accesskit::Role::Slider, w).set_value_accesskit(0.0);
+        h.step();
+    }
+    settle(&mut h);
+    let Some(e) = h.state().error().map(str::to_owned) else { panic!("the refusal is shown") };
+    assert!(e.starts_with("parameters: rudinac."), "{e}");
+    h.get_by_role_and_label(egui::accesskit::Role::Slider, "w_RG").set_value_accesskit(0.5);
+    h.step();
+    settle(&mut h);
+    assert!(h.state().error().is_none(), "{:?}", h.state().error());
+    assert!(h.state().shown().is_some());
+}

@@ -169,7 +169,20 @@ impl Worker {
                     // `None` is the request to stop.
                     let Some(req) = req else { return };
                     bz.store(true, std::sync::atomic::Ordering::Release);
-                    let answer = state.answer(&req);
+                    // A fault in a stage must not take the worker down with the user's tuning
+                    // on screen: report it and start again from a clean state.
+                    let answer = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| state.answer(&req)))
+                        .unwrap_or_else(|_| {
+                            state = State::default();
+                            Answer::Failed {
+                                generation: req.generation,
+                                frame: req.frame,
+                                message: format!(
+                                    "internal error on frame {} (please report it); the worker restarted",
+                                    req.frame
+                                ),
+                            }
+                        });
                     *an.lock().unwrap_or_else(PoisonError::into_inner) = Some(answer);
                     bz.store(false, std::sync::atomic::Ordering::Release);
                     ctx.request_repaint();
@@ -252,6 +265,14 @@ impl State {
     fn answer(&mut self, req: &Request) -> Answer {
         let t = Instant::now();
         let failed = |message: String| Answer::Failed { generation: req.generation, frame: req.frame, message };
+        // The sliders can combine into values the engine refuses (P2 plus the census bits above
+        // 255, say): say which, as loading such a preset would.
+        for p in std::iter::once(&req.preset).chain(req.b.as_ref()) {
+            if let Err(inv) = p.validate() {
+                let key = inv.section.map_or_else(|| inv.key.to_string(), |s| format!("{s}.{}", inv.key));
+                return failed(format!("parameters: {key}: {}", inv.message));
+            }
+        }
         if self.source_id != Some(req.source_id) {
             self.source_id = Some(req.source_id);
             self.frame = None;
