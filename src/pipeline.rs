@@ -88,7 +88,12 @@ impl Reentry {
         } else if before.hazard != after.hazard {
             Some(Self::Localise)
         } else {
-            None
+            // Only the tracker's parameters (which act across frames) may differ here; anything
+            // else, such as a section added later and not named above, recomputes from the start.
+            let mut b = before.clone();
+            b.track.clone_from(&after.track);
+            b.version = after.version;
+            (b != *after).then_some(Self::Features)
         }
     }
 }
