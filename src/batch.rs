@@ -133,7 +133,7 @@ pub fn run_source(
                     poses: seq.root.join("poses.csv"),
                 });
             }
-            frame.run(&mut pipeline, source.rig(), &mut result)?;
+            frame.run(&mut pipeline, &mut result)?;
             if frame.image.is_grey && !told_grey && preset.model != ModelKind::SpectralResidual {
                 told_grey = true;
                 on_notice(Notice::Grey { path: frame.path.clone(), model: preset.model });

@@ -456,20 +456,19 @@ impl Pipeline {
     }
 
     /// Switches to `preset` and redoes the frame in `out` from the first stage the change
-    /// reaches. `false` when the change needs the frame from the start ([`Reentry::Features`]):
-    /// the caller then runs the frame again.
-    pub fn update(&mut self, preset: Preset, out: &mut FrameResult) -> bool {
+    /// reaches, which it returns (`None`: nothing to redo). At [`Reentry::Features`] nothing is
+    /// redone: the caller runs the frame again.
+    pub fn update(&mut self, preset: Preset, out: &mut FrameResult) -> Option<Reentry> {
         let reentry = Reentry::between(&self.preset, &preset);
         self.set_preset(preset);
         match reentry {
-            Some(Reentry::Features) => return false,
+            Some(Reentry::Features) | None => {}
             Some(Reentry::Combine) => self.recombine(out),
             Some(Reentry::Threshold) => self.rethreshold(out),
             Some(Reentry::Depth) => self.redepth(out),
             Some(Reentry::Localise) => self.relocalise(out),
-            None => {}
         }
-        true
+        reentry
     }
 
     /// Places the kept blobs again: after a change of the hazard parameters.

@@ -2,6 +2,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::case_sensitive_file_extension_comparisons)]
 
 use cairn::image::{Plane, RgbPlanes};
+use cairn::pipeline::Reentry;
 use cairn::saliency::{ModelKind, WorkingWidth};
 use cairn::segment::ThresholdMode;
 use cairn::{FrameResult, Pipeline, Preset};
@@ -108,7 +109,11 @@ proptest! {
         let mut cached = Pipeline::new(before);
         let mut out = FrameResult::default();
         prop_assert!(cached.run(&img, false, &mut out).is_ok());
-        prop_assert!(cached.update(after.clone(), &mut out), "a weight, threshold or blob change re-enters");
+        prop_assert_ne!(
+            cached.update(after.clone(), &mut out),
+            Some(Reentry::Features),
+            "a weight, threshold or blob change re-enters"
+        );
         let mut fresh = FrameResult::default();
         prop_assert!(Pipeline::new(after).run(&img, false, &mut fresh).is_ok());
         prop_assert_eq!(&out.saliency, &fresh.saliency);

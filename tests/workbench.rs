@@ -105,6 +105,15 @@ fn undo_and_redo_walk_a_change_back_and_forth() {
     assert!((h.state().preset().rudinac.w_by - 0.1).abs() < 1e-6, "Ctrl+Shift+Z redid it");
 }
 
+/// Chooses `item` in the File menu and types `path` into the window it opens.
+fn file_menu_path(h: &mut Harness<'_, Workbench>, item: &str, path: &Path) {
+    h.get_by_label("File").click();
+    h.run_steps(3);
+    h.get_by_label(item).click();
+    h.run_steps(2);
+    type_path(h, path);
+}
+
 /// Types `path` into the open path window.
 fn type_path(h: &mut Harness<'_, Workbench>, path: &Path) {
     h.get_by_role_and_label(egui::accesskit::Role::TextInput, "Path").click();
@@ -114,11 +123,7 @@ fn type_path(h: &mut Harness<'_, Workbench>, path: &Path) {
 }
 
 fn save_as(h: &mut Harness<'_, Workbench>, path: &Path) {
-    h.get_by_label("File").click();
-    h.run_steps(3);
-    h.get_by_label("Save preset as…").click();
-    h.run_steps(2);
-    type_path(h, path);
+    file_menu_path(h, "Save preset as…", path);
     h.get_by_label("Save").click();
     // A new window sizes itself on its first frame and shows on the next.
     h.run_steps(3);
@@ -160,11 +165,7 @@ fn an_exported_preset_runs_unchanged_in_the_headless_engine() {
     settle(&mut h);
     h.get_by_role_and_label(egui::accesskit::Role::Slider, "w_RG").set_value_accesskit(0.6);
     h.step();
-    h.get_by_label("File").click();
-    h.run_steps(3);
-    h.get_by_label("Export for deployment…").click();
-    h.run_steps(2);
-    type_path(&mut h, &path);
+    file_menu_path(&mut h, "Export for deployment…", &path);
     h.get_by_label("Export").click();
     h.step();
     let Ok(text) = std::fs::read_to_string(&path) else { panic!("exported: {}", h.state().messages().join("\n")) };
@@ -411,11 +412,7 @@ fn opening_a_preset_over_unsaved_changes_asks_first() {
     h.get_by_role_and_label(egui::accesskit::Role::Slider, "w_RG").set_value_accesskit(0.05);
     h.step();
     let tuned = h.state().preset().clone();
-    h.get_by_label("File").click();
-    h.run_steps(3);
-    h.get_by_label("Open preset…").click();
-    h.run_steps(2);
-    type_path(&mut h, &Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/itti.ron"));
+    file_menu_path(&mut h, "Open preset…", &Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/itti.ron"));
     h.get_by_label("Open").click();
     h.run_steps(3);
     assert!(h.query_by_label("Discard").is_some(), "asked before the tuning is dropped");

@@ -84,7 +84,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let mut observer = |frame: &Frame, r: &FrameResult, t: &cairn::track::Tracker| -> cairn::Result<()> {
         #[cfg(feature = "rerun")]
         if let Some(rec) = recording.as_mut() {
-            rec.log_loaded_frame(frame, r, t)?;
+            rec.log_frame(frame, r, t)?;
         }
         #[cfg(not(feature = "rerun"))]
         let _ = (frame, r, t);

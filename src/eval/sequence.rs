@@ -7,12 +7,13 @@
 //! one to one, best overlap first.
 
 use std::collections::HashMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use serde::Deserialize;
 
 use super::disparity::{DisparityScore, score_disparity};
 use super::masks::box_iou;
+use super::truth::IdImage;
 use crate::error::{Error, Result};
 use crate::image::LoadLimits;
 use crate::stereo::DisparityMap;
@@ -176,7 +177,7 @@ pub fn evaluate_sequence(seq: &Path, hazards: &Path, maps: Option<&Path>, target
         s.frames += 1;
         let stem = Path::new(image).file_stem().map(|x| x.to_string_lossy().into_owned()).unwrap_or_default();
         let ids_path = seq.join("truth").join(format!("{stem}_ids.png"));
-        let ids = read_ids(&ids_path)?;
+        let ids = IdImage::load(&ids_path)?;
         let preds: Vec<&serde_json::Value> =
             rec["hazards"].as_array().map(|a| a.iter().filter(|h| h["status"] == "kept").collect()).unwrap_or_default();
         let is_target = |v: &Visible| {
@@ -191,9 +192,8 @@ pub fn evaluate_sequence(seq: &Path, hazards: &Path, maps: Option<&Path>, target
             let (cu, cv) = (c[0].as_f64().unwrap_or(-1.0).round(), c[1].as_f64().unwrap_or(-1.0).round());
             for (ti, v) in ft.rocks.iter().enumerate() {
                 let iou = box_iou(pb, v.bbox);
-                let on_rock = cu >= 0.0
-                    && cv >= 0.0
-                    && ids.get(&(cu as usize, cv as usize)).is_some_and(|&id| u32::from(id) == v.id);
+                let on_rock =
+                    cu >= 0.0 && cv >= 0.0 && ids.get(cu as usize, cv as usize).is_some_and(|id| u32::from(id) == v.id);
                 if iou >= 0.3 || on_rock {
                     pairs.push((iou + if on_rock { 1.0 } else { 0.0 }, pi, ti));
                 }
@@ -341,15 +341,4 @@ fn point(v: &serde_json::Value) -> Option<[f64; 3]> {
     let a = v.as_array()?;
     let g = |i: usize| a.get(i).and_then(serde_json::Value::as_f64);
     Some([g(0)?, g(1)?, g(2)?])
-}
-
-/// The instance image as a sparse map of rock pixels.
-fn read_ids(path: &PathBuf) -> Result<HashMap<(usize, usize), u16>> {
-    let img = ::image::ImageReader::open(path)
-        .map_err(|e| Error::io(path, "cannot read truth", e))?
-        .decode()
-        .map_err(|e| Error::decode(path, e))?
-        .into_luma16();
-    let w = img.width() as usize;
-    Ok(img.as_raw().iter().enumerate().filter(|(_, v)| **v != 0).map(|(i, &v)| ((i % w, i / w), v)).collect())
 }

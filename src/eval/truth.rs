@@ -21,6 +21,35 @@ pub struct TruthMask {
     pub rock: Vec<bool>,
 }
 
+/// A synthetic sequence's instance image: each pixel the id of the rock seen there, 0 for none.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct IdImage {
+    /// Width in pixels.
+    pub width: usize,
+    /// Height in pixels.
+    pub height: usize,
+    /// Row-major ids.
+    pub ids: Vec<u16>,
+}
+
+impl IdImage {
+    /// Reads `truth/<stem>_ids.png` (16-bit grey).
+    pub fn load(path: &Path) -> Result<Self> {
+        let img = ::image::ImageReader::open(path)
+            .map_err(|e| Error::io(path, "cannot read truth", e))?
+            .decode()
+            .map_err(|e| Error::decode(path, e))?
+            .into_luma16();
+        Ok(Self { width: img.width() as usize, height: img.height() as usize, ids: img.into_raw() })
+    }
+
+    /// The rock at (x, y), if any.
+    #[must_use]
+    pub fn get(&self, x: usize, y: usize) -> Option<u16> {
+        (x < self.width).then(|| self.ids.get(y * self.width + x).copied()).flatten().filter(|&id| id != 0)
+    }
+}
+
 /// How one binary map scores against a truth mask.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LiveScore {
@@ -51,12 +80,8 @@ pub fn truth_path(source: &FrameSource, i: usize) -> Option<PathBuf> {
 pub fn load_truth(path: &Path) -> Result<TruthMask> {
     let is_ids = path.file_stem().is_some_and(|s| s.to_string_lossy().ends_with("_ids"));
     let (width, height, rock) = if is_ids {
-        let img = ::image::ImageReader::open(path)
-            .map_err(|e| Error::io(path, "cannot read truth", e))?
-            .decode()
-            .map_err(|e| Error::decode(path, e))?
-            .into_luma16();
-        (img.width() as usize, img.height() as usize, img.as_raw().iter().map(|&v| v != 0).collect())
+        let img = IdImage::load(path)?;
+        (img.width, img.height, img.ids.iter().map(|&v| v != 0).collect())
     } else {
         read_flags(path)?
     };

@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use super::history::History;
 use super::jobs::{BatchJob, RerunJob};
-use super::worker::{Answer, Request, Shown, Worker};
+use super::worker::{Answer, Image, Request, Shown, Worker};
 use crate::Preset;
 use crate::input::frames::FrameSource;
 
@@ -84,7 +84,7 @@ pub enum View {
 #[derive(Default)]
 pub(super) struct Textures {
     pub input: Option<TextureHandle>,
-    pub input_pixels: Option<Arc<egui::ColorImage>>,
+    pub input_pixels: Option<Image>,
     pub equalised: Option<TextureHandle>,
     pub features: Vec<(String, TextureHandle)>,
     pub saliency: Option<TextureHandle>,
@@ -268,11 +268,6 @@ impl Workbench {
         if let Some(f) = launch.frame {
             self.set_frame(f);
         }
-    }
-
-    /// Pins `preset` as B.
-    pub fn pin_b(&mut self, preset: Preset) {
-        self.b = Some(preset);
     }
 
     /// Opens the bundled demo: the synthetic stereo sequence with the hazard-camera preset.
@@ -484,24 +479,12 @@ impl Workbench {
 
     fn upload(&mut self, ctx: &egui::Context, s: &Shown) {
         let opts = TextureOptions::NEAREST;
-        let load = |name: &str, img: &egui::ColorImage| ctx.load_texture(name, img.clone(), opts);
+        // The images are shared with the answer, not copied.
+        let load = |name: &str, img: &Image| ctx.load_texture(name, Arc::clone(img), opts);
         if let Some(i) = &s.input {
             self.tex.input = Some(load("input", i));
-            self.tex.input_pixels = Some(Arc::new(i.clone()));
-            self.tex.truth = s.truth.as_ref().and_then(|t| t.as_ref().ok()).map(|t| {
-                let px = t
-                    .rock
-                    .iter()
-                    .map(|&r| {
-                        if r {
-                            egui::Color32::from_rgba_unmultiplied(40, 140, 255, 60)
-                        } else {
-                            egui::Color32::TRANSPARENT
-                        }
-                    })
-                    .collect();
-                load("truth", &egui::ColorImage::new([t.width, t.height], px))
-            });
+            self.tex.input_pixels = Some(Arc::clone(i));
+            self.tex.truth = s.truth_overlay.as_ref().map(|t| load("truth", t));
         }
         if let Some(e) = &s.equalised {
             self.tex.equalised = Some(load("equalised", e));

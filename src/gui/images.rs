@@ -2,6 +2,7 @@
 
 use eframe::egui::{Color32, ColorImage};
 
+use crate::eval::truth::TruthMask;
 use crate::image::{Plane, RgbSource, RowScratch};
 use crate::segment::BinaryMap;
 use crate::stereo::{DisparityMap, is_valid};
@@ -37,6 +38,13 @@ pub fn plane_image(p: &Plane) -> ColorImage {
 pub fn binary_image(b: &BinaryMap) -> ColorImage {
     let pixels = b.data().iter().map(|&v| if v != 0 { Color32::WHITE } else { Color32::BLACK }).collect();
     ColorImage::new([b.width(), b.height()], pixels)
+}
+
+/// The truth's rock pixels in translucent blue, the rest transparent, to lay over the image.
+pub fn truth_image(t: &TruthMask) -> ColorImage {
+    let rock = Color32::from_rgba_unmultiplied(40, 140, 255, 60);
+    let pixels = t.rock.iter().map(|&r| if r { rock } else { Color32::TRANSPARENT }).collect();
+    ColorImage::new([t.width, t.height], pixels)
 }
 
 /// A disparity map in a perceptual ramp (near = warm), invalid pixels black.

@@ -160,7 +160,7 @@ pub fn start_rerun(source: Arc<FrameSource>, preset: Preset, url: String, ctx: e
         };
         let mut rec = Recording::start(&target).map_err(|e| format!("cairn: {e}"))?;
         let mut on_frame = |f: &crate::input::frames::Frame, r: &crate::FrameResult, t: &crate::track::Tracker| {
-            rec.log_loaded_frame(f, r, t)?;
+            rec.log_frame(f, r, t)?;
             progress.fetch_add(1, Ordering::Relaxed);
             ctx.request_repaint();
             Ok(())

@@ -304,13 +304,10 @@ impl Workbench {
     }
 
     fn histogram_ui(&self, ui: &mut egui::Ui) {
-        const BINS: usize = 64;
+        const BINS: usize = super::worker::HISTOGRAM_BINS;
         let Some(s) = &self.shown else { return };
-        let mut counts = [0u64; BINS];
-        for &v in s.result.saliency.data() {
-            counts[((v.clamp(0.0, 1.0) * (BINS - 1) as f32).round()) as usize] += 1;
-        }
-        let bars: Vec<Bar> = counts
+        let bars: Vec<Bar> = s
+            .histogram
             .iter()
             .enumerate()
             .map(|(i, &c)| Bar::new(i as f64 / (BINS - 1) as f64, (c as f64 + 1.0).log10()).width(1.0 / BINS as f64))

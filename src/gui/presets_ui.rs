@@ -135,8 +135,10 @@ impl Workbench {
     /// Save: to the preset's own file (asking once per session before replacing it), or Save As.
     pub(super) fn save_preset(&mut self) {
         match self.preset_path.clone() {
-            Some(p) if self.overwrite_ok.contains(&p) => self.write_preset(&p, PathPurpose::SavePresetAs, true),
-            Some(p) => self.write_preset(&p, PathPurpose::SavePresetAs, false),
+            Some(p) => {
+                let agreed = self.overwrite_ok.contains(&p);
+                self.write_preset(&p, PathPurpose::SavePresetAs, agreed);
+            }
             None => self.ask_path(PathPurpose::SavePresetAs),
         }
     }
@@ -161,7 +163,9 @@ impl Workbench {
             Ok(()) => {
                 self.saved = self.preset.clone();
                 self.preset_path = Some(path.to_path_buf());
-                self.overwrite_ok.push(path.to_path_buf());
+                if !self.overwrite_ok.iter().any(|p| p == path) {
+                    self.overwrite_ok.push(path.to_path_buf());
+                }
                 self.note(format!("saved {}", path.display()));
             }
             Err(e) => self.note(format!("cairn: {e}")),
@@ -301,12 +305,8 @@ impl Workbench {
             match purpose {
                 PathPurpose::OpenSource => self.open_source(&path),
                 PathPurpose::OpenPreset => self.replace_parameters(Discard::Open(path)),
-                PathPurpose::SavePresetAs | PathPurpose::Export => {
-                    if overwrite {
-                        self.overwrite_ok.push(path.clone());
-                    }
-                    self.write_preset(&path, purpose, overwrite);
-                }
+                // A saved path is remembered as agreed to by `write_preset` itself.
+                PathPurpose::SavePresetAs | PathPurpose::Export => self.write_preset(&path, purpose, overwrite),
             }
         }
     }

@@ -546,24 +546,10 @@ impl Workbench {
         if s.result.features.len() <= 4 {
             return;
         }
-        let (w, h) = (s.result.width as f32, s.result.height as f32);
         egui::CollapsingHeader::new(format!("all {} feature maps at the cursor", s.result.features.len()))
             .id_salt("hover_features")
             .show(ui, |ui| {
-                egui::Grid::new("hover_f").num_columns(2).striped(true).show(ui, |ui| {
-                    for m in &s.result.features {
-                        let (mw, mh) = (m.map.width(), m.map.height());
-                        if mw == 0 || mh == 0 {
-                            continue;
-                        }
-                        let (mx, my) = ((x / w * mw as f32) as usize, (y / h * mh as f32) as usize);
-                        if let Some(v) = m.map.get(mx.min(mw - 1), my.min(mh - 1)) {
-                            ui.label(RichText::new(&m.name).small());
-                            ui.label(RichText::new(format!("{v:.3}")).small());
-                            ui.end_row();
-                        }
-                    }
-                });
+                egui::Grid::new("hover_f").num_columns(2).striped(true).show(ui, |ui| feature_rows_ui(ui, s, x, y));
             });
     }
 
@@ -612,21 +598,27 @@ impl Workbench {
                 ui.label(RichText::new("feature maps").small());
                 ui.label(RichText::new("(below)").small());
                 ui.end_row();
-                return;
-            }
-            for m in &s.result.features {
-                let (mw, mh) = (m.map.width(), m.map.height());
-                if mw == 0 || mh == 0 {
-                    continue;
-                }
-                let (mx, my) = ((x / w as f32 * mw as f32) as usize, (y / h as f32 * mh as f32) as usize);
-                if let Some(v) = m.map.get(mx.min(mw - 1), my.min(mh - 1)) {
-                    ui.label(RichText::new(&m.name).small());
-                    ui.label(RichText::new(format!("{v:.3}")).small());
-                    ui.end_row();
-                }
+            } else {
+                feature_rows_ui(ui, s, x, y);
             }
         });
+    }
+}
+
+/// One grid row per feature map: its value at image pixel (x, y), read at the map's own scale.
+fn feature_rows_ui(ui: &mut egui::Ui, s: &super::worker::Shown, x: f32, y: f32) {
+    let (w, h) = (s.result.width as f32, s.result.height as f32);
+    for m in &s.result.features {
+        let (mw, mh) = (m.map.width(), m.map.height());
+        if mw == 0 || mh == 0 {
+            continue;
+        }
+        let (mx, my) = ((x / w * mw as f32) as usize, (y / h * mh as f32) as usize);
+        if let Some(v) = m.map.get(mx.min(mw - 1), my.min(mh - 1)) {
+            ui.label(RichText::new(&m.name).small());
+            ui.label(RichText::new(format!("{v:.3}")).small());
+            ui.end_row();
+        }
     }
 }
 

@@ -8,13 +8,19 @@ use std::time::Instant;
 
 use eframe::egui::{self, ColorImage};
 
-use super::images::{binary_image, disparity_image, plane_image, rgb_image};
+use super::images::{binary_image, disparity_image, plane_image, rgb_image, truth_image};
 use crate::eval::truth::{LiveScore, TruthMask, load_truth, truth_path};
 use crate::image::LoadLimits;
 use crate::input::frames::{CameraInfo, Frame, FrameSource};
 use crate::pipeline::Reentry;
 use crate::track::{TrackStats, Tracker};
 use crate::{FrameResult, Pipeline, Preset};
+
+/// An image ready for upload, shared (not copied) with the texture made from it.
+pub type Image = Arc<ColorImage>;
+
+/// Bins of the final map's histogram.
+pub const HISTOGRAM_BINS: usize = 64;
 
 /// What the UI asks for: frame `frame` of `source` under `preset` (and under `b`, when A/B is
 /// on).
@@ -48,7 +54,7 @@ pub enum Work {
 /// The pinned tuning's view of the frame.
 pub struct BSide {
     /// Its binary map.
-    pub binary: ColorImage,
+    pub binary: Image,
     /// Its result.
     pub result: FrameResult,
     /// Its score, when the frame has truth.
@@ -79,17 +85,21 @@ pub struct Shown {
     /// The camera, when the frame has one.
     pub camera: Option<CameraInfo>,
     /// The input image, when the frame changed since the last answer.
-    pub input: Option<ColorImage>,
+    pub input: Option<Image>,
+    /// The truth drawn as a translucent overlay, with the input.
+    pub truth_overlay: Option<Image>,
     /// The equalised input (when equalisation is on), when it changed.
-    pub equalised: Option<ColorImage>,
+    pub equalised: Option<Image>,
     /// The feature maps by name, when they changed.
-    pub features: Option<Vec<(String, ColorImage)>>,
+    pub features: Option<Vec<(String, Image)>>,
     /// The final saliency map.
-    pub saliency: ColorImage,
+    pub saliency: Image,
+    /// Its histogram over [0, 1] in `HISTOGRAM_BINS` bins.
+    pub histogram: Vec<u64>,
     /// The binary map.
-    pub binary: ColorImage,
+    pub binary: Image,
     /// The disparity map, with stereo.
-    pub disparity: Option<ColorImage>,
+    pub disparity: Option<Image>,
     /// The frame's truth, when the source has it (and a message when it could not be read).
     pub truth: Option<Result<TruthMask, String>>,
     /// The live score against the truth.
@@ -210,12 +220,6 @@ impl Worker {
         self.busy.load(std::sync::atomic::Ordering::Acquire)
             || self.requests.value.lock().unwrap_or_else(PoisonError::into_inner).is_some()
     }
-
-    /// True when the thread could be started.
-    #[must_use]
-    pub fn is_running(&self) -> bool {
-        self.thread.as_ref().is_some_and(|t| !t.is_finished())
-    }
 }
 
 impl Drop for Worker {
@@ -292,36 +296,32 @@ impl State {
             new_frame = true;
         }
         let Some(frame) = self.frame.as_ref() else { return failed("no frame".into()) };
-        let rig = req.source.rig();
 
-        let reentry = Reentry::between(self.a.preset(), &req.preset);
-        let work = if self.a_valid && self.a.update(req.preset.clone(), &mut self.ra) {
-            reentry.map_or(Work::Nothing, Work::From)
-        } else {
-            self.a.set_preset(req.preset.clone());
-            if let Err(e) = frame.run(&mut self.a, rig, &mut self.ra) {
-                self.a_valid = false;
-                return failed(e.to_string());
+        let work = match self.a_valid.then(|| self.a.update(req.preset.clone(), &mut self.ra)) {
+            Some(None) => Work::Nothing,
+            Some(Some(r)) if r != Reentry::Features => Work::From(r),
+            _ => {
+                self.a.set_preset(req.preset.clone());
+                if let Err(e) = frame.run(&mut self.a, &mut self.ra) {
+                    self.a_valid = false;
+                    return failed(e.to_string());
+                }
+                self.a_valid = true;
+                Work::Full
             }
-            self.a_valid = true;
-            Work::Full
         };
         self.tracks.step(req.frame, &req.preset, &mut self.ra.hazards);
 
-        let b = match &req.b {
-            Some(bp) => {
-                let key = (req.frame, bp.clone());
-                if self.b_key.as_ref() != Some(&key) {
-                    self.b.set_preset(bp.clone());
-                    if let Err(e) = frame.run(&mut self.b, rig, &mut self.rb) {
-                        return failed(format!("B: {e}"));
-                    }
-                    self.b_key = Some(key);
+        if let Some(bp) = &req.b {
+            let key = (req.frame, bp.clone());
+            if self.b_key.as_ref() != Some(&key) {
+                self.b.set_preset(bp.clone());
+                if let Err(e) = frame.run(&mut self.b, &mut self.rb) {
+                    return failed(format!("B: {e}"));
                 }
-                Some(())
+                self.b_key = Some(key);
             }
-            None => None,
-        };
+        }
 
         if self.truth.as_ref().is_none_or(|(i, _)| *i != req.frame) {
             let truth = truth_path(&req.source, req.frame).map(|p| load_truth(&p).map_err(|e| e.to_string()));
@@ -338,19 +338,25 @@ impl State {
             frame: req.frame,
             name: frame.name.clone(),
             camera: frame.camera,
-            input: new_frame.then(|| rgb_image(&frame.image.rgb)),
+            input: new_frame.then(|| Arc::new(rgb_image(&frame.image.rgb))),
+            truth_overlay: truth
+                .as_ref()
+                .and_then(|t| t.as_ref().ok())
+                .filter(|_| new_frame)
+                .map(|t| Arc::new(truth_image(t))),
             equalised: (equalise_changed
                 && req.preset.equalise
                 && crate::image::RgbSource::size(&self.ra.equalised) != (0, 0))
-                .then(|| rgb_image(&self.ra.equalised)),
+                .then(|| Arc::new(rgb_image(&self.ra.equalised))),
             features: features_changed
-                .then(|| self.ra.features.iter().map(|m| (m.name.clone(), plane_image(&m.map))).collect()),
-            saliency: plane_image(&self.ra.saliency),
-            binary: binary_image(&self.ra.binary),
-            disparity: (!self.ra.disparity.is_empty()).then(|| disparity_image(&self.ra.disparity)),
+                .then(|| self.ra.features.iter().map(|m| (m.name.clone(), Arc::new(plane_image(&m.map)))).collect()),
+            saliency: Arc::new(plane_image(&self.ra.saliency)),
+            histogram: histogram(self.ra.saliency.data()),
+            binary: Arc::new(binary_image(&self.ra.binary)),
+            disparity: (!self.ra.disparity.is_empty()).then(|| Arc::new(disparity_image(&self.ra.disparity))),
             score: score_of(&self.ra),
-            b: b.map(|()| BSide {
-                binary: binary_image(&self.rb.binary),
+            b: req.b.as_ref().map(|_| BSide {
+                binary: Arc::new(binary_image(&self.rb.binary)),
                 result: self.rb.clone(),
                 score: score_of(&self.rb),
             }),
@@ -362,6 +368,15 @@ impl State {
         };
         Answer::Shown(Box::new(shown))
     }
+}
+
+/// Counts of `values` (in [0, 1]) in `HISTOGRAM_BINS` bins.
+fn histogram(values: &[f32]) -> Vec<u64> {
+    let mut counts = vec![0u64; HISTOGRAM_BINS];
+    for &v in values {
+        counts[(v.clamp(0.0, 1.0) * (HISTOGRAM_BINS - 1) as f32).round() as usize] += 1;
+    }
+    counts
 }
 
 /// Tracking across the frames the user steps through: continued while they step forward one

@@ -6,7 +6,7 @@
 use nalgebra::{Isometry3, Point3, Vector3};
 
 use super::localise::{DepthSource, Hazard};
-use super::rock::{HazardParams, judge};
+use super::rock::HazardParams;
 use crate::segment::Blob;
 use crate::stereo::cahvor::Cahvor;
 
@@ -46,17 +46,12 @@ pub fn place_on_ground(index: usize, blob: &Blob, cam: &MonoCamera, params: &Haz
     let centre = contact + horiz * (diameter / 2.0) + Vector3::z() * (height / 2.0);
     let rot = m.rotation();
     let cam_p = rot.inverse() * (centre - m.c);
-    let range = (centre - m.c).norm();
-    h.depth_source = DepthSource::GroundPlane;
-    h.position_cam_m = Some([cam_p.x, cam_p.y, cam_p.z]);
-    h.position_world_m = cam.world_from_rover.map(|wr| {
+    let world = cam.world_from_rover.map(|wr| {
         let p = wr * Point3::from(centre);
         [p.x, p.y, p.z]
     });
-    h.range_m = Some(range);
-    h.diameter_m = Some(diameter);
-    h.height_m = Some(height);
-    h.status = judge(diameter, range, params);
+    h.depth_source = DepthSource::GroundPlane;
+    h.place(diameter, [cam_p.x, cam_p.y, cam_p.z], world, (centre - m.c).norm(), params);
     h
 }
 

@@ -83,6 +83,24 @@ impl Hazard {
             track_id: None,
         }
     }
+
+    /// Places the hazard: its size (height from the Golombek ratio), its centre in the camera
+    /// (and world) frame, its range, and the filters' verdict.
+    pub(crate) fn place(
+        &mut self,
+        diameter_m: f64,
+        position_cam_m: [f64; 3],
+        position_world_m: Option<[f64; 3]>,
+        range_m: f64,
+        params: &HazardParams,
+    ) {
+        self.diameter_m = Some(diameter_m);
+        self.height_m = Some(diameter_m * params.height_ratio);
+        self.position_cam_m = Some(position_cam_m);
+        self.position_world_m = position_world_m;
+        self.range_m = Some(range_m);
+        self.status = super::rock::judge(diameter_m, range_m, params);
+    }
 }
 
 /// The disparity a box stands at: at its centre, else the median over the middle half of the
@@ -137,16 +155,11 @@ pub fn localise(
     // Box width in pixels spans the rock's width at the depth of its face.
     let diameter = f64::from(blob.bbox[2]) * front.z / rig.fx;
     let centre: Point3<f64> = front + rig.ray(u, v) * centre_depth_behind_face(diameter);
-    let range = centre.coords.norm();
-    h.diameter_m = Some(diameter);
-    h.height_m = Some(diameter * params.height_ratio);
-    h.position_cam_m = Some([centre.x, centre.y, centre.z]);
-    h.position_world_m = world_from_camera.map(|t| {
+    let world = world_from_camera.map(|t| {
         let p = t * centre;
         [p.x, p.y, p.z]
     });
-    h.range_m = Some(range);
-    h.status = super::rock::judge(diameter, range, params);
+    h.place(diameter, [centre.x, centre.y, centre.z], world, centre.coords.norm(), params);
     h
 }
 

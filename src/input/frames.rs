@@ -58,6 +58,8 @@ pub enum FrameKind {
         disparity: Option<DisparityMap>,
         /// Where that map was read from.
         disparity_path: Option<PathBuf>,
+        /// The sequence's rig.
+        rig: Rig,
     },
 }
 
@@ -248,7 +250,7 @@ impl FrameSource {
                     name,
                     path,
                     image,
-                    kind: FrameKind::Stereo { right, disparity, disparity_path: f.disparity.clone() },
+                    kind: FrameKind::Stereo { right, disparity, disparity_path: f.disparity.clone(), rig: rig.clone() },
                     camera: Some(camera),
                     world_from_rover: f.world_from_rover,
                     pose_missing: seq.has_poses && f.world_from_rover.is_none(),
@@ -260,17 +262,14 @@ impl FrameSource {
 
 impl Frame {
     /// Runs every stage of `pipeline` on the frame: detection, then depth as far as the frame
-    /// allows (stereo with `rig`, ground plane from a label). The error names the file at fault.
-    pub fn run(&self, pipeline: &mut Pipeline, rig: Option<&Rig>, out: &mut FrameResult) -> Result<()> {
+    /// allows (stereo with its rig, ground plane from a label). The error names the file at fault.
+    pub fn run(&self, pipeline: &mut Pipeline, out: &mut FrameResult) -> Result<()> {
         let frame_err = |message: String| Error::Frame { path: self.path.clone(), message };
         let img = &self.image;
-        match (&self.kind, rig) {
-            // A stereo frame without a rig cannot happen from a `FrameSource`; run it as an image.
-            (FrameKind::Image, _) | (FrameKind::Stereo { .. }, None) => {
-                pipeline.run(&img.rgb, img.is_grey, out).map_err(frame_err)
-            }
-            (FrameKind::Mono(cam), _) => pipeline.run_mono(&img.rgb, img.is_grey, cam, out).map_err(frame_err),
-            (FrameKind::Stereo { right, disparity, disparity_path }, Some(rig)) => {
+        match &self.kind {
+            FrameKind::Image => pipeline.run(&img.rgb, img.is_grey, out).map_err(frame_err),
+            FrameKind::Mono(cam) => pipeline.run_mono(&img.rgb, img.is_grey, cam, out).map_err(frame_err),
+            FrameKind::Stereo { right, disparity, disparity_path, rig } => {
                 let input = StereoInput {
                     right: &right.rgb,
                     rig,

@@ -30,27 +30,6 @@ pub enum Target {
     Connect(Option<String>),
 }
 
-/// The camera of a frame, as the recording needs it.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct CameraView {
-    /// Focal lengths and principal point (px).
-    pub fx: f64,
-    /// Focal length along v (px).
-    pub fy: f64,
-    /// Principal point u (px).
-    pub cx: f64,
-    /// Principal point v (px).
-    pub cy: f64,
-    /// Baseline (m) for depth from disparity; 0 without stereo.
-    pub baseline_m: f64,
-    /// The camera's pose in the world (the camera frame itself when unknown).
-    pub world_from_camera: Option<Isometry3<f64>>,
-    /// The rover's pose in the world.
-    pub world_from_rover: Option<Isometry3<f64>>,
-    /// When the image was taken (s since the Unix epoch), for the `time` timeline.
-    pub time_secs: Option<f64>,
-}
-
 /// A live recording.
 pub struct Recording {
     rec: rerun::RecordingStream,
@@ -154,30 +133,9 @@ impl Recording {
     }
 
     /// Logs a frame loaded from a [`FrameSource`](crate::input::frames::FrameSource), with its
-    /// camera and pose.
-    pub fn log_loaded_frame(&mut self, frame: &Frame, result: &FrameResult, tracker: &Tracker) -> Result<()> {
-        let view = frame.camera.map(|c| CameraView {
-            fx: c.fx,
-            fy: c.fy,
-            cx: c.cx,
-            cy: c.cy,
-            baseline_m: c.baseline_m,
-            world_from_camera: result.world_from_camera,
-            world_from_rover: c.world_from_rover,
-            time_secs: c.time_secs,
-        });
-        self.log_frame(frame.index, &frame.image.rgb, result, view.as_ref(), tracker)
-    }
-
-    /// Logs frame `index`.
-    pub fn log_frame(
-        &mut self,
-        index: usize,
-        img: &dyn RgbSource,
-        result: &FrameResult,
-        camera: Option<&CameraView>,
-        tracker: &Tracker,
-    ) -> Result<()> {
+    /// camera (posed at `result.world_from_camera`, or at the world's origin when unknown).
+    pub fn log_frame(&mut self, frame: &Frame, result: &FrameResult, tracker: &Tracker) -> Result<()> {
+        let (index, img, camera) = (frame.index, &frame.image.rgb, frame.camera.as_ref());
         let rec = &self.rec;
         rec.set_time_sequence("frame", index as i64);
         if let Some(t) = camera.and_then(|c| c.time_secs) {
@@ -187,7 +145,7 @@ impl Recording {
         let res = [w as u32, h as u32];
         // The camera, posed in the world.
         if let Some(cam) = camera {
-            let wfc = cam.world_from_camera.unwrap_or_else(Isometry3::identity);
+            let wfc = result.world_from_camera.unwrap_or_else(Isometry3::identity);
             rec.log(paths::CAMERA, &transform(&wfc)).map_err(rr_err)?;
             rec.log(
                 paths::IMAGE,
@@ -269,7 +227,7 @@ impl Recording {
         for hz in result.hazards.iter().filter(|hz| hz.status == HazardStatus::Kept) {
             let Some(p) = hz
                 .position_world_m
-                .or(hz.position_cam_m.filter(|_| camera.is_some_and(|c| c.world_from_camera.is_none())))
+                .or(hz.position_cam_m.filter(|_| camera.is_some() && result.world_from_camera.is_none()))
             else {
                 continue;
             };
