@@ -16,7 +16,7 @@ use crate::preprocess::mask::fill_masked;
 use crate::preprocess::{Mask, equalise_rgb_into};
 use crate::preset::Preset;
 use crate::saliency::{FeatureMaps, IttiModel, ModelKind, RudinacModel, SaliencyModel, SpectralModel};
-use crate::segment::{BinaryMap, Blob, BlobFinder, threshold_into};
+use crate::segment::{BinaryMap, Blob, BlobFinder, BlobStatus, InstanceFinder, threshold_into};
 use crate::stereo::roi::windows_for_boxes;
 use crate::stereo::{DisparityMap, DisparityMode, Grey8, Rig, Sgm};
 
@@ -36,6 +36,12 @@ pub mod stage {
     pub const THRESHOLD: &str = "threshold";
     /// Connected components and blob statistics.
     pub const BLOBS: &str = "blobs";
+    /// The instance stage's full-resolution contrast maps.
+    pub const INSTANCES_CONTRAST: &str = "instances_contrast";
+    /// Hysteresis regions split into one candidate per rock, with outlines and features.
+    pub const INSTANCES_SPLIT: &str = "instances_split";
+    /// The learned candidate score and the score cut.
+    pub const INSTANCES_SCORE: &str = "instances_score";
     /// Both images to 8-bit grey for matching.
     pub const GREY_PAIR: &str = "grey_pair";
     /// Semi-global matching (regions of interest or the full frame), or reading a given map.
@@ -55,6 +61,10 @@ pub enum Reentry {
     Combine,
     /// Threshold and blobs again.
     Threshold,
+    /// Candidates again from the cached contrast maps: an instance parameter.
+    Instances,
+    /// Scores and the score cut again: the score model or `min_score`.
+    Score,
     /// Disparity and positions again: a stereo parameter.
     Depth,
     /// Positions and filters again: a hazard parameter.
@@ -75,14 +85,27 @@ impl Reentry {
             q
         };
         let (b, a) = (weights_of(before), weights_of(after));
+        let (bi, ai) = (&before.instances, &after.instances);
+        let contrast_of = |i: &crate::segment::InstanceParams| (i.enabled, i.background_sigma, i.smooth_px);
+        let candidates_of = |i: &crate::segment::InstanceParams| {
+            let mut i = i.clone();
+            i.min_score = 0.0;
+            i.score = None;
+            i
+        };
         if (b.model, b.equalise, &b.masks, &b.spectral, &b.rudinac, &b.itti)
             != (a.model, a.equalise, &a.masks, &a.spectral, &a.rudinac, &a.itti)
+            || contrast_of(bi) != contrast_of(ai)
         {
             Some(Self::Features)
         } else if before.rudinac != after.rudinac || before.itti != after.itti {
             Some(Self::Combine)
         } else if before.threshold != after.threshold || before.blobs != after.blobs {
             Some(Self::Threshold)
+        } else if candidates_of(bi) != candidates_of(ai) {
+            Some(Self::Instances)
+        } else if bi != ai {
+            Some(Self::Score)
         } else if before.stereo != after.stereo {
             Some(Self::Depth)
         } else if before.hazard != after.hazard {
@@ -174,8 +197,19 @@ pub struct FrameResult {
     pub threshold: f32,
     /// The binary map at full resolution.
     pub binary: BinaryMap,
-    /// Every blob, kept or filtered, with its status.
+    /// Every blob, kept or filtered, with its status: the saliency blobs, or with the instance
+    /// stage on, its candidates (one per rock, full-resolution boxes and outlines).
     pub blobs: Vec<Blob>,
+    /// With the instance stage on: the saliency map's own blobs, before separation.
+    pub salient_blobs: Vec<Blob>,
+    /// With the instance stage on: its full-resolution contrast maps.
+    pub instance_maps: crate::segment::InstanceMaps,
+    /// With the instance stage on: per pixel, the index + 1 in `blobs` of the candidate it
+    /// belongs to (0: none), row-major; empty when the stage is off.
+    pub instance_ids: Vec<u32>,
+    /// With the instance stage on: each candidate's score features (parallel to `blobs`, in the
+    /// order of `segment::score::FEATURE_NAMES`), what `cairn tune` learns the score from.
+    pub candidate_features: Vec<Vec<f32>>,
     /// The left disparity (empty without stereo; outside the regions of interest invalid in
     /// ROI mode).
     pub disparity: DisparityMap,
@@ -209,6 +243,7 @@ pub struct Pipeline {
     mask: Arc<Mask>,
     upsample: BilinearResizer,
     blob_finder: BlobFinder,
+    instance_finder: InstanceFinder,
     /// The saliency input with masked pixels filled, when masks are set.
     filled: RgbPlanes,
     sgm: Sgm,
@@ -230,6 +265,7 @@ impl Pipeline {
             mask: Arc::default(),
             upsample: BilinearResizer::default(),
             blob_finder: BlobFinder::default(),
+            instance_finder: InstanceFinder::default(),
             filled: RgbPlanes::default(),
             sgm: Sgm::default(),
             grey_left: Grey8::default(),
@@ -377,6 +413,15 @@ impl Pipeline {
         };
         model.features(src, is_grey, &mut out.features)?;
         out.timings.set(stage::FEATURES, t);
+        if self.preset.instances.enabled {
+            // The raw image, not the equalised one: equalisation turns the sand's texture into
+            // contrast (README, Results).
+            let t = Instant::now();
+            self.instance_finder.contrast(img, &self.preset.instances, mask.as_deref(), &mut out.instance_maps);
+            out.timings.set(stage::INSTANCES_CONTRAST, t);
+        } else {
+            out.instance_maps = crate::segment::InstanceMaps::default();
+        }
         self.recombine(out);
         Ok(())
     }
@@ -418,6 +463,68 @@ impl Pipeline {
         let t = Instant::now();
         self.blob_finder.find(&out.binary, &out.saliency, &self.preset.blobs, &mut out.blobs);
         out.timings.set(stage::BLOBS, t);
+        if self.preset.instances.enabled {
+            out.salient_blobs = std::mem::take(&mut out.blobs);
+        } else {
+            out.salient_blobs.clear();
+        }
+        self.reinstance(out);
+    }
+
+    /// Recomputes the candidates from the cached contrast maps: after an instance parameter
+    /// changed (or the saliency blobs, which gate them under `SearchRegion::Salient`).
+    pub fn reinstance(&mut self, out: &mut FrameResult) {
+        let params = &self.preset.instances;
+        if !params.enabled || out.instance_maps.contrast.is_empty() {
+            out.instance_ids.clear();
+            out.candidate_features.clear();
+            self.redepth(out);
+            return;
+        }
+        let t = Instant::now();
+        let candidates = self.instance_finder.candidates(
+            &out.instance_maps,
+            &out.saliency,
+            &out.binary,
+            params,
+            &mut out.instance_ids,
+        );
+        out.candidate_features = candidates.iter().map(|c| c.features.clone()).collect();
+        out.blobs = candidates
+            .into_iter()
+            .map(|c| {
+                let [x, y, w, h] = c.bbox;
+                Blob {
+                    bbox: c.bbox,
+                    centre_px: [x as f32 + (w as f32 - 1.0) / 2.0, y as f32 + (h as f32 - 1.0) / 2.0],
+                    centroid_px: c.centroid_px,
+                    area_px: c.area_px,
+                    saliency: c.saliency,
+                    status: BlobStatus::Kept,
+                    score: None,
+                    outline: c.outline,
+                }
+            })
+            .collect();
+        out.timings.set(stage::INSTANCES_SPLIT, t);
+        self.rescore(out);
+    }
+
+    /// Scores the candidates again and applies the score cut: after the model or `min_score`
+    /// changed.
+    pub fn rescore(&mut self, out: &mut FrameResult) {
+        let params = &self.preset.instances;
+        if params.enabled && !out.instance_ids.is_empty() {
+            let t = Instant::now();
+            for (b, f) in out.blobs.iter_mut().zip(&out.candidate_features) {
+                b.score = params.score.as_ref().map(|m| m.score(f));
+                b.status = match b.score {
+                    Some(s) if s < params.min_score => BlobStatus::LowScore,
+                    _ => BlobStatus::Kept,
+                };
+            }
+            out.timings.set(stage::INSTANCES_SCORE, t);
+        }
         self.redepth(out);
     }
 
@@ -465,6 +572,8 @@ impl Pipeline {
             Some(Reentry::Features) | None => {}
             Some(Reentry::Combine) => self.recombine(out),
             Some(Reentry::Threshold) => self.rethreshold(out),
+            Some(Reentry::Instances) => self.reinstance(out),
+            Some(Reentry::Score) => self.rescore(out),
             Some(Reentry::Depth) => self.redepth(out),
             Some(Reentry::Localise) => self.relocalise(out),
         }

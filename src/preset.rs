@@ -15,7 +15,7 @@ use crate::error::{Error, Result};
 use crate::hazard::HazardParams;
 use crate::preprocess::Region;
 use crate::saliency::{IttiParams, ModelKind, RudinacParams, SpectralParams, WorkingWidth};
-use crate::segment::{BlobLimits, ThresholdMode};
+use crate::segment::{BlobLimits, InstanceParams, ThresholdMode};
 use crate::stereo::StereoParams;
 use crate::track::TrackParams;
 
@@ -44,6 +44,8 @@ pub struct Preset {
     pub threshold: ThresholdMode,
     /// Which blobs are kept.
     pub blobs: BlobLimits,
+    /// Instance separation, full-resolution extents and the learned candidate score.
+    pub instances: InstanceParams,
     /// Stereo matching.
     pub stereo: StereoParams,
     /// Rock size model and hazard filters.
@@ -66,6 +68,7 @@ impl Default for Preset {
             itti: IttiParams::default(),
             threshold: ThresholdMode::Otsu,
             blobs: BlobLimits::default(),
+            instances: InstanceParams::default(),
             stereo: StereoParams::default(),
             hazard: HazardParams::default(),
             track: TrackParams::default(),
@@ -224,6 +227,10 @@ impl Preset {
             ThresholdMode::Manual(v) => {
                 return bad("threshold", format!("manual threshold must be in [0, 1], got {v}"));
             }
+            ThresholdMode::Hysteresis(r) if r.is_finite() && (0.0..=1.0).contains(&r) => {}
+            ThresholdMode::Hysteresis(r) => {
+                return bad("threshold", format!("hysteresis ratio must be in [0, 1], got {r}"));
+            }
         }
         if let Some(max) = self.blobs.max_area_px
             && max < self.blobs.min_area_px
@@ -239,6 +246,7 @@ impl Preset {
         let in_section = |section: &'static str| move |(key, message)| Invalid { section: Some(section), key, message };
         self.stereo.validate().map_err(in_section("stereo"))?;
         self.hazard.validate().map_err(in_section("hazard"))?;
+        self.instances.validate().map_err(in_section("instances"))?;
         self.track.validate().map_err(in_section("track"))?;
         Ok(())
     }

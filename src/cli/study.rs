@@ -10,7 +10,8 @@ use cairn::eval::MaskEval;
 use cairn::eval::study::{Labelled, evaluate, load_labelled};
 use cairn::preset::Overwrite;
 use cairn::saliency::{ModelKind, WorkingWidth};
-use cairn::segment::ThresholdMode;
+use cairn::eval::learn::{Example, candidate_scores, examples_from_sequence, examples_from_set, fit};
+use cairn::segment::{ScoreModel, ThresholdMode};
 use clap::Args;
 
 /// Arguments shared by `study` and `tune`.
@@ -30,8 +31,22 @@ pub struct SetArgs {
 /// Arguments of `cairn tune`.
 #[derive(Args, Debug)]
 pub struct TuneArgs {
-    #[command(flatten)]
-    pub set: SetArgs,
+    /// Folder of images (with `--truth`).
+    #[arg(long)]
+    pub images: Option<PathBuf>,
+    /// Folder of ground-truth masks, `<stem>.png`.
+    #[arg(long)]
+    pub truth: Option<PathBuf>,
+    /// Synthetic sequences with `truth/` (with `--score`; repeat or separate with commas).
+    #[arg(long, value_delimiter = ',')]
+    pub input: Vec<PathBuf>,
+    /// Preset whose other settings every variant starts from.
+    #[arg(long)]
+    pub base: Option<PathBuf>,
+    /// Learn the candidate score of the instance stage (and its cut) from the labelled frames,
+    /// instead of searching the saliency parameters.
+    #[arg(long)]
+    pub score: bool,
     /// Where to save the best preset.
     #[arg(long)]
     pub out: PathBuf,
@@ -210,18 +225,19 @@ pub fn tune(args: &TuneArgs) -> anyhow::Result<ExitCode> {
     if args.out.exists() && !args.force {
         anyhow::bail!("{}: exists; choose another name or pass --force to replace it", args.out.display());
     }
-    let (set, base) = load(&args.set)?;
+    if args.score {
+        return tune_score(args);
+    }
+    let (Some(images), Some(truth)) = (&args.images, &args.truth) else {
+        anyhow::bail!("cairn tune needs --images and --truth (or --score with --input sequences)");
+    };
+    let set_args = SetArgs { images: images.clone(), truth: truth.clone(), base: args.base.clone() };
+    let (set, base) = load(&set_args)?;
     let start_ev = evaluate(&base, &set)?;
     println!("{HEADER}");
     println!("{}", row("starting preset", &start_ev));
     if args.cross_check {
-        let (a, b): (Vec<Labelled>, Vec<Labelled>) = {
-            let (mut a, mut b) = (Vec::new(), Vec::new());
-            for (i, item) in set.iter().enumerate() {
-                if i % 2 == 0 { a.push(item.clone()) } else { b.push(item.clone()) }
-            }
-            (a, b)
-        };
+        let (a, b) = halves(&set);
         for (name, train, test) in [("even", &a, &b), ("odd", &b, &a)] {
             let (p, _) = search(&base, train, false)?;
             let before = evaluate(&base, test)?;
@@ -244,5 +260,99 @@ pub fn tune(args: &TuneArgs) -> anyhow::Result<ExitCode> {
     best.save(&args.out, if args.force { Overwrite::Yes } else { Overwrite::No })?;
     eprintln!("cairn: tuned preset written to {}", args.out.display());
     println!("{}", best.to_ron());
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Even and odd items.
+fn halves<T: Clone>(items: &[T]) -> (Vec<T>, Vec<T>) {
+    let (mut a, mut b) = (Vec::new(), Vec::new());
+    for (i, item) in items.iter().enumerate() {
+        if i % 2 == 0 { a.push(item.clone()) } else { b.push(item.clone()) }
+    }
+    (a, b)
+}
+
+/// `base` with the instance stage on under `model` and its cut.
+fn with_score(base: &Preset, model: ScoreModel, cut: f32) -> Preset {
+    let mut p = base.clone();
+    p.instances.enabled = true;
+    p.instances.score = Some(model);
+    p.instances.min_score = cut;
+    p
+}
+
+/// `cairn tune --score`: the candidate score learnt from an image set's masks and/or sequences'
+/// truth ids, cross-checked on held-back halves.
+fn tune_score(args: &TuneArgs) -> anyhow::Result<ExitCode> {
+    let base = super::load_preset(args.base.as_deref())?;
+    let t = Instant::now();
+    let set = match (&args.images, &args.truth) {
+        (Some(images), Some(truth)) => load_labelled(images, truth)?,
+        (None, None) => Vec::new(),
+        _ => anyhow::bail!("--images and --truth go together"),
+    };
+    if set.is_empty() && args.input.is_empty() {
+        anyhow::bail!("cairn tune --score needs --images and --truth, or --input sequences with truth/");
+    }
+    // Groups of examples: one per image, and one per sequence (its frames share their rocks, so
+    // a sequence is held back whole).
+    let mut groups: Vec<Vec<Example>> = examples_from_set(&base, &set)?;
+    let n_images = groups.len();
+    for seq in &args.input {
+        let frames = examples_from_sequence(&base, seq)?;
+        if args.input.len() == 1 {
+            // One sequence: its first and second halves are the two groups to cross-check.
+            let half = frames.len().div_ceil(2);
+            groups.push(frames[..half].concat());
+            groups.push(frames[half..].concat());
+        } else {
+            groups.push(frames.concat());
+        }
+    }
+    let all: Vec<Example> = groups.concat();
+    let rocks = all.iter().filter(|e| e.1).count();
+    eprintln!(
+        "cairn: {} candidates ({} on rocks) from {} images and {} sequences in {:.1} s",
+        all.len(),
+        rocks,
+        n_images,
+        args.input.len(),
+        t.elapsed().as_secs_f64()
+    );
+    if args.cross_check {
+        let (a, b) = halves(&groups);
+        let (set_a, set_b) = halves(&set);
+        println!("| trained on | scored on | cut | P cand | R cand | F1 cand |\n|---|---|---:|---:|---:|---:|");
+        let mut rows = Vec::new();
+        for (name, train, test, test_set) in [("even", &a, &b, &set_b), ("odd", &b, &a, &set_a)] {
+            let Some((model, cut)) = fit(&train.concat()) else {
+                anyhow::bail!("the {name} half holds only one class of candidate: label more frames");
+            };
+            let (p, r, f1) = candidate_scores(&model, cut, &test.concat());
+            println!("| {name} half | the other | {cut:.2} | {p:.3} | {r:.3} | {f1:.3} |");
+            if !test_set.is_empty() && n_images == groups.len() {
+                rows.push((name, evaluate(&with_score(&base, model, cut), test_set)?));
+            }
+        }
+        if !rows.is_empty() {
+            println!("{HEADER}");
+            for (name, ev) in rows {
+                println!("{}", row(&format!("trained on the {name} half, scored on the other"), &ev));
+            }
+        }
+    }
+    let Some((model, cut)) = fit(&all) else {
+        anyhow::bail!("the labelled frames hold only one class of candidate: label more frames");
+    };
+    let (p, r, f1) = candidate_scores(&model, cut, &all);
+    eprintln!("cairn: score cut {cut:.2}; on the training candidates P {p:.3} R {r:.3} F1 {f1:.3}");
+    let best = with_score(&base, model, cut);
+    if !set.is_empty() {
+        println!("{HEADER}");
+        println!("{}", row("starting preset", &evaluate(&base, &set)?));
+        println!("{}", row("with the learnt score, on the whole set", &evaluate(&best, &set)?));
+    }
+    best.save(&args.out, if args.force { Overwrite::Yes } else { Overwrite::No })?;
+    eprintln!("cairn: preset with the learnt score written to {}", args.out.display());
     Ok(ExitCode::SUCCESS)
 }

@@ -195,12 +195,30 @@ pub fn score_image(
     pred: &[bool],
     saliency: Option<&[f32]>,
 ) -> ImageScore {
+    score_image_objects(stem, w, h, truth, pred, None, saliency)
+}
+
+/// [`score_image`] with the predicted objects given as boxes (the instance stage's candidates,
+/// which may touch) instead of the components of `pred`; specks are left out as there.
+#[must_use]
+pub fn score_image_objects(
+    stem: &str,
+    w: usize,
+    h: usize,
+    truth: &[bool],
+    pred: &[bool],
+    pred_objects: Option<&[([u32; 4], u32)]>,
+    saliency: Option<&[f32]>,
+) -> ImageScore {
     let counts = PixelCounts::of(pred, truth);
     let area = (w * h) as f64;
     let speck = (SPECK_FRACTION * area).ceil() as u32;
     let hazard = (HAZARD_FRACTION * area).ceil() as u32;
     let t_boxes = component_boxes(truth, w, h, speck.max(1));
-    let p_boxes = component_boxes(pred, w, h, speck.max(1));
+    let p_boxes = match pred_objects {
+        Some(objs) => objs.iter().filter(|(_, a)| *a >= speck.max(1)).map(|(b, _)| *b).collect(),
+        None => component_boxes(pred, w, h, speck.max(1)),
+    };
     let big = |b: &[u32; 4], m: &[bool]| -> bool {
         // Area of the component is not kept with the box; count its pixels inside the box.
         let mut n = 0u32;

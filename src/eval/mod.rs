@@ -1,6 +1,7 @@
 //! Scoring against ground truth.
 
 pub mod disparity;
+pub mod learn;
 pub mod masks;
 pub mod sequence;
 pub mod study;

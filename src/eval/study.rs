@@ -6,7 +6,7 @@ use std::path::Path;
 
 use rayon::prelude::*;
 
-use super::masks::{MaskEval, read_flags, score_image};
+use super::masks::{MaskEval, read_flags, score_image_objects};
 use crate::error::{Error, Result};
 use crate::image::{LoadLimits, LoadedImage, load_rgb};
 use crate::pipeline::{FrameResult, Pipeline};
@@ -49,6 +49,20 @@ pub fn load_labelled(images: &Path, masks: &Path) -> Result<Vec<Labelled>> {
     Ok(out)
 }
 
+/// What a frame predicts as rock: with the instance stage on, the pixels and boxes of its kept
+/// candidates (one object each, even where they touch); else the binary map, whose components
+/// are the objects.
+#[must_use]
+pub fn predicted_objects(out: &FrameResult) -> (Vec<bool>, Option<Vec<([u32; 4], u32)>>) {
+    if out.instance_ids.is_empty() {
+        return (out.binary.data().iter().map(|&b| b != 0).collect(), None);
+    }
+    let kept: Vec<bool> = out.blobs.iter().map(|b| b.status == crate::segment::BlobStatus::Kept).collect();
+    let pred = out.instance_ids.iter().map(|&id| id > 0 && kept.get(id as usize - 1).copied().unwrap_or(false)).collect();
+    let objects = out.blobs.iter().filter(|b| b.status == crate::segment::BlobStatus::Kept).map(|b| (b.bbox, b.area_px)).collect();
+    (pred, Some(objects))
+}
+
 /// Runs `preset` on every labelled image and scores the results. A frame the preset cannot run
 /// on (say a working width wider than the image) is an error naming the image.
 pub fn evaluate(preset: &Preset, set: &[Labelled]) -> Result<MaskEval> {
@@ -60,8 +74,16 @@ pub fn evaluate(preset: &Preset, set: &[Labelled]) -> Result<MaskEval> {
                 pipeline
                     .run(&item.image.rgb, item.image.is_grey, out)
                     .map_err(|message| Error::Frame { path: item.stem.clone().into(), message })?;
-                let pred: Vec<bool> = out.binary.data().iter().map(|&b| b != 0).collect();
-                let s = score_image(&item.stem, out.width, out.height, &item.truth, &pred, Some(out.saliency.data()));
+                let (pred, objects) = predicted_objects(out);
+                let s = score_image_objects(
+                    &item.stem,
+                    out.width,
+                    out.height,
+                    &item.truth,
+                    &pred,
+                    objects.as_deref(),
+                    Some(out.saliency.data()),
+                );
                 Ok((s, out.width, out.height))
             },
         )

@@ -85,6 +85,8 @@ mod tests {
             area_px: 200,
             saliency: 1.0,
             status: BlobStatus::Kept,
+            score: None,
+            outline: Vec::new(),
         };
         let p = HazardParams { max_diameter_m: 3.0, ..HazardParams::default() };
         let h = place_on_ground(0, &blob, &level(), &p);

@@ -35,6 +35,8 @@ pub enum BlobStatus {
     TooSmall,
     /// Larger than `max_area_px`.
     TooLarge,
+    /// A candidate whose learned score is below the preset's `min_score`.
+    LowScore,
 }
 
 /// One connected component of the binary map.
@@ -52,6 +54,13 @@ pub struct Blob {
     pub saliency: f32,
     /// Kept or filtered.
     pub status: BlobStatus,
+    /// The learned candidate score in [0, 1], when a score model ran.
+    #[serde(default)]
+    pub score: Option<f32>,
+    /// The outline at full resolution (the convex hull of the rock's pixels), when the instance
+    /// stage made the blob; empty for a saliency blob.
+    #[serde(default)]
+    pub outline: Vec<[u32; 2]>,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -214,6 +223,8 @@ impl BlobFinder {
                 area_px: area,
                 saliency: (s.sum_s / n) as f32,
                 status,
+                score: None,
+                outline: Vec::new(),
             });
         }
     }

@@ -1,7 +1,14 @@
-//! From saliency map to objects: Otsu's threshold, the binary map, 8-connected blobs.
+//! From saliency map to objects: Otsu's threshold (or hysteresis), the binary map, 8-connected
+//! blobs (`blobs.rs`); and, when a preset switches it on, the instance stage (`instances.rs`:
+//! full-resolution contrast, one candidate per rock, outlines) with its learned candidate score
+//! (`score.rs`).
 
 pub mod blobs;
+pub mod instances;
 pub mod otsu;
+pub mod score;
 
 pub use blobs::{Blob, BlobFinder, BlobLimits, BlobStatus};
+pub use instances::{Candidate, InstanceFinder, InstanceMaps, InstanceParams, SearchRegion};
+pub use score::ScoreModel;
 pub use otsu::{BinaryMap, ThresholdMode, otsu_threshold, threshold_into};

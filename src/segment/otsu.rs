@@ -17,6 +17,10 @@ pub enum ThresholdMode {
     OtsuOffset(f32),
     /// A fixed level in map units (0..1).
     Manual(f32),
+    /// Hysteresis: regions must reach Otsu's level somewhere and take in every connected pixel
+    /// down to this share of it (0..1), so a rock's fainter side stays with its brightest part
+    /// and weaker rocks next to strong ones are not cut off at one global level.
+    Hysteresis(f32),
 }
 
 impl Default for ThresholdMode {
@@ -125,6 +129,24 @@ pub fn threshold_into(map: &Plane, mode: ThresholdMode, mask: Option<&Mask>, dst
             binarise_f32(map, v, dst);
             v
         }
+        ThresholdMode::Hysteresis(ratio) => {
+            quantise_u8(map.data(), &mut dst.data);
+            match otsu_threshold(&histogram_u8(&dst.data, mask.map(Mask::excluded))) {
+                Some(t) => {
+                    let high = (f32::from(t) + 0.5) / 255.0;
+                    let low = high * ratio;
+                    let set = super::instances::hysteresis(map.data(), map.width(), map.height(), high, low);
+                    for (d, s) in dst.data.iter_mut().zip(set) {
+                        *d = u8::from(s);
+                    }
+                    high
+                }
+                None => {
+                    dst.data.fill(0);
+                    f32::INFINITY
+                }
+            }
+        }
         ThresholdMode::Otsu | ThresholdMode::OtsuOffset(_) => {
             // The 8-bit levels go into the output buffer first, as an 8-bit conversion would.
             quantise_u8(map.data(), &mut dst.data);
@@ -213,6 +235,20 @@ mod tests {
         let raised = threshold_into(&map, ThresholdMode::OtsuOffset(0.2), None, &mut b);
         assert!((raised - plain - 0.2).abs() < 1e-6);
         assert!(b.count() < n_plain);
+    }
+
+    #[test]
+    fn hysteresis_keeps_the_faint_side_of_a_strong_region_and_drops_faint_regions_alone() {
+        // A strong peak (1.0) with a faint shoulder (0.3) beside it, and a faint patch alone.
+        let map = Plane::from_fn(12, 1, |x, _| match x {
+            2 => 1.0,
+            3 | 4 => 0.3,
+            8 | 9 => 0.3,
+            _ => 0.0,
+        });
+        let mut b = BinaryMap::default();
+        threshold_into(&map, ThresholdMode::Hysteresis(0.5), None, &mut b);
+        assert_eq!(b.data(), &[0, 0, 1, 1, 1, 0, 0, 0, 0, 0, 0, 0]);
     }
 
     #[test]

@@ -1,0 +1,154 @@
+//! Learning the candidate score from labelled frames: every candidate of the instance stage is
+//! an example, a rock when at least half its pixels lie on the truth's rock pixels (a mask of an
+//! image set, or a synthetic sequence's id image), and [`ScoreModel::train`] fits the score to
+//! them. The score cut is the one that maximises F1 over the training candidates.
+
+use std::path::Path;
+
+use rayon::prelude::*;
+
+use super::study::Labelled;
+use super::truth::IdImage;
+use crate::error::{Error, Result};
+use crate::image::LoadLimits;
+use crate::input::frames::FrameSource;
+use crate::pipeline::{FrameResult, Pipeline};
+use crate::preset::Preset;
+use crate::segment::ScoreModel;
+
+/// One candidate's features and whether it is a rock.
+pub type Example = (Vec<f32>, bool);
+
+/// Share of a candidate's pixels that must be rock for it to count as one.
+pub const ROCK_SHARE: f64 = 0.5;
+
+/// The examples of one frame: each candidate in `out` labelled against `rock` (row-major flags
+/// of the same size).
+#[must_use]
+pub fn label_candidates(out: &FrameResult, rock: &[bool]) -> Vec<Example> {
+    let n = out.candidate_features.len();
+    let (mut on, mut all) = (vec![0u64; n], vec![0u64; n]);
+    for (&id, &r) in out.instance_ids.iter().zip(rock) {
+        if id > 0 && (id as usize) <= n {
+            all[id as usize - 1] += 1;
+            on[id as usize - 1] += u64::from(r);
+        }
+    }
+    out.candidate_features
+        .iter()
+        .enumerate()
+        .map(|(i, f)| (f.clone(), all[i] > 0 && on[i] as f64 >= ROCK_SHARE * all[i] as f64))
+        .collect()
+}
+
+/// `preset` with the instance stage on and no score, so every candidate is an example.
+fn unscored(preset: &Preset) -> Preset {
+    let mut p = preset.clone();
+    p.instances.enabled = true;
+    p.instances.score = None;
+    p
+}
+
+/// The examples of each image of a labelled set.
+pub fn examples_from_set(preset: &Preset, set: &[Labelled]) -> Result<Vec<Vec<Example>>> {
+    let p = unscored(preset);
+    set.par_iter()
+        .map_init(
+            || (Pipeline::new(p.clone()), FrameResult::default()),
+            |(pipeline, out), item| {
+                pipeline
+                    .run(&item.image.rgb, item.image.is_grey, out)
+                    .map_err(|message| Error::Frame { path: item.stem.clone().into(), message })?;
+                Ok(label_candidates(out, &item.truth))
+            },
+        )
+        .collect()
+}
+
+/// The examples of each frame of a synthetic sequence with `truth/<stem>_ids.png`, from the
+/// left images alone.
+pub fn examples_from_sequence(preset: &Preset, seq: &Path) -> Result<Vec<Vec<Example>>> {
+    let source = FrameSource::open(seq)?;
+    let p = unscored(preset);
+    (0..source.len())
+        .into_par_iter()
+        .map_init(
+            || (Pipeline::new(p.clone()), FrameResult::default()),
+            |(pipeline, out), i| {
+                let frame = source.load(i, LoadLimits::default())?;
+                pipeline
+                    .run(&frame.image.rgb, frame.image.is_grey, out)
+                    .map_err(|message| Error::Frame { path: frame.path.clone(), message })?;
+                let stem = frame.path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+                let ids_path = seq.join("truth").join(format!("{stem}_ids.png"));
+                let ids = IdImage::load(&ids_path)?;
+                if (ids.width, ids.height) != (out.width, out.height) {
+                    return Err(Error::bad_input(
+                        &ids_path,
+                        format!("truth is {}x{} but the image is {}x{}", ids.width, ids.height, out.width, out.height),
+                    ));
+                }
+                let rock: Vec<bool> = ids.ids.iter().map(|&v| v != 0).collect();
+                Ok(label_candidates(out, &rock))
+            },
+        )
+        .collect()
+}
+
+/// Candidate-level precision, recall and F1 of `model` at cut `cut` on `examples`.
+#[must_use]
+pub fn candidate_scores(model: &ScoreModel, cut: f32, examples: &[Example]) -> (f64, f64, f64) {
+    let (mut tp, mut fp, mut fn_) = (0u64, 0u64, 0u64);
+    for (f, rock) in examples {
+        match (model.score(f) >= cut, *rock) {
+            (true, true) => tp += 1,
+            (true, false) => fp += 1,
+            (false, true) => fn_ += 1,
+            (false, false) => {}
+        }
+    }
+    let p = if tp + fp > 0 { tp as f64 / (tp + fp) as f64 } else { 0.0 };
+    let r = if tp + fn_ > 0 { tp as f64 / (tp + fn_) as f64 } else { 0.0 };
+    let f1 = if p + r > 0.0 { 2.0 * p * r / (p + r) } else { 0.0 };
+    (p, r, f1)
+}
+
+/// L2 penalty on the standardised weights: enough to keep a dozen weights finite on a small,
+/// nearly separable set.
+pub const PENALTY: f64 = 1e-3;
+
+/// Fits the score to `examples` and picks the cut with the best F1 (cuts 0.05 … 0.95); `None`
+/// when the examples hold only one class.
+#[must_use]
+pub fn fit(examples: &[Example]) -> Option<(ScoreModel, f32)> {
+    let model = ScoreModel::train(examples, PENALTY)?;
+    let cut = (1..20)
+        .map(|k| k as f32 * 0.05)
+        .max_by(|a, b| candidate_scores(&model, *a, examples).2.total_cmp(&candidate_scores(&model, *b, examples).2))
+        .unwrap_or(0.5);
+    Some((model, cut))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::image::RgbPlanes;
+
+    #[test]
+    fn candidates_on_truth_rocks_are_labelled_rocks_and_others_not() {
+        // Two dark discs; only the left one is in the truth.
+        let img = RgbPlanes::from_fn(200, 100, |x, y| {
+            let d = |cx: f32| (x as f32 - cx).powi(2) + (y as f32 - 50.0).powi(2) <= 144.0;
+            if d(50.0) || d(150.0) { [0.3, 0.25, 0.2] } else { [0.7, 0.55, 0.42] }
+        });
+        let truth: Vec<bool> =
+            (0..200 * 100).map(|i| ((i % 200) as f32 - 50.0).powi(2) + ((i / 200) as f32 - 50.0).powi(2) <= 144.0).collect();
+        let mut p = Pipeline::new(unscored(&Preset::default()));
+        let mut out = FrameResult::default();
+        assert!(p.run(&img, false, &mut out).is_ok());
+        let ex = label_candidates(&out, &truth);
+        assert_eq!(ex.len(), 2, "{:?}", out.blobs.iter().map(|b| b.bbox).collect::<Vec<_>>());
+        let left = out.blobs.iter().position(|b| b.centroid_px[0] < 100.0).unwrap_or(9);
+        assert!(ex[left].1 && !ex[1 - left].1);
+    }
+}

@@ -1,0 +1,839 @@
+//! Rocks, not groups: candidates with full-resolution extents, one per rock.
+//!
+//! The saliency map says where to look, but at Itti's scale 4 (a 40×30 grid for a 640×480
+//! frame) one blob covers a cluster of rocks and its box is the cluster's. This stage works on
+//! the full-resolution image instead:
+//!
+//! 1. **Local contrast.** Each channel is smoothed lightly and compared with its background: a
+//!    Gaussian of `background_sigma` × the image width, computed at a quarter of the resolution
+//!    and, in a second pass, with the first pass's candidates left out (normalised convolution),
+//!    so a large rock does not pull its own background towards it. The residual is divided by
+//!    the local spread of the residuals (the texture of the sand around it), which makes the
+//!    threshold adapt: rippled or tracked sand needs more contrast than smooth sand. The contrast
+//!    `z` is the root-mean-square of the three channels' normalised residuals.
+//! 2. **Hysteresis.** Pixels with `z ≥ grow_z` that are 8-connected to a pixel with
+//!    `z ≥ seed_z`; small holes (a rock's lit top, as bright as the sand) are filled.
+//! 3. **Instance separation.** Each region is split by a watershed of its distance transform:
+//!    two basins stay apart where the saddle between them lies deeper than `split_depth` of the
+//!    lower peak (the dynamics criterion), so two touching rocks give two candidates and one
+//!    elongated rock stays one.
+//! 4. **Candidates.** Each piece gets its box, area, outline (the convex hull of its pixels) and
+//!    the features the candidate score reads (see [`super::score::FEATURE_NAMES`]).
+
+use serde::{Deserialize, Serialize};
+
+use super::BinaryMap;
+use crate::image::resize::BilinearResizer;
+use crate::image::{GaussianBlur, Plane, RgbSource, RowScratch};
+use crate::preprocess::Mask;
+
+/// Where candidates may come from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum SearchRegion {
+    /// Only regions that touch the saliency binary map: the paper's "where to look".
+    Salient,
+    /// Anywhere outside the masks; saliency is then one of the score's features.
+    Everywhere,
+}
+
+/// Parameters of the instance stage.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct InstanceParams {
+    /// Run the stage: hazards come from its candidates instead of the saliency blobs.
+    pub enabled: bool,
+    /// Where candidates may come from.
+    pub search: SearchRegion,
+    /// Gaussian sigma of the background, as a fraction of the image width.
+    pub background_sigma: f32,
+    /// Gaussian sigma of the light smoothing before contrast (px).
+    pub smooth_px: f32,
+    /// Contrast a region must reach somewhere (in local standard deviations).
+    pub seed_z: f32,
+    /// Contrast a pixel needs to join a region.
+    pub grow_z: f32,
+    /// Two basins of a region stay apart where the saddle between them is lower than their
+    /// peaks by this share of the lower peak (0 splits at every maximum, 1 never splits).
+    pub split_depth: f32,
+    /// Candidates with fewer pixels are dropped.
+    pub min_area_px: u32,
+    /// Candidates covering more than this share of the image are dropped (ground, sky).
+    pub max_area_frac: f32,
+    /// Candidates whose score is below this are not hazards (`low_score`).
+    pub min_score: f32,
+    /// The learned candidate score; `None` keeps every candidate within the area limits.
+    pub score: Option<super::score::ScoreModel>,
+}
+
+impl Default for InstanceParams {
+    fn default() -> Self {
+        Self {
+            enabled: false,
+            search: SearchRegion::Everywhere,
+            background_sigma: 0.04,
+            smooth_px: 1.0,
+            seed_z: 3.0,
+            grow_z: 1.5,
+            split_depth: 0.3,
+            min_area_px: 30,
+            max_area_frac: 0.1,
+            min_score: 0.5,
+            score: None,
+        }
+    }
+}
+
+impl InstanceParams {
+    /// Checks the values; the error names the key.
+    pub fn validate(&self) -> std::result::Result<(), (&'static str, String)> {
+        let unit = |key: &'static str, v: f32, lo: f32, hi: f32| {
+            if v.is_finite() && (lo..=hi).contains(&v) {
+                Ok(())
+            } else {
+                Err((key, format!("{key} must be in [{lo}, {hi}], got {v}")))
+            }
+        };
+        unit("background_sigma", self.background_sigma, 0.005, 0.5)?;
+        unit("smooth_px", self.smooth_px, 0.0, 8.0)?;
+        unit("seed_z", self.seed_z, 0.0, 100.0)?;
+        unit("grow_z", self.grow_z, 0.0, 100.0)?;
+        unit("split_depth", self.split_depth, 0.0, 1.0)?;
+        unit("max_area_frac", self.max_area_frac, 0.0, 1.0)?;
+        unit("min_score", self.min_score, 0.0, 1.0)?;
+        if self.grow_z > self.seed_z {
+            return Err((
+                "grow_z",
+                format!("grow_z ({}) is above seed_z ({}): no pixel could grow a region", self.grow_z, self.seed_z),
+            ));
+        }
+        if let Some(m) = &self.score {
+            m.validate().map_err(|msg| ("score", msg))?;
+        }
+        Ok(())
+    }
+}
+
+/// One candidate rock at full resolution.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Candidate {
+    /// Bounding box (x, y, w, h) of its pixels.
+    pub bbox: [u32; 4],
+    /// Pixel count.
+    pub area_px: u32,
+    /// Mean position of its pixels.
+    pub centroid_px: [f32; 2],
+    /// Mean saliency over its pixels.
+    pub saliency: f32,
+    /// Its outline: the convex hull of its pixels, pixel centres at integer coordinates.
+    pub outline: Vec<[u32; 2]>,
+    /// The score features, in the order of [`super::score::FEATURE_NAMES`].
+    pub features: Vec<f32>,
+}
+
+/// The stage's full-resolution maps, kept in `FrameResult` for previews and re-entry.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct InstanceMaps {
+    /// Local contrast `z` (local standard deviations).
+    pub contrast: Plane,
+    /// Signed contrast: the mean of the channels' normalised residuals (negative: darker).
+    pub signed: Plane,
+    /// Chroma contrast: |red residual − blue residual| in local standard deviations.
+    pub chroma: Plane,
+}
+
+/// Computes the contrast maps and candidates; keeps its buffers between frames.
+#[derive(Clone, Debug, Default)]
+pub struct InstanceFinder {
+    blur: GaussianBlur,
+    smooth: [Plane; 3],
+    small: Plane,
+    small_w: Plane,
+    small_sq: Plane,
+    background: [Plane; 3],
+    spread: [Plane; 3],
+    up: Option<BilinearResizer>,
+    weights: Vec<f32>,
+    labels: Vec<u32>,
+}
+
+/// Residual spread floor: 1/255, the quantisation of an 8-bit image, so flat synthetic sand does
+/// not turn its last bit of noise into contrast.
+const SPREAD_FLOOR: f32 = 1.0 / 255.0;
+/// The background is estimated on a grid this many times coarser than the image.
+const BACKGROUND_DECIMATION: usize = 4;
+
+impl InstanceFinder {
+    /// The contrast maps of `img` (masked pixels get zero contrast).
+    pub fn contrast(&mut self, img: &dyn RgbSource, params: &InstanceParams, mask: Option<&Mask>, out: &mut InstanceMaps) {
+        let (w, h) = img.size();
+        let mut scratch = RowScratch::default();
+        for p in &mut self.smooth {
+            p.reshape(w, h);
+        }
+        for y in 0..h {
+            let rows = img.rows(y, &mut scratch);
+            for (c, row) in rows.iter().enumerate() {
+                self.smooth[c].row_mut(y).copy_from_slice(row);
+            }
+        }
+        for p in &mut self.smooth {
+            self.blur.apply(p, params.smooth_px);
+        }
+        let excluded: Vec<bool> = mask.map_or_else(|| vec![false; w * h], |m| m.excluded().to_vec());
+        // Pass 1: background and spread from every unmasked pixel; pass 2 leaves out the pixels
+        // pass 1 found, so rocks do not lift their own background and spread.
+        self.weights.clear();
+        self.weights.extend(excluded.iter().map(|&e| if e { 0.0 } else { 1.0 }));
+        let sigma = params.background_sigma * w as f32;
+        for pass in 0..2 {
+            self.estimate_background(w, h, sigma);
+            self.combine(w, h, &excluded, out);
+            if pass == 0 {
+                for ((wt, &z), &e) in self.weights.iter_mut().zip(out.contrast.data()).zip(&excluded) {
+                    *wt = if e || z >= params.grow_z { 0.0 } else { 1.0 };
+                }
+            }
+        }
+    }
+
+    /// Background and residual spread per channel, by normalised convolution with `weights`.
+    fn estimate_background(&mut self, w: usize, h: usize, sigma: f32) {
+        let f = BACKGROUND_DECIMATION;
+        let (sw, sh) = (w.div_ceil(f), h.div_ceil(f));
+        if self.up.as_ref().is_none_or(|u| !u.fits((sw, sh), (w, h))) {
+            self.up = Some(BilinearResizer::new(sw, sh, w, h));
+        }
+        let s_sigma = (sigma / f as f32).max(0.5);
+        decimate(&self.weights, w, h, f, None, &mut self.small_w);
+        let mut wsum = self.small_w.clone();
+        self.blur.apply(&mut wsum, s_sigma);
+        for c in 0..3 {
+            // Background: blur(I·w) / blur(w).
+            decimate(self.smooth[c].data(), w, h, f, Some(&self.weights), &mut self.small);
+            self.blur.apply(&mut self.small, s_sigma);
+            let mut bg = self.small.clone();
+            for (b, &ws) in bg.data_mut().iter_mut().zip(wsum.data()) {
+                *b = if ws > 1e-6 { *b / ws } else { 0.0 };
+            }
+            // Spread: blur(w·(I − B)²) / blur(w), with B taken on the coarse grid.
+            let mut sq = std::mem::take(&mut self.small_sq);
+            sq.reshape(sw, sh);
+            decimate_sq_residual(self.smooth[c].data(), &self.weights, w, h, f, &bg, &mut sq);
+            self.blur.apply(&mut sq, s_sigma);
+            for (s, &ws) in sq.data_mut().iter_mut().zip(wsum.data()) {
+                *s = if ws > 1e-6 { (*s / ws).max(0.0).sqrt().max(SPREAD_FLOOR) } else { SPREAD_FLOOR };
+            }
+            if let Some(up) = &mut self.up {
+                up.resize(&bg, &mut self.background[c]);
+                up.resize(&sq, &mut self.spread[c]);
+            }
+            self.small_sq = sq;
+        }
+    }
+
+    fn combine(&self, w: usize, h: usize, excluded: &[bool], out: &mut InstanceMaps) {
+        out.contrast.reshape(w, h);
+        out.signed.reshape(w, h);
+        out.chroma.reshape(w, h);
+        let n = w * h;
+        for i in 0..n {
+            if excluded[i] {
+                out.contrast.data_mut()[i] = 0.0;
+                out.signed.data_mut()[i] = 0.0;
+                out.chroma.data_mut()[i] = 0.0;
+                continue;
+            }
+            let mut z = [0.0f32; 3];
+            for c in 0..3 {
+                z[c] = (self.smooth[c].data()[i] - self.background[c].data()[i]) / self.spread[c].data()[i];
+            }
+            out.contrast.data_mut()[i] = ((z[0] * z[0] + z[1] * z[1] + z[2] * z[2]) / 3.0).sqrt();
+            out.signed.data_mut()[i] = (z[0] + z[1] + z[2]) / 3.0;
+            out.chroma.data_mut()[i] = (z[0] - z[2]).abs();
+        }
+    }
+
+    /// The candidates in `maps`: hysteresis regions, split into instances. With
+    /// [`SearchRegion::Salient`] only regions touching `salient` are kept. `ids` receives the
+    /// candidate index + 1 at each of its pixels (0 elsewhere).
+    pub fn candidates(
+        &mut self,
+        maps: &InstanceMaps,
+        saliency: &Plane,
+        salient: &BinaryMap,
+        params: &InstanceParams,
+        ids: &mut Vec<u32>,
+    ) -> Vec<Candidate> {
+        let (w, h) = (maps.contrast.width(), maps.contrast.height());
+        let z = maps.contrast.data();
+        let fg = hysteresis(z, w, h, params.seed_z, params.grow_z);
+        let mut fg = fill_holes(&fg, w, h, (w * h) / 400);
+        if params.search == SearchRegion::Salient && salient.width() == w && salient.height() == h {
+            keep_touching(&mut fg, salient.data(), w, h, &mut self.labels);
+        }
+        let dist = chamfer_distance(&fg, w, h);
+        let basins = watershed_split(&dist, &fg, w, h, params.split_depth);
+        let max_area = (params.max_area_frac * (w * h) as f32) as u64;
+        gather(&basins, maps, saliency, w, h, params.min_area_px, max_area, ids)
+    }
+}
+
+/// Block means of `src` (`w`×`h`) over `f`×`f` blocks, optionally weighted (sum of w·v / count).
+fn decimate(src: &[f32], w: usize, h: usize, f: usize, weights: Option<&[f32]>, dst: &mut Plane) {
+    let (sw, sh) = (w.div_ceil(f), h.div_ceil(f));
+    dst.reshape(sw, sh);
+    dst.data_mut().fill(0.0);
+    let mut count = vec![0u32; sw * sh];
+    for y in 0..h {
+        let drow = (y / f) * sw;
+        for x in 0..w {
+            let i = y * w + x;
+            let v = weights.map_or(src[i], |wt| src[i] * wt[i]);
+            dst.data_mut()[drow + x / f] += v;
+            count[drow + x / f] += 1;
+        }
+    }
+    for (d, &c) in dst.data_mut().iter_mut().zip(&count) {
+        *d /= c.max(1) as f32;
+    }
+}
+
+/// Block means of w·(v − B)², B the coarse background at the block.
+fn decimate_sq_residual(src: &[f32], weights: &[f32], w: usize, h: usize, f: usize, bg: &Plane, dst: &mut Plane) {
+    let sw = w.div_ceil(f);
+    dst.data_mut().fill(0.0);
+    let mut count = vec![0u32; dst.data().len()];
+    for y in 0..h {
+        let drow = (y / f) * sw;
+        for x in 0..w {
+            let i = y * w + x;
+            let j = drow + x / f;
+            let r = src[i] - bg.data()[j];
+            dst.data_mut()[j] += weights[i] * r * r;
+            count[j] += 1;
+        }
+    }
+    for (d, &c) in dst.data_mut().iter_mut().zip(&count) {
+        *d /= c.max(1) as f32;
+    }
+}
+
+const NEIGHBOURS8: [(isize, isize); 8] = [(-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1)];
+
+fn neighbours(i: usize, w: usize, h: usize) -> impl Iterator<Item = usize> {
+    let (x, y) = ((i % w) as isize, (i / w) as isize);
+    NEIGHBOURS8.iter().filter_map(move |&(dx, dy)| {
+        let (nx, ny) = (x + dx, y + dy);
+        (nx >= 0 && ny >= 0 && (nx as usize) < w && (ny as usize) < h).then(|| ny as usize * w + nx as usize)
+    })
+}
+
+/// Pixels with `z ≥ low` 8-connected to a pixel with `z ≥ high`.
+#[must_use]
+pub fn hysteresis(z: &[f32], w: usize, h: usize, high: f32, low: f32) -> Vec<bool> {
+    let mut out = vec![false; w * h];
+    let mut stack: Vec<usize> = (0..w * h).filter(|&i| z[i] >= high).collect();
+    for &i in &stack {
+        out[i] = true;
+    }
+    while let Some(i) = stack.pop() {
+        for n in neighbours(i, w, h) {
+            if !out[n] && z[n] >= low {
+                out[n] = true;
+                stack.push(n);
+            }
+        }
+    }
+    out
+}
+
+/// Fills holes (background regions, 4-connected, not reaching the border) of at most
+/// `max_hole` pixels.
+fn fill_holes(fg: &[bool], w: usize, h: usize, max_hole: usize) -> Vec<bool> {
+    let mut out = fg.to_vec();
+    let mut seen = fg.to_vec();
+    let mut region = Vec::new();
+    for start in 0..w * h {
+        if seen[start] {
+            continue;
+        }
+        region.clear();
+        region.push(start);
+        seen[start] = true;
+        let mut k = 0;
+        let mut touches_border = false;
+        while k < region.len() {
+            let i = region[k];
+            k += 1;
+            let (x, y) = (i % w, i / w);
+            if x == 0 || y == 0 || x + 1 == w || y + 1 == h {
+                touches_border = true;
+            }
+            let four = [
+                (x > 0).then(|| i - 1),
+                (x + 1 < w).then(|| i + 1),
+                (y > 0).then(|| i - w),
+                (y + 1 < h).then(|| i + w),
+            ];
+            for n in four.into_iter().flatten() {
+                if !seen[n] {
+                    seen[n] = true;
+                    region.push(n);
+                }
+            }
+        }
+        if !touches_border && region.len() <= max_hole {
+            for &i in &region {
+                out[i] = true;
+            }
+        }
+    }
+    out
+}
+
+/// Clears the 8-connected regions of `fg` that share no pixel with `salient`.
+fn keep_touching(fg: &mut [bool], salient: &[u8], w: usize, h: usize, labels: &mut Vec<u32>) {
+    labels.clear();
+    labels.resize(w * h, 0);
+    let mut next = 0u32;
+    let mut region = Vec::new();
+    for start in 0..w * h {
+        if !fg[start] || labels[start] != 0 {
+            continue;
+        }
+        next += 1;
+        region.clear();
+        region.push(start);
+        labels[start] = next;
+        let mut k = 0;
+        let mut touches = false;
+        while k < region.len() {
+            let i = region[k];
+            k += 1;
+            touches |= salient[i] != 0;
+            for n in neighbours(i, w, h) {
+                if fg[n] && labels[n] == 0 {
+                    labels[n] = next;
+                    region.push(n);
+                }
+            }
+        }
+        if !touches {
+            for &i in &region {
+                fg[i] = false;
+            }
+        }
+    }
+}
+
+/// Chamfer (3-4) distance from each foreground pixel to the nearest background pixel or the
+/// image border, in units of a third of a pixel (Borgefors 1986).
+#[must_use]
+pub fn chamfer_distance(fg: &[bool], w: usize, h: usize) -> Vec<u32> {
+    const BIG: u32 = u32::MAX / 2;
+    let mut d: Vec<u32> = fg.iter().map(|&f| if f { BIG } else { 0 }).collect();
+    let at = |d: &[u32], x: isize, y: isize| -> u32 {
+        if x < 0 || y < 0 || x >= w as isize || y >= h as isize { 0 } else { d[y as usize * w + x as usize] }
+    };
+    for y in 0..h as isize {
+        for x in 0..w as isize {
+            let i = y as usize * w + x as usize;
+            if d[i] == 0 {
+                continue;
+            }
+            let v = [at(&d, x - 1, y) + 3, at(&d, x, y - 1) + 3, at(&d, x - 1, y - 1) + 4, at(&d, x + 1, y - 1) + 4];
+            d[i] = d[i].min(v.into_iter().min().unwrap_or(BIG));
+        }
+    }
+    for y in (0..h as isize).rev() {
+        for x in (0..w as isize).rev() {
+            let i = y as usize * w + x as usize;
+            if d[i] == 0 {
+                continue;
+            }
+            let v = [at(&d, x + 1, y) + 3, at(&d, x, y + 1) + 3, at(&d, x + 1, y + 1) + 4, at(&d, x - 1, y + 1) + 4];
+            d[i] = d[i].min(v.into_iter().min().unwrap_or(BIG));
+        }
+    }
+    d
+}
+
+fn root(parent: &mut [u32], mut i: u32) -> u32 {
+    while parent[i as usize] != i {
+        let p = parent[i as usize];
+        parent[i as usize] = parent[p as usize];
+        i = p;
+    }
+    i
+}
+
+/// Splits the foreground by a watershed of `dist` with markers chosen by their dynamics: pixels
+/// are flooded from the highest distance down; where two basins meet, they stay apart when both
+/// peaks stand above the meeting level by `split_depth` of their height (and at least a pixel),
+/// else the lower joins the higher. Returns a basin label per pixel (`u32::MAX` = background).
+#[must_use]
+pub fn watershed_split(dist: &[u32], fg: &[bool], w: usize, h: usize, split_depth: f32) -> Vec<u32> {
+    const NONE: u32 = u32::MAX;
+    let n = w * h;
+    let max_d = dist.iter().copied().max().unwrap_or(0) as usize;
+    // Bucket sort of the foreground by distance, highest first.
+    let mut buckets: Vec<Vec<u32>> = vec![Vec::new(); max_d + 1];
+    for i in 0..n {
+        if fg[i] {
+            buckets[dist[i] as usize].push(i as u32);
+        }
+    }
+    let mut parent: Vec<u32> = vec![NONE; n];
+    let mut peak: Vec<u32> = vec![0; n];
+    let significant = |pk: u32, level: u32| -> bool {
+        let depth = (split_depth * pk as f32).max(3.0);
+        (pk - level) as f32 >= depth
+    };
+    let mut roots: Vec<u32> = Vec::with_capacity(8);
+    for level in (0..=max_d).rev() {
+        for &p in &buckets[level] {
+            let level = level as u32;
+            roots.clear();
+            for q in neighbours(p as usize, w, h) {
+                if parent[q] != NONE {
+                    let r = root(&mut parent, q as u32);
+                    if !roots.contains(&r) {
+                        roots.push(r);
+                    }
+                }
+            }
+            parent[p as usize] = p;
+            if roots.is_empty() {
+                peak[p as usize] = level;
+                continue;
+            }
+            roots.sort_by_key(|&r| std::cmp::Reverse(peak[r as usize]));
+            let top = roots[0];
+            for &r in &roots[1..] {
+                if significant(peak[r as usize], level) && significant(peak[top as usize], level) {
+                    continue; // two rocks: the saddle is deep enough
+                }
+                parent[r as usize] = top;
+            }
+            parent[p as usize] = top;
+        }
+    }
+    let mut out = vec![NONE; n];
+    for i in 0..n {
+        if parent[i] != NONE {
+            out[i] = root(&mut parent, i as u32);
+        }
+    }
+    out
+}
+
+#[derive(Clone, Copy)]
+struct Acc {
+    x0: u32,
+    y0: u32,
+    x1: u32,
+    y1: u32,
+    n: u64,
+    sx: f64,
+    sy: f64,
+    sal: f64,
+    sal_max: f32,
+    z: f64,
+    z_max: f32,
+    signed: f64,
+    dark: u64,
+    chroma: f64,
+    // Signed contrast per half: left, right, top, bottom (sums and counts).
+    halves: [(f64, u64); 4],
+}
+
+/// One candidate per basin within the area limits, with its statistics and features.
+#[allow(clippy::too_many_arguments)]
+fn gather(
+    basins: &[u32],
+    maps: &InstanceMaps,
+    saliency: &Plane,
+    w: usize,
+    h: usize,
+    min_area: u32,
+    max_area: u64,
+    ids: &mut Vec<u32>,
+) -> Vec<Candidate> {
+    const NONE: u32 = u32::MAX;
+    let mut slot = std::collections::HashMap::new();
+    let mut accs: Vec<Acc> = Vec::new();
+    let has_sal = saliency.width() == w && saliency.height() == h;
+    let (z, sg, ch) = (maps.contrast.data(), maps.signed.data(), maps.chroma.data());
+    for i in 0..w * h {
+        let b = basins[i];
+        if b == NONE {
+            continue;
+        }
+        let k = *slot.entry(b).or_insert_with(|| {
+            accs.push(Acc {
+                x0: u32::MAX,
+                y0: u32::MAX,
+                x1: 0,
+                y1: 0,
+                n: 0,
+                sx: 0.0,
+                sy: 0.0,
+                sal: 0.0,
+                sal_max: 0.0,
+                z: 0.0,
+                z_max: 0.0,
+                signed: 0.0,
+                dark: 0,
+                chroma: 0.0,
+                halves: [(0.0, 0); 4],
+            });
+            accs.len() - 1
+        });
+        let (x, y) = ((i % w) as u32, (i / w) as u32);
+        let a = &mut accs[k];
+        a.x0 = a.x0.min(x);
+        a.y0 = a.y0.min(y);
+        a.x1 = a.x1.max(x);
+        a.y1 = a.y1.max(y);
+        a.n += 1;
+        a.sx += f64::from(x);
+        a.sy += f64::from(y);
+        let s = if has_sal { saliency.data()[i] } else { 0.0 };
+        a.sal += f64::from(s);
+        a.sal_max = a.sal_max.max(s);
+        a.z += f64::from(z[i]);
+        a.z_max = a.z_max.max(z[i]);
+        a.signed += f64::from(sg[i]);
+        a.dark += u64::from(sg[i] < 0.0);
+        a.chroma += f64::from(ch[i]);
+    }
+    // Second pass for the halves (needs the boxes).
+    for i in 0..w * h {
+        let b = basins[i];
+        if b == NONE {
+            continue;
+        }
+        let a = &mut accs[slot[&b]];
+        let (x, y) = ((i % w) as u32, (i / w) as u32);
+        let (cx2, cy2) = (a.x0 + a.x1, a.y0 + a.y1);
+        let v = f64::from(sg[i]);
+        let hx = if 2 * x < cx2 { 0 } else { 1 };
+        let hy = if 2 * y < cy2 { 2 } else { 3 };
+        a.halves[hx].0 += v;
+        a.halves[hx].1 += 1;
+        a.halves[hy].0 += v;
+        a.halves[hy].1 += 1;
+    }
+    // Keep order stable: raster order of each basin's first pixel.
+    let mut order: Vec<(u32, usize)> = slot.iter().map(|(&b, &k)| (b, k)).collect();
+    order.sort_unstable_by_key(|&(_, k)| k);
+    let mut keep: Vec<Option<usize>> = vec![None; accs.len()];
+    let mut out = Vec::new();
+    for &(_, k) in &order {
+        let a = accs[k];
+        if a.n < u64::from(min_area) || a.n > max_area.max(1) {
+            continue;
+        }
+        keep[k] = Some(out.len());
+        let n = a.n as f64;
+        let (bw, bh) = (a.x1 - a.x0 + 1, a.y1 - a.y0 + 1);
+        let half = |j: usize| if a.halves[j].1 > 0 { a.halves[j].0 / a.halves[j].1 as f64 } else { 0.0 };
+        let asym = (half(0) - half(1)).abs().max((half(2) - half(3)).abs());
+        let ring = ring_contrast(z, basins, w, h, [a.x0, a.y0, bw, bh]);
+        let features = super::score::features(&super::score::Stats {
+            area_px: n,
+            mean_z: a.z / n,
+            max_z: f64::from(a.z_max),
+            mean_signed: a.signed / n,
+            dark_share: a.dark as f64 / n,
+            mean_chroma: a.chroma / n,
+            mean_saliency: a.sal / n,
+            max_saliency: f64::from(a.sal_max),
+            fill: n / (f64::from(bw) * f64::from(bh)),
+            aspect: f64::from(bw.min(bh)) / f64::from(bw.max(bh)),
+            ring_z: ring,
+            asymmetry: asym,
+        });
+        out.push(Candidate {
+            bbox: [a.x0, a.y0, bw, bh],
+            area_px: a.n as u32,
+            centroid_px: [(a.sx / n) as f32, (a.sy / n) as f32],
+            saliency: (a.sal / n) as f32,
+            outline: Vec::new(),
+            features,
+        });
+    }
+    ids.clear();
+    ids.resize(w * h, 0);
+    // The two ends of each row of each candidate are all the hull needs.
+    let mut points: Vec<Vec<[u32; 2]>> = vec![Vec::new(); out.len()];
+    let mut span: Vec<Option<(u32, u32, u32)>> = vec![None; out.len()]; // (y, x_min, x_max)
+    for i in 0..w * h {
+        let b = basins[i];
+        if b == NONE {
+            continue;
+        }
+        if let Some(c) = keep[slot[&b]] {
+            ids[i] = c as u32 + 1;
+            let (x, y) = ((i % w) as u32, (i / w) as u32);
+            match &mut span[c] {
+                Some((sy, _, x1)) if *sy == y => *x1 = x,
+                s => {
+                    if let Some((sy, x0, x1)) = *s {
+                        points[c].extend([[x0, sy], [x1, sy]]);
+                    }
+                    *s = Some((y, x, x));
+                }
+            }
+        }
+    }
+    for (c, s) in span.iter().enumerate() {
+        if let Some((sy, x0, x1)) = *s {
+            points[c].extend([[x0, sy], [x1, sy]]);
+        }
+    }
+    for (c, pts) in out.iter_mut().zip(points) {
+        c.outline = convex_hull(pts);
+    }
+    out
+}
+
+/// Mean contrast over the ring of pixels in the box grown by half its size on each side, outside
+/// any candidate: low on clean sand, high in texture.
+fn ring_contrast(z: &[f32], basins: &[u32], w: usize, h: usize, bbox: [u32; 4]) -> f64 {
+    let [x, y, bw, bh] = bbox.map(|v| v as usize);
+    let (mx, my) = (bw.div_ceil(2).max(2), bh.div_ceil(2).max(2));
+    let (x0, y0) = (x.saturating_sub(mx), y.saturating_sub(my));
+    let (x1, y1) = ((x + bw + mx).min(w), (y + bh + my).min(h));
+    let (mut s, mut n) = (0.0f64, 0u64);
+    // Sample every other pixel: the ring of a large rock is large.
+    for yy in (y0..y1).step_by(2) {
+        for xx in (x0..x1).step_by(2) {
+            let i = yy * w + xx;
+            if basins[i] == u32::MAX {
+                s += f64::from(z[i]);
+                n += 1;
+            }
+        }
+    }
+    if n == 0 { 0.0 } else { s / n as f64 }
+}
+
+/// Andrew's monotone chain; `pts` need not be sorted. Counter-clockwise in image coordinates
+/// (y down), starting at the leftmost point.
+#[must_use]
+pub fn convex_hull(mut pts: Vec<[u32; 2]>) -> Vec<[u32; 2]> {
+    pts.sort_unstable();
+    pts.dedup();
+    if pts.len() <= 2 {
+        return pts;
+    }
+    let cross = |o: [u32; 2], a: [u32; 2], b: [u32; 2]| -> i64 {
+        let (ox, oy) = (i64::from(o[0]), i64::from(o[1]));
+        (i64::from(a[0]) - ox) * (i64::from(b[1]) - oy) - (i64::from(a[1]) - oy) * (i64::from(b[0]) - ox)
+    };
+    let mut hull: Vec<[u32; 2]> = Vec::with_capacity(pts.len() * 2);
+    for &p in &pts {
+        while hull.len() >= 2 && cross(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 0 {
+            hull.pop();
+        }
+        hull.push(p);
+    }
+    let lower = hull.len() + 1;
+    for &p in pts.iter().rev().skip(1) {
+        while hull.len() >= lower && cross(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 0 {
+            hull.pop();
+        }
+        hull.push(p);
+    }
+    hull.pop();
+    hull
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::image::RgbPlanes;
+
+    fn disc(x: f32, y: f32, cx: f32, cy: f32, r: f32) -> bool {
+        (x - cx).powi(2) + (y - cy).powi(2) <= r * r
+    }
+
+    /// Sand with a little texture, and dark discs.
+    fn scene(w: usize, h: usize, discs: &[(f32, f32, f32)]) -> RgbPlanes {
+        RgbPlanes::from_fn(w, h, |x, y| {
+            let n = (((x * 7919 + y * 104_729) % 97) as f32 / 97.0 - 0.5) * 0.03;
+            if discs.iter().any(|&(cx, cy, r)| disc(x as f32, y as f32, cx, cy, r)) {
+                [0.35 + n, 0.28 + n, 0.25 + n]
+            } else {
+                [0.7 + n, 0.55 + n, 0.42 + n]
+            }
+        })
+    }
+
+    fn run(img: &RgbPlanes, params: &InstanceParams) -> Vec<Candidate> {
+        let mut f = InstanceFinder::default();
+        let mut maps = InstanceMaps::default();
+        f.contrast(img, params, None, &mut maps);
+        let mut ids = Vec::new();
+        f.candidates(&maps, &Plane::default(), &BinaryMap::default(), params, &mut ids)
+    }
+
+    #[test]
+    fn two_touching_discs_split_into_two_candidates() {
+        // Radius 14, centres 26 px apart: they overlap by 2 px and form one 8-connected region.
+        let img = scene(200, 120, &[(80.0, 60.0, 14.0), (106.0, 60.0, 14.0)]);
+        let c = run(&img, &InstanceParams::default());
+        assert_eq!(c.len(), 2, "{:?}", c.iter().map(|c| c.bbox).collect::<Vec<_>>());
+        let mut xs: Vec<f32> = c.iter().map(|c| c.centroid_px[0]).collect();
+        xs.sort_by(f32::total_cmp);
+        assert!((xs[0] - 80.0).abs() < 3.0 && (xs[1] - 106.0).abs() < 3.0, "{xs:?}");
+    }
+
+    #[test]
+    fn an_elongated_rock_stays_one_candidate() {
+        let img = RgbPlanes::from_fn(200, 120, |x, y| {
+            let (dx, dy) = ((x as f32 - 100.0) / 30.0, (y as f32 - 60.0) / 12.0);
+            if dx * dx + dy * dy <= 1.0 { [0.35, 0.28, 0.25] } else { [0.7, 0.55, 0.42] }
+        });
+        assert_eq!(run(&img, &InstanceParams::default()).len(), 1);
+    }
+
+    #[test]
+    fn a_discs_outline_lies_within_a_pixel_of_its_radius() {
+        let (cx, cy, r) = (100.0, 70.0, 20.0);
+        let img = scene(200, 140, &[(cx, cy, r)]);
+        let c = run(&img, &InstanceParams::default());
+        assert_eq!(c.len(), 1);
+        let [x, y, w, h] = c[0].bbox;
+        // Pixels with centres within r: 81 × 81 box at 80..=120 (2r + 1 wide).
+        assert!((w as f32 - (2.0 * r + 1.0)).abs() <= 2.0 && (h as f32 - (2.0 * r + 1.0)).abs() <= 2.0, "{:?}", c[0].bbox);
+        assert!((x as f32 - (cx - r)).abs() <= 1.0 && (y as f32 - (cy - r)).abs() <= 1.0);
+        for p in &c[0].outline {
+            let d = ((p[0] as f32 - cx).powi(2) + (p[1] as f32 - cy).powi(2)).sqrt();
+            assert!((d - r).abs() <= 1.0, "outline point {p:?} at {d} from the centre");
+        }
+        assert!(c[0].outline.len() >= 8);
+    }
+
+    #[test]
+    fn flat_sand_gives_no_candidate() {
+        assert!(run(&scene(160, 120, &[]), &InstanceParams::default()).is_empty());
+    }
+
+    #[test]
+    fn a_hull_of_a_square_is_its_four_corners() {
+        let pts = vec![[0, 0], [2, 0], [1, 1], [0, 2], [2, 2], [1, 0]];
+        assert_eq!(convex_hull(pts), vec![[0, 0], [0, 2], [2, 2], [2, 0]]);
+    }
+
+    #[test]
+    fn the_distance_transform_peaks_at_a_squares_centre() {
+        let (w, h) = (9, 9);
+        let fg: Vec<bool> = (0..w * h).map(|i| (1..8).contains(&(i % w)) && (1..8).contains(&(i / w))).collect();
+        let d = chamfer_distance(&fg, w, h);
+        assert_eq!(d[4 * w + 4], 12); // four pixels from the background, 3 units each
+        assert_eq!(d[w + 1], 3);
+        assert_eq!(d[0], 0);
+    }
+}

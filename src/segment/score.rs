@@ -1,0 +1,235 @@
+//! The learned candidate score: logistic regression over a candidate's features, stored in the
+//! preset, so an engineer can teach cairn a new object class from a few labelled frames.
+//!
+//! score = σ(b + Σ wᵢ (fᵢ − μᵢ) / sᵢ), the features standardised with the means and spreads of
+//! the training set. Training is Newton's method on the L2-penalised log-likelihood (iteratively
+//! reweighted least squares), with the two classes weighted to equal total weight, so a set with
+//! few rocks among many candidates does not learn to say "no rock" everywhere. The model is a
+//! dozen numbers: small enough to read in the preset, and cheap enough to score every candidate.
+
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+
+/// The features, in the order [`features`] writes them.
+pub const FEATURE_NAMES: [&str; 12] = [
+    "ln_area",
+    "mean_contrast",
+    "peak_contrast",
+    "mean_signed_contrast",
+    "dark_share",
+    "mean_chroma",
+    "mean_saliency",
+    "peak_saliency",
+    "fill",
+    "aspect",
+    "ring_contrast",
+    "shading_asymmetry",
+];
+
+/// What a candidate's features are made from.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Stats {
+    /// Pixel count.
+    pub area_px: f64,
+    /// Mean local contrast.
+    pub mean_z: f64,
+    /// Peak local contrast.
+    pub max_z: f64,
+    /// Mean signed contrast (negative: darker than the background).
+    pub mean_signed: f64,
+    /// Share of pixels darker than the background.
+    pub dark_share: f64,
+    /// Mean chroma contrast.
+    pub mean_chroma: f64,
+    /// Mean saliency.
+    pub mean_saliency: f64,
+    /// Peak saliency.
+    pub max_saliency: f64,
+    /// Area over box area.
+    pub fill: f64,
+    /// Short over long box side.
+    pub aspect: f64,
+    /// Mean contrast of the ring around it (texture).
+    pub ring_z: f64,
+    /// Largest difference of mean signed contrast between opposite halves (lit and shaded sides).
+    pub asymmetry: f64,
+}
+
+/// The feature vector of `s`, in the order of [`FEATURE_NAMES`].
+#[must_use]
+pub fn features(s: &Stats) -> Vec<f32> {
+    [
+        s.area_px.max(1.0).ln(),
+        s.mean_z,
+        s.max_z.min(50.0),
+        s.mean_signed.clamp(-50.0, 50.0),
+        s.dark_share,
+        s.mean_chroma.min(50.0),
+        s.mean_saliency,
+        s.max_saliency,
+        s.fill,
+        s.aspect,
+        s.ring_z.min(50.0),
+        s.asymmetry.min(50.0),
+    ]
+    .map(|v| v as f32)
+    .to_vec()
+}
+
+/// A logistic regression over the named features.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScoreModel {
+    /// The features it reads, by name (checked against this cairn's).
+    pub features: Vec<String>,
+    /// Training mean of each feature.
+    pub mean: Vec<f32>,
+    /// Training standard deviation of each feature.
+    pub scale: Vec<f32>,
+    /// Weight of each standardised feature.
+    pub weights: Vec<f32>,
+    /// Intercept.
+    pub bias: f32,
+}
+
+impl ScoreModel {
+    /// Checks that the model reads this cairn's features with finite numbers.
+    pub fn validate(&self) -> Result<(), String> {
+        let names: Vec<&str> = self.features.iter().map(String::as_str).collect();
+        if names != FEATURE_NAMES {
+            return Err(format!(
+                "score model reads features [{}], but this cairn computes [{}]; retrain it with cairn tune",
+                names.join(", "),
+                FEATURE_NAMES.join(", ")
+            ));
+        }
+        let n = FEATURE_NAMES.len();
+        if self.mean.len() != n || self.scale.len() != n || self.weights.len() != n {
+            return Err(format!("score model needs {n} means, scales and weights"));
+        }
+        if !self.mean.iter().chain(&self.weights).chain([&self.bias]).all(|v| v.is_finite()) {
+            return Err("score model holds a number that is not finite".into());
+        }
+        if !self.scale.iter().all(|v| v.is_finite() && *v > 0.0) {
+            return Err("score model scales must be finite and > 0".into());
+        }
+        Ok(())
+    }
+
+    /// The probability that a candidate with features `f` is of the class.
+    #[must_use]
+    pub fn score(&self, f: &[f32]) -> f32 {
+        let t: f32 = self.bias
+            + f.iter().zip(&self.mean).zip(&self.scale).zip(&self.weights).map(|(((x, m), s), w)| w * (x - m) / s).sum::<f32>();
+        1.0 / (1.0 + (-t).exp())
+    }
+
+    /// Fits a model to `samples` (features, is-of-the-class) with L2 penalty `lambda` on the
+    /// standardised weights. `None` when either class is missing.
+    #[must_use]
+    pub fn train(samples: &[(Vec<f32>, bool)], lambda: f64) -> Option<Self> {
+        let n = samples.len();
+        let d = FEATURE_NAMES.len();
+        let pos = samples.iter().filter(|s| s.1).count();
+        if pos == 0 || pos == n || samples.iter().any(|s| s.0.len() != d) {
+            return None;
+        }
+        let mut mean = vec![0.0f64; d];
+        for (f, _) in samples {
+            for (m, &v) in mean.iter_mut().zip(f) {
+                *m += f64::from(v) / n as f64;
+            }
+        }
+        let mut scale = vec![0.0f64; d];
+        for (f, _) in samples {
+            for ((s, &v), m) in scale.iter_mut().zip(f).zip(&mean) {
+                *s += (f64::from(v) - m).powi(2) / n as f64;
+            }
+        }
+        for s in &mut scale {
+            *s = s.sqrt().max(1e-6);
+        }
+        // Design matrix with a leading column of ones.
+        let x = DMatrix::from_fn(n, d + 1, |i, j| if j == 0 { 1.0 } else { (f64::from(samples[i].0[j - 1]) - mean[j - 1]) / scale[j - 1] });
+        let y = DVector::from_fn(n, |i, _| f64::from(u8::from(samples[i].1)));
+        // Class weights: each class carries half the total weight.
+        let (wp, wn) = (n as f64 / (2.0 * pos as f64), n as f64 / (2.0 * (n - pos) as f64));
+        let cw = DVector::from_fn(n, |i, _| if samples[i].1 { wp } else { wn });
+        let mut beta = DVector::zeros(d + 1);
+        for _ in 0..50 {
+            let eta = &x * &beta;
+            let p = eta.map(|t| 1.0 / (1.0 + (-t).exp()));
+            let s = DVector::from_fn(n, |i, _| cw[i] * (p[i] * (1.0 - p[i])).max(1e-9));
+            let grad_resid = DVector::from_fn(n, |i, _| cw[i] * (y[i] - p[i]));
+            let mut grad = x.transpose() * grad_resid;
+            let mut hess = x.transpose() * DMatrix::from_diagonal(&s) * &x;
+            for j in 1..=d {
+                grad[j] -= lambda * n as f64 * beta[j];
+                hess[(j, j)] += lambda * n as f64;
+            }
+            let Some(step) = hess.cholesky().map(|c| c.solve(&grad)) else { break };
+            beta += &step;
+            if step.amax() < 1e-8 {
+                break;
+            }
+        }
+        if !beta.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        Some(Self {
+            features: FEATURE_NAMES.iter().map(ToString::to_string).collect(),
+            mean: mean.iter().map(|&v| v as f32).collect(),
+            scale: scale.iter().map(|&v| v as f32).collect(),
+            weights: beta.iter().skip(1).map(|&v| v as f32).collect(),
+            bias: beta[0] as f32,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_score_model_learns_a_separable_toy_class() {
+        // The class: large and dark, ln_area − 5 > mean signed contrast / 2 (a line in two of the
+        // features); the other features are noise.
+        let mut samples = Vec::new();
+        let mut seed = 1u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+            ((seed >> 33) as f64 / f64::from(1u32 << 31)) as f32
+        };
+        for _ in 0..400 {
+            let mut f: Vec<f32> = (0..FEATURE_NAMES.len()).map(|_| rnd()).collect();
+            f[0] = 3.0 + 4.0 * rnd();
+            f[3] = -3.0 + 6.0 * rnd();
+            let class = f[0] - 5.0 > 0.5 * f[3];
+            samples.push((f, class));
+        }
+        let m = ScoreModel::train(&samples, 1e-4).unwrap_or_else(|| panic!("no model"));
+        assert!(m.validate().is_ok());
+        let right = samples.iter().filter(|(f, c)| (m.score(f) >= 0.5) == *c).count();
+        assert!(right as f64 / samples.len() as f64 > 0.97, "{right} of {}", samples.len());
+        assert!(m.weights[0] > 0.0 && m.weights[3] < 0.0, "{:?}", m.weights);
+    }
+
+    #[test]
+    fn one_class_alone_trains_no_model() {
+        let samples = vec![(vec![0.0; FEATURE_NAMES.len()], true); 5];
+        assert!(ScoreModel::train(&samples, 1e-3).is_none());
+    }
+
+    #[test]
+    fn a_model_for_other_features_is_refused_with_the_names() {
+        let m = ScoreModel {
+            features: vec!["x".into()],
+            mean: vec![0.0],
+            scale: vec![1.0],
+            weights: vec![1.0],
+            bias: 0.0,
+        };
+        let e = m.validate().err().unwrap_or_default();
+        assert!(e.contains("reads features [x]") && e.contains("retrain"), "{e}");
+    }
+}
