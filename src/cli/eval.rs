@@ -149,10 +149,17 @@ fn eval_sequence(args: &EvalArgs, seq: &std::path::Path, hazards: &std::path::Pa
         s.matched_without_position
     );
     println!(
-        "size: diameter error {:.3} m ({:.1} %), height error {:.3} m",
+        "size: diameter error {:.3} m ({:.1} %, median {:.1} %), height error {:.3} m",
         s.diameter_err_m,
         100.0 * s.diameter_rel_err,
+        100.0 * s.diameter_median_rel_err,
         s.height_err_m
+    );
+    println!(
+        "boxes holding more than one rock: {} of {} matched ({:.1} %)",
+        s.multi_rock_boxes,
+        s.true_positives,
+        if s.true_positives > 0 { 100.0 * s.multi_rock_boxes as f64 / s.true_positives as f64 } else { 0.0 }
     );
     println!("tracking: MOTA {:.3}, IDF1 {:.3}, {} ID switches", s.mota, s.idf1, s.id_switches);
     if let Some(d) = &s.disparity {

@@ -8,7 +8,7 @@ use anyhow::Context;
 use cairn::batch::{Notice, Summary, run_source};
 use cairn::input::frames::{Frame, FrameSource};
 use cairn::input::sequence::is_stereo_sequence;
-use cairn::output::{FrameRecord, JsonlWriter, save_binary_png, save_map_png, save_overlay_png};
+use cairn::output::{FrameRecord, JsonlWriter, save_binary_png, save_instances_png, save_map_png, save_overlay_png};
 use cairn::{FrameResult, Preset};
 use clap::Args;
 
@@ -235,6 +235,7 @@ fn detect_observed(
             save_map_png(&dir.join(format!("{stem}_saliency.png")), &result.saliency)?;
             save_binary_png(&dir.join(format!("{stem}_binary.png")), &result.binary)?;
             save_overlay_png(&dir.join(format!("{stem}_boxes.png")), &frame.image.rgb, result)?;
+            save_instances_png(&dir.join(format!("{stem}_instances.png")), result)?;
             if !result.disparity.is_empty() {
                 result.disparity.save_png16(&dir.join(format!("{stem}_disparity.png")))?;
             }

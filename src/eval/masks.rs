@@ -405,7 +405,28 @@ fn image_stems(dir: &Path) -> Result<Vec<(String, PathBuf)>> {
     Ok(out)
 }
 
-/// Scores every truth mask in `truth_dir` that has a `<stem>_binary.png` in `pred_dir`.
+/// The box and pixel count of each non-zero id of a row-major id image `w` wide.
+#[must_use]
+pub fn id_boxes(ids: &[u16], w: usize) -> Vec<([u32; 4], u32)> {
+    let mut acc: std::collections::BTreeMap<u16, [u32; 5]> = std::collections::BTreeMap::new();
+    for (i, &id) in ids.iter().enumerate() {
+        if id == 0 {
+            continue;
+        }
+        let (x, y) = ((i % w) as u32, (i / w) as u32);
+        let e = acc.entry(id).or_insert([x, y, x, y, 0]);
+        e[0] = e[0].min(x);
+        e[1] = e[1].min(y);
+        e[2] = e[2].max(x);
+        e[3] = e[3].max(y);
+        e[4] += 1;
+    }
+    acc.values().map(|e| ([e[0], e[1], e[2] - e[0] + 1, e[3] - e[1] + 1], e[4])).collect()
+}
+
+/// Scores every truth mask in `truth_dir` that has a `<stem>_binary.png` in `pred_dir`. Where a
+/// `<stem>_instances.png` (the instance stage's id map) lies beside it, its hazards are the
+/// predicted objects and pixels, one object per id even where rocks touch.
 pub fn evaluate_dirs(truth_dir: &Path, pred_dir: &Path) -> Result<MaskEval> {
     let mut ev = MaskEval::default();
     let truths = image_stems(truth_dir)?;
@@ -420,10 +441,21 @@ pub fn evaluate_dirs(truth_dir: &Path, pred_dir: &Path) -> Result<MaskEval> {
         }
         let scored = (|| -> Result<(ImageScore, usize, usize, Vec<bool>)> {
             let (tw, th, truth) = read_flags(&tpath)?;
-            let (bw, bh, pred) = read_flags(&bpath)?;
+            let (bw, bh, mut pred) = read_flags(&bpath)?;
             if (bw, bh) != (tw, th) {
                 return Err(Error::bad_input(&bpath, format!("is {bw}x{bh} but its mask is {tw}x{th}")));
             }
+            let ipath = pred_dir.join(format!("{stem}_instances.png"));
+            let objects = if ipath.exists() {
+                let ids = super::truth::IdImage::load(&ipath)?;
+                if (ids.width, ids.height) != (tw, th) {
+                    return Err(Error::bad_input(&ipath, format!("is {}x{} but its mask is {tw}x{th}", ids.width, ids.height)));
+                }
+                pred = ids.ids.iter().map(|&v| v != 0).collect();
+                Some(id_boxes(&ids.ids, tw))
+            } else {
+                None
+            };
             let spath = pred_dir.join(format!("{stem}_saliency.png"));
             let saliency = if spath.exists() {
                 let (sw, sh, s) = read_grey(&spath)?;
@@ -434,7 +466,7 @@ pub fn evaluate_dirs(truth_dir: &Path, pred_dir: &Path) -> Result<MaskEval> {
             } else {
                 None
             };
-            Ok((score_image(&stem, tw, th, &truth, &pred, saliency.as_deref()), tw, th, truth))
+            Ok((score_image_objects(&stem, tw, th, &truth, &pred, objects.as_deref(), saliency.as_deref()), tw, th, truth))
         })();
         match scored {
             Ok((s, w, h, truth)) => ev.push(s, w, h, &truth),

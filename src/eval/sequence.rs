@@ -118,6 +118,11 @@ pub struct SequenceScore {
     pub diameter_err_m: f64,
     /// Mean |diameter error| / diameter.
     pub diameter_rel_err: f64,
+    /// Median |diameter error| / diameter.
+    pub diameter_median_rel_err: f64,
+    /// Matched hazards whose box holds the box centres of more than one rock (of 50 px or more
+    /// in view): boxes around a group, not a rock.
+    pub multi_rock_boxes: usize,
     /// Mean |height error| (m).
     pub height_err_m: f64,
     /// Full-frame disparity scores, over the frames where cairn matched the whole frame and its
@@ -160,6 +165,7 @@ pub fn evaluate_sequence(seq: &Path, hazards: &Path, maps: Option<&Path>, target
     let mut last_track: HashMap<u32, u64> = HashMap::new();
     let mut together: HashMap<(u32, u64), usize> = HashMap::new();
     let mut predicted_total = 0usize;
+    let mut diam_rels: Vec<f64> = Vec::new();
     for (ln, line) in lines.lines().enumerate() {
         if line.trim().is_empty() {
             continue;
@@ -213,6 +219,20 @@ pub fn evaluate_sequence(seq: &Path, hazards: &Path, maps: Option<&Path>, target
             }
             s.true_positives += 1;
             let h = preds[pi];
+            if let Some([x, y, w, hh]) = bbox(&h["bbox"]) {
+                let inside = ft
+                    .rocks
+                    .iter()
+                    .filter(|r| r.visible_px >= targets.min_visible_px)
+                    .filter(|r| {
+                        let (cx, cy) = (f64::from(r.bbox[0]) + f64::from(r.bbox[2]) / 2.0, f64::from(r.bbox[1]) + f64::from(r.bbox[3]) / 2.0);
+                        cx >= f64::from(x) && cx <= f64::from(x + w) && cy >= f64::from(y) && cy <= f64::from(y + hh)
+                    })
+                    .count();
+                if inside > 1 {
+                    s.multi_rock_boxes += 1;
+                }
+            }
             if let Some(tid) = h["track_id"].as_u64() {
                 if last_track.insert(v.id, tid).is_some_and(|old| old != tid) {
                     s.id_switches += 1;
@@ -235,6 +255,7 @@ pub fn evaluate_sequence(seq: &Path, hazards: &Path, maps: Option<&Path>, target
             if let (Some(dp), Some(rock)) = (h["diameter_m"].as_f64(), rocks.get(&v.id)) {
                 diam += (dp - rock.diameter_m).abs();
                 diam_rel += (dp - rock.diameter_m).abs() / rock.diameter_m;
+                diam_rels.push((dp - rock.diameter_m).abs() / rock.diameter_m);
                 height += (h["height_m"].as_f64().unwrap_or(0.0) - rock.height_m).abs();
                 sized += 1;
             }
@@ -315,6 +336,8 @@ pub fn evaluate_sequence(seq: &Path, hazards: &Path, maps: Option<&Path>, target
     if sized > 0 {
         s.diameter_err_m = diam / sized as f64;
         s.diameter_rel_err = diam_rel / sized as f64;
+        diam_rels.sort_by(f64::total_cmp);
+        s.diameter_median_rel_err = diam_rels[diam_rels.len() / 2];
         s.height_err_m = height / sized as f64;
     }
     if !disparity_scores.is_empty() {

@@ -72,6 +72,10 @@ pub enum View {
     Binary,
     /// The disparity map.
     Disparity,
+    /// The instance stage's full-resolution contrast.
+    Contrast,
+    /// The instance stage's candidates, one colour each.
+    Instances,
     /// Every feature map in a labelled grid.
     FeatureGrid,
     /// One feature map, by name.
@@ -89,6 +93,8 @@ pub(super) struct Textures {
     pub features: Vec<(String, TextureHandle)>,
     pub saliency: Option<TextureHandle>,
     pub binary: Option<TextureHandle>,
+    pub contrast: Option<TextureHandle>,
+    pub instances: Option<TextureHandle>,
     pub disparity: Option<TextureHandle>,
     pub truth: Option<TextureHandle>,
     pub b_binary: Option<TextureHandle>,
@@ -498,6 +504,8 @@ impl Workbench {
         self.tex.saliency = Some(load("saliency", &s.saliency));
         self.tex.binary = Some(load("binary", &s.binary));
         self.tex.disparity = s.disparity.as_ref().map(|d| load("disparity", d));
+        self.tex.contrast = s.contrast.as_ref().map(|d| load("contrast", d));
+        self.tex.instances = s.instances.as_ref().map(|d| load("instances", d));
         self.tex.b_binary = s.b.as_ref().map(|b| load("b_binary", &b.binary));
     }
 

@@ -19,6 +19,30 @@ pub fn rgb_image(src: &dyn RgbSource) -> ColorImage {
     ColorImage::new([w, h], pixels)
 }
 
+/// The instance stage's contrast map: 0 to 8 local standard deviations in grey.
+pub fn contrast_image(p: &Plane) -> ColorImage {
+    let pixels = p.data().iter().map(|&v| Color32::from_gray(to_u8(v / 8.0))).collect();
+    ColorImage::new([p.width(), p.height()], pixels)
+}
+
+/// The instance-id map: each kept candidate in a colour of its own, filtered ones dark grey.
+pub fn instances_image(ids: &[u32], w: usize, h: usize, kept: &[bool]) -> ColorImage {
+    let pixels = ids
+        .iter()
+        .map(|&id| match id {
+            0 => Color32::BLACK,
+            id if kept.get(id as usize - 1).copied().unwrap_or(false) => {
+                // Golden-ratio hues: neighbours get distinct colours.
+                let hue = (id as f32 * 0.618_034).fract();
+                let c = eframe::egui::ecolor::Hsva::new(hue, 0.75, 0.95, 1.0);
+                Color32::from(c)
+            }
+            _ => Color32::from_gray(70),
+        })
+        .collect();
+    ColorImage::new([w, h], pixels)
+}
+
 /// A map scaled from its own minimum to maximum, in grey.
 pub fn plane_image(p: &Plane) -> ColorImage {
     let (lo, hi) = p.min_max();

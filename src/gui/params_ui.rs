@@ -111,18 +111,21 @@ impl Workbench {
             ThresholdMode::Otsu => 0,
             ThresholdMode::OtsuOffset(_) => 1,
             ThresholdMode::Manual(_) => 2,
+            ThresholdMode::Hysteresis(_) => 3,
         };
         let before = kind;
-        egui::ComboBox::from_label("Mode").selected_text(["Otsu", "Otsu + offset", "Manual"][kind]).show_ui(ui, |ui| {
-            ui.selectable_value(&mut kind, 0, "Otsu");
-            ui.selectable_value(&mut kind, 1, "Otsu + offset");
-            ui.selectable_value(&mut kind, 2, "Manual");
+        let names = ["Otsu", "Otsu + offset", "Manual", "Hysteresis"];
+        egui::ComboBox::from_label("Mode").selected_text(names[kind]).show_ui(ui, |ui| {
+            for (k, name) in names.iter().enumerate() {
+                ui.selectable_value(&mut kind, k, *name);
+            }
         });
         let shown_threshold = self.shown.as_ref().map_or(0.5, |s| s.result.threshold);
         if kind != before {
             p.threshold = match kind {
                 0 => ThresholdMode::Otsu,
                 1 => ThresholdMode::OtsuOffset(0.0),
+                3 => ThresholdMode::Hysteresis(0.5),
                 _ => ThresholdMode::Manual(shown_threshold),
             };
         }
@@ -135,6 +138,10 @@ impl Workbench {
             ThresholdMode::Manual(t) => {
                 let s = if let ThresholdMode::Manual(s) = saved.threshold { s } else { shown_threshold };
                 slider(ui, "level", t, 0.0..=1.0, "", s, "Fixed level in map units");
+            }
+            ThresholdMode::Hysteresis(r) => {
+                let s = if let ThresholdMode::Hysteresis(s) = saved.threshold { s } else { 0.5 };
+                slider(ui, "low / high", r, 0.0..=1.0, "", s, "Regions reaching Otsu's level grow down to this share of it");
             }
         }
         self.histogram_ui(ui);
@@ -160,6 +167,47 @@ impl Workbench {
                 ui.add(egui::DragValue::new(m).range(1..=u32::MAX).suffix(" px"));
             }
         });
+
+        ui.separator();
+        ui.heading("Instances");
+        let s = &saved.instances;
+        let ins = &mut p.instances;
+        ui.checkbox(&mut ins.enabled, "One candidate per rock").on_hover_text(
+            "Full-resolution contrast, touching rocks split, boxes and outlines from the rock itself, the learnt score",
+        );
+        if ins.enabled {
+            ui.horizontal(|ui| {
+                ui.label("Search");
+                ui.selectable_value(&mut ins.search, crate::segment::SearchRegion::Everywhere, "everywhere");
+                ui.selectable_value(&mut ins.search, crate::segment::SearchRegion::Salient, "salient regions");
+            });
+            slider(
+                ui,
+                "background σ",
+                &mut ins.background_sigma,
+                0.005..=0.5,
+                " × width",
+                s.background_sigma,
+                "Scale of the background a rock is compared with (recomputes the contrast)",
+            );
+            slider(ui, "seed z", &mut ins.seed_z, 0.0..=20.0, " σ", s.seed_z, "Contrast a region must reach somewhere");
+            slider(ui, "grow z", &mut ins.grow_z, 0.0..=20.0, " σ", s.grow_z, "Contrast a pixel needs to join a region");
+            slider(
+                ui,
+                "split depth",
+                &mut ins.split_depth,
+                0.0..=1.0,
+                "",
+                s.split_depth,
+                "Saddle depth (share of the lower peak) that splits two touching rocks; 1 never splits",
+            );
+            slider(ui, "min area", &mut ins.min_area_px, 1..=5000, " px", s.min_area_px, "Smaller candidates are dropped");
+            if ins.score.is_some() {
+                slider(ui, "score cut", &mut ins.min_score, 0.0..=1.0, "", s.min_score, "Candidates scoring less are not hazards");
+            } else {
+                ui.label(RichText::new("No score model: every candidate is kept (cairn tune --score learns one)").weak());
+            }
+        }
 
         ui.separator();
         ui.heading("Hazards");

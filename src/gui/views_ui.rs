@@ -17,6 +17,7 @@ const FILTERED: Color32 = Color32::from_rgb(255, 150, 40);
 const SMALL_BLOB: Color32 = Color32::from_rgb(150, 150, 150);
 const MASK: Color32 = Color32::from_rgba_premultiplied(140, 20, 20, 110);
 const TRAIL: Color32 = Color32::from_rgb(255, 230, 60);
+const OUTLINE: Color32 = Color32::from_rgb(80, 200, 255);
 
 /// Where an image of `size` pixels sits in `area`, zoomed and panned.
 #[derive(Clone, Copy, Debug)]
@@ -93,6 +94,8 @@ impl Workbench {
             View::Saliency => self.tex.saliency.clone(),
             View::Binary => self.tex.binary.clone(),
             View::Disparity => self.tex.disparity.clone(),
+            View::Contrast => self.tex.contrast.clone(),
+            View::Instances => self.tex.instances.clone(),
             View::Feature(name) => self.tex.features.iter().find(|(n, _)| n == name).map(|(_, t)| t.clone()),
             View::FeatureGrid | View::Compare => None,
         }
@@ -121,6 +124,10 @@ impl Workbench {
         }
         entries.push((View::Saliency, "Saliency".into(), self.tex.saliency.clone()));
         entries.push((View::Binary, "Binary".into(), self.tex.binary.clone()));
+        if self.tex.contrast.is_some() {
+            entries.push((View::Contrast, "Contrast".into(), self.tex.contrast.clone()));
+            entries.push((View::Instances, "Instances".into(), self.tex.instances.clone()));
+        }
         if self.tex.disparity.is_some() {
             entries.push((View::Disparity, "Disparity".into(), self.tex.disparity.clone()));
         }
@@ -342,6 +349,11 @@ impl Workbench {
             }
         }
         for h in s.result.hazards.iter().filter(|h| o.filtered || h.status == HazardStatus::Kept) {
+            if let Some(b) = s.result.blobs.get(h.blob).filter(|b| b.outline.len() > 2) {
+                // The rock's own outline (instance stage), inside its box.
+                let pts: Vec<Pos2> = b.outline.iter().map(|p| place.to_screen([p[0] as f32 + 0.5, p[1] as f32 + 0.5])).collect();
+                painter.add(egui::Shape::closed_line(pts, Stroke::new(1.0, OUTLINE)));
+            }
             let [x, y, w, bh] = h.bbox.map(|v| v as f32);
             let r = Rect::from_min_max(place.to_screen([x, y]), place.to_screen([x + w, y + bh]));
             let (color, width) = if h.status == HazardStatus::Kept { (KEPT, 2.0) } else { (FILTERED, 1.2) };

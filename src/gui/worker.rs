@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use eframe::egui::{self, ColorImage};
 
-use super::images::{binary_image, disparity_image, plane_image, rgb_image, truth_image};
+use super::images::{binary_image, contrast_image, disparity_image, instances_image, plane_image, rgb_image, truth_image};
 use crate::eval::truth::{LiveScore, TruthMask, load_truth, truth_path};
 use crate::image::LoadLimits;
 use crate::input::frames::{CameraInfo, Frame, FrameSource};
@@ -100,6 +100,10 @@ pub struct Shown {
     pub binary: Image,
     /// The disparity map, with stereo.
     pub disparity: Option<Image>,
+    /// The instance stage's contrast map, when the stage is on.
+    pub contrast: Option<Image>,
+    /// The instance-id map (one colour per kept candidate), when the stage is on.
+    pub instances: Option<Image>,
     /// The frame's truth, when the source has it (and a message when it could not be read).
     pub truth: Option<Result<TruthMask, String>>,
     /// The live score against the truth.
@@ -354,6 +358,12 @@ impl State {
             histogram: histogram(self.ra.saliency.data()),
             binary: Arc::new(binary_image(&self.ra.binary)),
             disparity: (!self.ra.disparity.is_empty()).then(|| Arc::new(disparity_image(&self.ra.disparity))),
+            contrast: (!self.ra.instance_maps.contrast.is_empty())
+                .then(|| Arc::new(contrast_image(&self.ra.instance_maps.contrast))),
+            instances: (!self.ra.instance_ids.is_empty()).then(|| {
+                let kept: Vec<bool> = self.ra.blobs.iter().map(|b| b.status == crate::segment::BlobStatus::Kept).collect();
+                Arc::new(instances_image(&self.ra.instance_ids, self.ra.width, self.ra.height, &kept))
+            }),
             score: score_of(&self.ra),
             b: req.b.as_ref().map(|_| BSide {
                 binary: Arc::new(binary_image(&self.rb.binary)),

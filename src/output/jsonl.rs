@@ -50,6 +50,13 @@ pub struct HazardRecord {
     pub status: HazardStatus,
     /// The confirmed track it belongs to (null while tentative, or without tracking).
     pub track_id: Option<u64>,
+    /// The learnt candidate score in [0, 1] (instance stage with a score model only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub score: Option<f32>,
+    /// The rock's outline at full resolution, `[[x, y], …]`: the convex hull of its pixels
+    /// (instance stage only).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub outline: Vec<[u32; 2]>,
 }
 
 /// One frame's line.
@@ -98,6 +105,8 @@ impl FrameRecord {
                     height_m: r3(h.height_m),
                     status: h.status,
                     track_id: h.track_id,
+                    score: b.score.map(round4),
+                    outline: b.outline.clone(),
                 })
             })
             .collect();

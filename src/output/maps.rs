@@ -34,6 +34,29 @@ pub fn save_binary_png(path: &Path, map: &BinaryMap) -> Result<()> {
     save_grey(path, &img)
 }
 
+/// Writes the instance-id map of a frame whose instance stage ran: 16-bit grey, each pixel the
+/// index + 1 of the hazard (in JSONL order) whose rock covers it, 0 elsewhere. `None`: the stage
+/// did not run, nothing is written.
+pub fn save_instances_png(path: &Path, result: &FrameResult) -> Result<Option<()>> {
+    if result.instance_ids.len() != result.width * result.height || result.instance_ids.is_empty() {
+        return Ok(None);
+    }
+    // Candidate (blob) index -> hazard number + 1.
+    let mut number = vec![0u16; result.blobs.len() + 1];
+    for (n, hz) in result.hazards.iter().enumerate() {
+        if let Some(slot) = number.get_mut(hz.blob + 1) {
+            *slot = u16::try_from(n + 1).unwrap_or(u16::MAX);
+        }
+    }
+    let px: Vec<u16> = result.instance_ids.iter().map(|&id| number.get(id as usize).copied().unwrap_or(0)).collect();
+    let img = ::image::ImageBuffer::<::image::Luma<u16>, Vec<u16>>::from_raw(result.width as u32, result.height as u32, px)
+        .ok_or_else(|| Error::bad_input(path, "map size does not match its data"))?;
+    let mut bytes = Cursor::new(Vec::new());
+    img.write_to(&mut bytes, ImageFormat::Png).map_err(|e| Error::bad_input(path, e.to_string()))?;
+    write_atomic(path, bytes.get_ref(), Overwrite::Yes)?;
+    Ok(Some(()))
+}
+
 /// 3x5 bitmaps of the digits 0-9, rows top to bottom, 3 bits each (MSB left).
 const DIGITS: [[u8; 5]; 10] = [
     [7, 5, 5, 5, 7],
@@ -73,10 +96,27 @@ pub fn save_overlay_png(path: &Path, img: &dyn RgbSource, result: &FrameResult) 
             draw_rect(&mut out, bx + t, by + t, bw.saturating_sub(2 * t), bh.saturating_sub(2 * t), colour);
         }
         draw_number(&mut out, n, bx + 3 * scale, by + 3 * scale, scale + 1, colour);
+        if let Some(b) = result.blobs.get(hz.blob) {
+            draw_outline(&mut out, &b.outline, [80, 200, 255]);
+        }
     }
     let mut bytes = Cursor::new(Vec::new());
     out.write_to(&mut bytes, ImageFormat::Png).map_err(|e| Error::bad_input(path, e.to_string()))?;
     write_atomic(path, bytes.get_ref(), Overwrite::Yes)
+}
+
+/// A closed polygon, one pixel wide.
+fn draw_outline(img: &mut RgbImage, pts: &[[u32; 2]], c: [u8; 3]) {
+    for (i, &a) in pts.iter().enumerate() {
+        let b = pts[(i + 1) % pts.len()];
+        let steps = a[0].abs_diff(b[0]).max(a[1].abs_diff(b[1])).max(1);
+        for k in 0..=steps {
+            let t = k as f32 / steps as f32;
+            let x = (a[0] as f32 + (b[0] as f32 - a[0] as f32) * t).round() as u32;
+            let y = (a[1] as f32 + (b[1] as f32 - a[1] as f32) * t).round() as u32;
+            put(img, x, y, c);
+        }
+    }
 }
 
 fn put(img: &mut RgbImage, x: u32, y: u32, c: [u8; 3]) {

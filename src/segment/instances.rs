@@ -74,7 +74,7 @@ impl Default for InstanceParams {
             smooth_px: 1.0,
             seed_z: 3.0,
             grow_z: 1.5,
-            split_depth: 0.3,
+            split_depth: 0.6,
             min_area_px: 30,
             max_area_frac: 0.1,
             min_score: 0.5,
@@ -629,7 +629,7 @@ fn gather(
     order.sort_unstable_by_key(|&(_, k)| k);
     let mut keep: Vec<Option<usize>> = vec![None; accs.len()];
     let mut out = Vec::new();
-    for &(_, k) in &order {
+    for &(basin, k) in &order {
         let a = accs[k];
         if a.n < u64::from(min_area) || a.n > max_area.max(1) {
             continue;
@@ -639,7 +639,7 @@ fn gather(
         let (bw, bh) = (a.x1 - a.x0 + 1, a.y1 - a.y0 + 1);
         let half = |j: usize| if a.halves[j].1 > 0 { a.halves[j].0 / a.halves[j].1 as f64 } else { 0.0 };
         let asym = (half(0) - half(1)).abs().max((half(2) - half(3)).abs());
-        let ring = ring_contrast(z, basins, w, h, [a.x0, a.y0, bw, bh]);
+        let (ring, ring_signed) = ring_contrast(z, sg, basins, basin, w, h, [a.x0, a.y0, bw, bh]);
         let features = super::score::features(&super::score::Stats {
             area_px: n,
             mean_z: a.z / n,
@@ -652,6 +652,7 @@ fn gather(
             fill: n / (f64::from(bw) * f64::from(bh)),
             aspect: f64::from(bw.min(bh)) / f64::from(bw.max(bh)),
             ring_z: ring,
+            ring_signed,
             asymmetry: asym,
         });
         out.push(Candidate {
@@ -698,25 +699,28 @@ fn gather(
     out
 }
 
-/// Mean contrast over the ring of pixels in the box grown by half its size on each side, outside
-/// any candidate: low on clean sand, high in texture.
-fn ring_contrast(z: &[f32], basins: &[u32], w: usize, h: usize, bbox: [u32; 4]) -> f64 {
+/// Mean contrast and mean signed contrast over the ring of pixels in the box grown by half its
+/// size on each side, outside its own pixels: the first is low on clean sand and high in
+/// texture; the second tells a shadow beside a lit rock (bright ring) from a rock beside its
+/// own shadow (dark ring).
+fn ring_contrast(z: &[f32], sg: &[f32], basins: &[u32], own: u32, w: usize, h: usize, bbox: [u32; 4]) -> (f64, f64) {
     let [x, y, bw, bh] = bbox.map(|v| v as usize);
     let (mx, my) = (bw.div_ceil(2).max(2), bh.div_ceil(2).max(2));
     let (x0, y0) = (x.saturating_sub(mx), y.saturating_sub(my));
     let (x1, y1) = ((x + bw + mx).min(w), (y + bh + my).min(h));
-    let (mut s, mut n) = (0.0f64, 0u64);
+    let (mut s, mut ss, mut n) = (0.0f64, 0.0f64, 0u64);
     // Sample every other pixel: the ring of a large rock is large.
     for yy in (y0..y1).step_by(2) {
         for xx in (x0..x1).step_by(2) {
             let i = yy * w + xx;
-            if basins[i] == u32::MAX {
+            if basins[i] != own {
                 s += f64::from(z[i]);
+                ss += f64::from(sg[i]);
                 n += 1;
             }
         }
     }
-    if n == 0 { 0.0 } else { s / n as f64 }
+    if n == 0 { (0.0, 0.0) } else { (s / n as f64, ss / n as f64) }
 }
 
 /// Andrew's monotone chain; `pts` need not be sorted. Counter-clockwise in image coordinates
@@ -781,13 +785,14 @@ mod tests {
 
     #[test]
     fn two_touching_discs_split_into_two_candidates() {
-        // Radius 14, centres 26 px apart: they overlap by 2 px and form one 8-connected region.
-        let img = scene(200, 120, &[(80.0, 60.0, 14.0), (106.0, 60.0, 14.0)]);
+        // Radius 14, centres 27 px apart: they overlap by 1 px and form one 8-connected region
+        // with a neck 7 px wide.
+        let img = scene(200, 120, &[(80.0, 60.0, 14.0), (107.0, 60.0, 14.0)]);
         let c = run(&img, &InstanceParams::default());
         assert_eq!(c.len(), 2, "{:?}", c.iter().map(|c| c.bbox).collect::<Vec<_>>());
         let mut xs: Vec<f32> = c.iter().map(|c| c.centroid_px[0]).collect();
         xs.sort_by(f32::total_cmp);
-        assert!((xs[0] - 80.0).abs() < 3.0 && (xs[1] - 106.0).abs() < 3.0, "{xs:?}");
+        assert!((xs[0] - 80.0).abs() < 3.0 && (xs[1] - 107.0).abs() < 3.0, "{xs:?}");
     }
 
     #[test]

@@ -11,7 +11,7 @@ use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
 /// The features, in the order [`features`] writes them.
-pub const FEATURE_NAMES: [&str; 12] = [
+pub const FEATURE_NAMES: [&str; 13] = [
     "ln_area",
     "mean_contrast",
     "peak_contrast",
@@ -23,6 +23,7 @@ pub const FEATURE_NAMES: [&str; 12] = [
     "fill",
     "aspect",
     "ring_contrast",
+    "ring_signed_contrast",
     "shading_asymmetry",
 ];
 
@@ -51,6 +52,8 @@ pub struct Stats {
     pub aspect: f64,
     /// Mean contrast of the ring around it (texture).
     pub ring_z: f64,
+    /// Mean signed contrast of the ring around it (a lit rock beside a shadow, or the reverse).
+    pub ring_signed: f64,
     /// Largest difference of mean signed contrast between opposite halves (lit and shaded sides).
     pub asymmetry: f64,
 }
@@ -70,6 +73,7 @@ pub fn features(s: &Stats) -> Vec<f32> {
         s.fill,
         s.aspect,
         s.ring_z.min(50.0),
+        s.ring_signed.clamp(-50.0, 50.0),
         s.asymmetry.min(50.0),
     ]
     .map(|v| v as f32)
