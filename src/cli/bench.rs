@@ -398,5 +398,53 @@ fn bench_image(args: &BenchArgs, name: &str, img: &dyn RgbSource, lines: &mut Ve
             json!({"saliency": format!("{}_w64", model.id()), "boxes": kept, "min_area": min_area}),
         );
     }
+
+    // The instance stage on top of the peer's chain, as faster_hazcam.ron runs it (without its
+    // mask): the contrast maps, the split, the score, and the whole chain.
+    let hazcam = Preset::from_ron(include_str!("../../presets/faster_hazcam.ron"), std::path::Path::new("faster_hazcam.ron"))?;
+    let instances = cairn::segment::InstanceParams { enabled: true, ..hazcam.instances };
+    let preset = Preset {
+        model: ModelKind::SpectralResidual,
+        equalise: true,
+        blobs: limits.clone(),
+        instances: instances.clone(),
+        ..Preset::default()
+    };
+    let mut pipeline = Pipeline::new(preset);
+    let mut result = FrameResult::default();
+    let _ = pipeline.run(img, false, &mut result);
+    let mut finder = cairn::segment::InstanceFinder::default();
+    let mut maps = cairn::segment::InstanceMaps::default();
+    emit(
+        "instances_contrast",
+        "full-resolution local contrast, two passes (InstanceFinder::contrast)",
+        time_stage(runs("instances_contrast"), warm, || finder.contrast(img, &instances, None, &mut maps)),
+        json!({}),
+    );
+    let mut ids = Vec::new();
+    let n = finder.candidates(&maps, &result.saliency, &result.binary, &instances, &mut ids).len();
+    emit(
+        "instances_split",
+        "hysteresis, hole filling, distance transform, watershed split, features (InstanceFinder::candidates)",
+        time_stage(runs("instances_split"), warm, || {
+            let _ = finder.candidates(&maps, &result.saliency, &result.binary, &instances, &mut ids);
+        }),
+        json!({"candidates": n}),
+    );
+    emit(
+        "instances_score",
+        "the learnt score and cut (Pipeline::rescore)",
+        time_stage(runs("instances_score"), warm, || pipeline.rescore(&mut result)),
+        json!({}),
+    );
+    let t = time_stage(runs("detect_total_instances"), warm, || {
+        let _ = pipeline.run(img, false, &mut result);
+    });
+    emit(
+        "detect_total_instances",
+        "detect_total + the instance stage (Pipeline::run)",
+        t,
+        json!({"saliency": "sr_w64", "hazards": result.kept_blobs().count()}),
+    );
     Ok(())
 }

@@ -560,7 +560,8 @@ fn gather(
     ids: &mut Vec<u32>,
 ) -> Vec<Candidate> {
     const NONE: u32 = u32::MAX;
-    let mut slot = std::collections::HashMap::new();
+    // Basin labels are pixel indices: a dense table maps each to its accumulator.
+    let mut slot: Vec<u32> = vec![NONE; w * h];
     let mut accs: Vec<Acc> = Vec::new();
     let has_sal = saliency.width() == w && saliency.height() == h;
     let (z, sg, ch) = (maps.contrast.data(), maps.signed.data(), maps.chroma.data());
@@ -569,7 +570,8 @@ fn gather(
         if b == NONE {
             continue;
         }
-        let k = *slot.entry(b).or_insert_with(|| {
+        if slot[b as usize] == NONE {
+            slot[b as usize] = accs.len() as u32;
             accs.push(Acc {
                 x0: u32::MAX,
                 y0: u32::MAX,
@@ -587,8 +589,8 @@ fn gather(
                 chroma: 0.0,
                 halves: [(0.0, 0); 4],
             });
-            accs.len() - 1
-        });
+        }
+        let k = slot[b as usize] as usize;
         let (x, y) = ((i % w) as u32, (i / w) as u32);
         let a = &mut accs[k];
         a.x0 = a.x0.min(x);
@@ -613,7 +615,7 @@ fn gather(
         if b == NONE {
             continue;
         }
-        let a = &mut accs[slot[&b]];
+        let a = &mut accs[slot[b as usize] as usize];
         let (x, y) = ((i % w) as u32, (i / w) as u32);
         let (cx2, cy2) = (a.x0 + a.x1, a.y0 + a.y1);
         let v = f64::from(sg[i]);
@@ -625,7 +627,8 @@ fn gather(
         a.halves[hy].1 += 1;
     }
     // Keep order stable: raster order of each basin's first pixel.
-    let mut order: Vec<(u32, usize)> = slot.iter().map(|(&b, &k)| (b, k)).collect();
+    let mut order: Vec<(u32, usize)> =
+        slot.iter().enumerate().filter(|(_, k)| **k != NONE).map(|(b, &k)| (b as u32, k as usize)).collect();
     order.sort_unstable_by_key(|&(_, k)| k);
     let mut keep: Vec<Option<usize>> = vec![None; accs.len()];
     let mut out = Vec::new();
@@ -674,7 +677,7 @@ fn gather(
         if b == NONE {
             continue;
         }
-        if let Some(c) = keep[slot[&b]] {
+        if let Some(c) = keep[slot[b as usize] as usize] {
             ids[i] = c as u32 + 1;
             let (x, y) = ((i % w) as u32, (i / w) as u32);
             match &mut span[c] {
