@@ -3,8 +3,12 @@
 //! The engine follows the pipeline of Yeomans, Shaukat & Gao (ASTRA 2015): pre-processing
 //! ([`preprocess`]: fixed-region masks, per-channel histogram equalisation), a saliency model
 //! ([`saliency`]: Hou & Zhang spectral residual, Rudinac & Jonker), segmentation ([`segment`]:
-//! Otsu, 8-connected blobs). [`Pipeline::run`] takes one frame through all of it into a
-//! [`FrameResult`]; a [`Preset`] holds every parameter. Nothing here depends on a GUI.
+//! Otsu or hysteresis, 8-connected blobs), and beyond the paper the instance stage
+//! ([`segment::instances`]: one candidate per rock at full resolution, touching rocks split,
+//! outlines) with its learnt candidate score ([`segment::score`], trained by [`eval::learn`]);
+//! then stereo ([`stereo`]), placement and hazard rules ([`hazard`]) and tracking ([`track`]).
+//! [`Pipeline::run`] takes one frame through all of it into a [`FrameResult`]; a [`Preset`]
+//! holds every parameter. Nothing here depends on a GUI.
 
 pub mod batch;
 pub mod error;
