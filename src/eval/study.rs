@@ -49,11 +49,14 @@ pub fn load_labelled(images: &Path, masks: &Path) -> Result<Vec<Labelled>> {
     Ok(out)
 }
 
+/// A predicted object: its box and pixel count.
+pub type Object = ([u32; 4], u32);
+
 /// What a frame predicts as rock: with the instance stage on, the pixels and boxes of its kept
 /// candidates (one object each, even where they touch); else the binary map, whose components
 /// are the objects.
 #[must_use]
-pub fn predicted_objects(out: &FrameResult) -> (Vec<bool>, Option<Vec<([u32; 4], u32)>>) {
+pub fn predicted_objects(out: &FrameResult) -> (Vec<bool>, Option<Vec<Object>>) {
     if out.instance_ids.is_empty() {
         return (out.binary.data().iter().map(|&b| b != 0).collect(), None);
     }

@@ -52,6 +52,9 @@ pub struct InstanceParams {
     pub seed_z: f32,
     /// Contrast a pixel needs to join a region.
     pub grow_z: f32,
+    /// A region's boundary: pixels with at least this share of the region's peak contrast
+    /// (0.5: the half-contrast contour).
+    pub edge_share: f32,
     /// Two basins of a region stay apart where the saddle between them is lower than their
     /// peaks by this share of the lower peak (0 splits at every maximum, 1 never splits).
     pub split_depth: f32,
@@ -70,11 +73,12 @@ impl Default for InstanceParams {
         Self {
             enabled: false,
             search: SearchRegion::Everywhere,
-            background_sigma: 0.04,
+            background_sigma: 0.1,
             smooth_px: 1.0,
             seed_z: 3.0,
             grow_z: 1.5,
-            split_depth: 0.6,
+            edge_share: 0.3,
+            split_depth: 0.5,
             min_area_px: 30,
             max_area_frac: 0.1,
             min_score: 0.5,
@@ -98,6 +102,7 @@ impl InstanceParams {
         unit("seed_z", self.seed_z, 0.0, 100.0)?;
         unit("grow_z", self.grow_z, 0.0, 100.0)?;
         unit("split_depth", self.split_depth, 0.0, 1.0)?;
+        unit("edge_share", self.edge_share, 0.0, 1.0)?;
         unit("max_area_frac", self.max_area_frac, 0.0, 1.0)?;
         unit("min_score", self.min_score, 0.0, 1.0)?;
         if self.grow_z > self.seed_z {
@@ -159,6 +164,9 @@ pub struct InstanceFinder {
 /// Residual spread floor: 1/255, the quantisation of an 8-bit image, so flat synthetic sand does
 /// not turn its last bit of noise into contrast.
 const SPREAD_FLOOR: f32 = 1.0 / 255.0;
+/// Pixels of the first pass at or above this contrast (and the holes they enclose) are left out
+/// of the second pass's background and spread.
+const BACKGROUND_EXCLUDE_Z: f32 = 1.0;
 /// The background is estimated on a grid this many times coarser than the image.
 const BACKGROUND_DECIMATION: usize = 4;
 
@@ -189,8 +197,12 @@ impl InstanceFinder {
             self.estimate_background(w, h, sigma);
             self.combine(w, h, &excluded, out);
             if pass == 0 {
-                for ((wt, &z), &e) in self.weights.iter_mut().zip(out.contrast.data()).zip(&excluded) {
-                    *wt = if e || z >= params.grow_z { 0.0 } else { 1.0 };
+                // Leave out whatever stands out at all, and the inside of it (a large rock's
+                // middle is pulled towards its own colour by the background blur).
+                let found: Vec<bool> = out.contrast.data().iter().map(|&z| z >= BACKGROUND_EXCLUDE_Z).collect();
+                let found = fill_holes(&found, w, h, (w * h) / 20);
+                for ((wt, &f), &e) in self.weights.iter_mut().zip(&found).zip(&excluded) {
+                    *wt = if e || f { 0.0 } else { 1.0 };
                 }
             }
         }
@@ -266,7 +278,8 @@ impl InstanceFinder {
     ) -> Vec<Candidate> {
         let (w, h) = (maps.contrast.width(), maps.contrast.height());
         let z = maps.contrast.data();
-        let fg = hysteresis(z, w, h, params.seed_z, params.grow_z);
+        let mut fg = hysteresis(z, w, h, params.seed_z, params.grow_z);
+        trim_to_edge(&mut fg, z, w, h, params.edge_share, &mut self.labels);
         let mut fg = fill_holes(&fg, w, h, (w * h) / 400);
         if params.search == SearchRegion::Salient && salient.width() == w && salient.height() == h {
             keep_touching(&mut fg, salient.data(), w, h, &mut self.labels);
@@ -391,6 +404,52 @@ fn fill_holes(fg: &[bool], w: usize, h: usize, max_hole: usize) -> Vec<bool> {
     out
 }
 
+/// Labels the 8-connected regions of `fg` into `labels` (1, 2, …; 0 = background) and returns
+/// each region's pixels, in order of their first pixel.
+fn regions(fg: &[bool], w: usize, h: usize, labels: &mut Vec<u32>) -> Vec<Vec<usize>> {
+    labels.clear();
+    labels.resize(w * h, 0);
+    let mut out = Vec::new();
+    for start in 0..w * h {
+        if !fg[start] || labels[start] != 0 {
+            continue;
+        }
+        let id = out.len() as u32 + 1;
+        let mut region = vec![start];
+        labels[start] = id;
+        let mut k = 0;
+        while k < region.len() {
+            let i = region[k];
+            k += 1;
+            for n in neighbours(i, w, h) {
+                if fg[n] && labels[n] == 0 {
+                    labels[n] = id;
+                    region.push(n);
+                }
+            }
+        }
+        out.push(region);
+    }
+    out
+}
+
+/// Keeps, in each region, the pixels whose contrast is at least `share` of the region's peak:
+/// the rock's own boundary at its half-contrast level, not where the light smoothing and the
+/// sand's calm let a faint halo pass the growing threshold.
+fn trim_to_edge(fg: &mut [bool], z: &[f32], w: usize, h: usize, share: f32, labels: &mut Vec<u32>) {
+    if share <= 0.0 {
+        return;
+    }
+    for region in regions(fg, w, h, labels) {
+        let peak = region.iter().map(|&i| z[i]).fold(0.0f32, f32::max);
+        for i in region {
+            if z[i] < share * peak {
+                fg[i] = false;
+            }
+        }
+    }
+}
+
 /// Clears the 8-connected regions of `fg` that share no pixel with `salient`.
 fn keep_touching(fg: &mut [bool], salient: &[u8], w: usize, h: usize, labels: &mut Vec<u32>) {
     labels.clear();
@@ -485,9 +544,14 @@ pub fn watershed_split(dist: &[u32], fg: &[bool], w: usize, h: usize, split_dept
     }
     let mut parent: Vec<u32> = vec![NONE; n];
     let mut peak: Vec<u32> = vec![0; n];
+    // A basin counts as a rock of its own when its peak is at least MIN_PEAK (3 px from the
+    // background) and stands above the meeting level by `split_depth` of its height, at least
+    // MIN_DEPTH (2 px): protrusions and noise on the outline never split a rock.
+    const MIN_PEAK: u32 = 9;
+    const MIN_DEPTH: f32 = 6.0;
     let significant = |pk: u32, level: u32| -> bool {
-        let depth = (split_depth * pk as f32).max(3.0);
-        (pk - level) as f32 >= depth
+        let depth = (split_depth * pk as f32).max(MIN_DEPTH);
+        pk >= MIN_PEAK && (pk - level) as f32 >= depth
     };
     let mut roots: Vec<u32> = Vec::with_capacity(8);
     for level in (0..=max_d).rev() {
@@ -619,8 +683,8 @@ fn gather(
         let (x, y) = ((i % w) as u32, (i / w) as u32);
         let (cx2, cy2) = (a.x0 + a.x1, a.y0 + a.y1);
         let v = f64::from(sg[i]);
-        let hx = if 2 * x < cx2 { 0 } else { 1 };
-        let hy = if 2 * y < cy2 { 2 } else { 3 };
+        let hx = usize::from(2 * x >= cx2);
+        let hy = 2 + usize::from(2 * y >= cy2);
         a.halves[hx].0 += v;
         a.halves[hx].1 += 1;
         a.halves[hy].0 += v;
@@ -726,8 +790,8 @@ fn ring_contrast(z: &[f32], sg: &[f32], basins: &[u32], own: u32, w: usize, h: u
     if n == 0 { (0.0, 0.0) } else { (s / n as f64, ss / n as f64) }
 }
 
-/// Andrew's monotone chain; `pts` need not be sorted. Counter-clockwise in image coordinates
-/// (y down), starting at the leftmost point.
+/// Andrew's monotone chain; `pts` need not be sorted. The corners in order around the hull,
+/// starting at the leftmost (then topmost) point and going right along the top first.
 #[must_use]
 pub fn convex_hull(mut pts: Vec<[u32; 2]>) -> Vec<[u32; 2]> {
     pts.sort_unstable();
@@ -788,8 +852,8 @@ mod tests {
 
     #[test]
     fn two_touching_discs_split_into_two_candidates() {
-        // Radius 14, centres 27 px apart: they overlap by 1 px and form one 8-connected region
-        // with a neck 7 px wide.
+        // Radius 14, centres 27 px apart: they overlap by 1 px and form one region whose neck
+        // (after the light smoothing) is about 11 px tall, against 27 px across each disc.
         let img = scene(200, 120, &[(80.0, 60.0, 14.0), (107.0, 60.0, 14.0)]);
         let c = run(&img, &InstanceParams::default());
         assert_eq!(c.len(), 2, "{:?}", c.iter().map(|c| c.bbox).collect::<Vec<_>>());
@@ -832,7 +896,7 @@ mod tests {
     #[test]
     fn a_hull_of_a_square_is_its_four_corners() {
         let pts = vec![[0, 0], [2, 0], [1, 1], [0, 2], [2, 2], [1, 0]];
-        assert_eq!(convex_hull(pts), vec![[0, 0], [0, 2], [2, 2], [2, 0]]);
+        assert_eq!(convex_hull(pts), vec![[0, 0], [2, 0], [2, 2], [0, 2]]);
     }
 
     #[test]

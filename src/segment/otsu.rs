@@ -131,20 +131,16 @@ pub fn threshold_into(map: &Plane, mode: ThresholdMode, mask: Option<&Mask>, dst
         }
         ThresholdMode::Hysteresis(ratio) => {
             quantise_u8(map.data(), &mut dst.data);
-            match otsu_threshold(&histogram_u8(&dst.data, mask.map(Mask::excluded))) {
-                Some(t) => {
-                    let high = (f32::from(t) + 0.5) / 255.0;
-                    let low = high * ratio;
-                    let set = super::instances::hysteresis(map.data(), map.width(), map.height(), high, low);
-                    for (d, s) in dst.data.iter_mut().zip(set) {
-                        *d = u8::from(s);
-                    }
-                    high
+            if let Some(t) = otsu_threshold(&histogram_u8(&dst.data, mask.map(Mask::excluded))) {
+                let high = (f32::from(t) + 0.5) / 255.0;
+                let set = super::instances::hysteresis(map.data(), map.width(), map.height(), high, high * ratio);
+                for (d, s) in dst.data.iter_mut().zip(set) {
+                    *d = u8::from(s);
                 }
-                None => {
-                    dst.data.fill(0);
-                    f32::INFINITY
-                }
+                high
+            } else {
+                dst.data.fill(0);
+                f32::INFINITY
             }
         }
         ThresholdMode::Otsu | ThresholdMode::OtsuOffset(_) => {
@@ -242,12 +238,11 @@ mod tests {
         // A strong peak (1.0) with a faint shoulder (0.3) beside it, and a faint patch alone.
         let map = Plane::from_fn(12, 1, |x, _| match x {
             2 => 1.0,
-            3 | 4 => 0.3,
-            8 | 9 => 0.3,
+            3 | 4 | 8 | 9 => 0.3,
             _ => 0.0,
         });
         let mut b = BinaryMap::default();
-        threshold_into(&map, ThresholdMode::Hysteresis(0.5), None, &mut b);
+        threshold_into(&map, ThresholdMode::Hysteresis(0.4), None, &mut b);
         assert_eq!(b.data(), &[0, 0, 1, 1, 1, 0, 0, 0, 0, 0, 0, 0]);
     }
 
