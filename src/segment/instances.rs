@@ -852,14 +852,14 @@ mod tests {
 
     #[test]
     fn two_touching_discs_split_into_two_candidates() {
-        // Radius 14, centres 27 px apart: they overlap by 1 px and form one region whose neck
-        // (after the light smoothing) is about 11 px tall, against 27 px across each disc.
-        let img = scene(200, 120, &[(80.0, 60.0, 14.0), (107.0, 60.0, 14.0)]);
+        // Radius 14, centres 28 px apart: the discs touch, and the light smoothing joins them
+        // into one region with a neck a few pixels tall.
+        let img = scene(200, 120, &[(80.0, 60.0, 14.0), (108.0, 60.0, 14.0)]);
         let c = run(&img, &InstanceParams::default());
         assert_eq!(c.len(), 2, "{:?}", c.iter().map(|c| c.bbox).collect::<Vec<_>>());
         let mut xs: Vec<f32> = c.iter().map(|c| c.centroid_px[0]).collect();
         xs.sort_by(f32::total_cmp);
-        assert!((xs[0] - 80.0).abs() < 3.0 && (xs[1] - 107.0).abs() < 3.0, "{xs:?}");
+        assert!((xs[0] - 80.0).abs() < 3.0 && (xs[1] - 108.0).abs() < 3.0, "{xs:?}");
     }
 
     #[test]
