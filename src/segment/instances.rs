@@ -27,6 +27,16 @@ use crate::image::resize::BilinearResizer;
 use crate::image::{GaussianBlur, Plane, RgbSource, RowScratch};
 use crate::preprocess::Mask;
 
+/// What the candidates' regions are.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum RegionSource {
+    /// Hysteresis regions of the full-resolution contrast, trimmed at `edge_share` of their
+    /// peak: boundaries from the rock itself.
+    Contrast,
+    /// The saliency binary map, split into one region per rock: the paper's regions, separated.
+    Saliency,
+}
+
 /// Where candidates may come from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum SearchRegion {
@@ -42,6 +52,8 @@ pub enum SearchRegion {
 pub struct InstanceParams {
     /// Run the stage: hazards come from its candidates instead of the saliency blobs.
     pub enabled: bool,
+    /// What the candidates' regions are.
+    pub regions: RegionSource,
     /// Where candidates may come from.
     pub search: SearchRegion,
     /// Gaussian sigma of the background, as a fraction of the image width.
@@ -72,6 +84,7 @@ impl Default for InstanceParams {
     fn default() -> Self {
         Self {
             enabled: false,
+            regions: RegionSource::Contrast,
             search: SearchRegion::Everywhere,
             background_sigma: 0.1,
             smooth_px: 1.0,
@@ -278,10 +291,15 @@ impl InstanceFinder {
     ) -> Vec<Candidate> {
         let (w, h) = (maps.contrast.width(), maps.contrast.height());
         let z = maps.contrast.data();
-        let mut fg = hysteresis(z, w, h, params.seed_z, params.grow_z);
-        trim_to_edge(&mut fg, z, w, h, params.edge_share, &mut self.labels);
-        let mut fg = fill_holes(&fg, w, h, (w * h) / 400);
-        if params.search == SearchRegion::Salient && salient.width() == w && salient.height() == h {
+        let has_salient = salient.width() == w && salient.height() == h;
+        let mut fg = if params.regions == RegionSource::Saliency && has_salient {
+            salient.data().iter().map(|&v| v != 0).collect()
+        } else {
+            let mut fg = hysteresis(z, w, h, params.seed_z, params.grow_z);
+            trim_to_edge(&mut fg, z, w, h, params.edge_share, &mut self.labels);
+            fill_holes(&fg, w, h, (w * h) / 400)
+        };
+        if params.search == SearchRegion::Salient && has_salient {
             keep_touching(&mut fg, salient.data(), w, h, &mut self.labels);
         }
         let dist = chamfer_distance(&fg, w, h);
