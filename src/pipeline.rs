@@ -650,6 +650,11 @@ mod tests {
         assert_eq!(with(&|p| p.stereo.p2 = 200), Some(Reentry::Depth));
         assert_eq!(with(&|p| p.hazard.max_range_m = 9.0), Some(Reentry::Localise));
         assert_eq!(with(&|p| p.track.gate_m = 2.0), None);
+        assert_eq!(with(&|p| p.instances.enabled = true), Some(Reentry::Features));
+        assert_eq!(with(&|p| p.instances.background_sigma = 0.2), Some(Reentry::Features));
+        assert_eq!(with(&|p| p.instances.split_depth = 0.9), Some(Reentry::Instances));
+        assert_eq!(with(&|p| p.instances.seed_z = 5.0), Some(Reentry::Instances));
+        assert_eq!(with(&|p| p.instances.min_score = 0.9), Some(Reentry::Score));
         assert_eq!(
             with(&|p| p.masks.push(Region::Rect { x0: 0.0, y0: 0.0, x1: 0.5, y1: 0.5 })),
             Some(Reentry::Features)

@@ -123,3 +123,96 @@ proptest! {
         prop_assert_eq!(&out.hazards, &fresh.hazards);
     }
 }
+
+/// A noisy field with a few dark discs, the kind of frame the instance stage is for.
+fn rocks(w: usize, h: usize, seed: u64) -> RgbPlanes {
+    let noise = image(w, h, Content::Noise(seed));
+    let [r, _, _] = noise.planes();
+    let centres: Vec<(f32, f32, f32)> = (0..4)
+        .map(|k| {
+            let v = r.data()[(k * 7919 + seed as usize % 997) % (w * h)];
+            ((v * w as f32) % w as f32, ((v * 7.0).fract() * h as f32), 3.0 + v * 12.0)
+        })
+        .collect();
+    RgbPlanes::from_fn(w, h, |x, y| {
+        let n = r.data()[y * w + x] * 0.05;
+        if centres.iter().any(|&(cx, cy, rad)| (x as f32 - cx).powi(2) + (y as f32 - cy).powi(2) <= rad * rad) {
+            [0.3 + n, 0.25 + n, 0.2 + n]
+        } else {
+            [0.7 + n, 0.55 + n, 0.45 + n]
+        }
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 32, ..ProptestConfig::default() })]
+
+    /// The instance stage never panics, keeps its boxes and outlines inside the image, and its
+    /// id map names exactly the candidates' pixels.
+    #[test]
+    fn instance_candidates_stay_inside_the_image_and_match_their_id_map(
+        (w, h) in size(),
+        seed in any::<u64>(),
+        flat in any::<bool>(),
+        split in 0.0f32..1.0,
+        edge in 0.0f32..0.9,
+        salient in any::<bool>(),
+    ) {
+        let img = if flat { image(w, h, Content::Max) } else { rocks(w, h, seed) };
+        let mut preset = Preset::default();
+        preset.instances.enabled = true;
+        preset.instances.split_depth = split;
+        preset.instances.edge_share = edge;
+        preset.instances.min_area_px = 1;
+        if salient {
+            preset.instances.search = cairn::segment::SearchRegion::Salient;
+        }
+        let mut out = FrameResult::default();
+        prop_assert!(Pipeline::new(preset).run(&img, flat, &mut out).is_ok());
+        prop_assert_eq!(out.instance_ids.len(), w * h);
+        prop_assert_eq!(out.candidate_features.len(), out.blobs.len());
+        for (k, b) in out.blobs.iter().enumerate() {
+            prop_assert!(b.bbox[0] + b.bbox[2] <= w as u32 && b.bbox[1] + b.bbox[3] <= h as u32);
+            for p in &b.outline {
+                prop_assert!(p[0] >= b.bbox[0] && p[0] < b.bbox[0] + b.bbox[2] && p[1] >= b.bbox[1] && p[1] < b.bbox[1] + b.bbox[3]);
+            }
+            let n = out.instance_ids.iter().filter(|&&id| id as usize == k + 1).count();
+            prop_assert_eq!(n, b.area_px as usize);
+            prop_assert!(out.candidate_features[k].iter().all(|v| v.is_finite()));
+        }
+        if flat {
+            prop_assert!(out.blobs.is_empty());
+        }
+    }
+
+    /// Re-entering at the instance stage (a split or boundary change) or at the score cut gives
+    /// what a run from the start gives.
+    #[test]
+    fn re_entering_the_instance_stage_equals_running_from_the_start(
+        seed in any::<u64>(),
+        split in 0.0f32..1.0,
+        edge in 0.0f32..0.9,
+        cut in 0.0f32..1.0,
+        change in 0usize..3,
+    ) {
+        let img = rocks(160, 120, seed);
+        let hazcam = Preset::load(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/presets/faster_hazcam.ron"))).unwrap();
+        let before = Preset { masks: Vec::new(), ..hazcam };
+        let mut after = before.clone();
+        let expected = match change {
+            0 => { after.instances.split_depth = split; Reentry::Instances }
+            1 => { after.instances.edge_share = edge; Reentry::Instances }
+            _ => { after.instances.min_score = cut; Reentry::Score }
+        };
+        let mut cached = Pipeline::new(before.clone());
+        let mut out = FrameResult::default();
+        prop_assert!(cached.run(&img, false, &mut out).is_ok());
+        let got = cached.update(after.clone(), &mut out);
+        prop_assert!(got.is_none() || got == Some(expected), "{got:?}");
+        let mut fresh = FrameResult::default();
+        prop_assert!(Pipeline::new(after).run(&img, false, &mut fresh).is_ok());
+        prop_assert_eq!(&out.blobs, &fresh.blobs);
+        prop_assert_eq!(&out.instance_ids, &fresh.instance_ids);
+        prop_assert_eq!(&out.hazards, &fresh.hazards);
+    }
+}

@@ -152,3 +152,103 @@ fn cairn_demo_runs_and_scores_the_bundled_demo_headless() {
     let rec: serde_json::Value = serde_json::from_str(first.lines().next().unwrap()).unwrap();
     assert_eq!(rec["disparity_source"], "sgm_roi", "the demo matches the pairs itself");
 }
+
+fn demo_dir() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/demo")
+}
+
+fn stat(text: &str, key: &str) -> f64 {
+    text.split_whitespace()
+        .find_map(|w| w.strip_prefix(&format!("{key}=")))
+        .map_or(f64::NAN, |v| v.trim_end_matches(',').parse().unwrap_or(f64::NAN))
+}
+
+#[test]
+fn the_demo_prints_the_figures_the_readme_shows() {
+    // README, Set-up: "detection P=0.97 R=0.78 F1=0.87" on the sequence under faster_hazcam.ron.
+    let dir = tempfile::tempdir().unwrap();
+    let st = cairn().arg("demo").current_dir(dir.path()).output().unwrap();
+    let stderr = String::from_utf8_lossy(&st.stderr);
+    let line = stderr.lines().find(|l| l.contains("against the truth")).unwrap_or_default();
+    for (key, readme) in [("P", 0.97), ("R", 0.78), ("F1", 0.87)] {
+        let v = stat(line, key);
+        assert!((v - readme).abs() <= 0.015, "{key}={v}, README says {readme}: {line}");
+    }
+    assert!(stderr.contains("4 frames, 0 failed, 36 hazards"), "{stderr}");
+}
+
+#[test]
+fn the_hazard_camera_preset_boxes_rocks_one_each_with_outlines_and_an_instance_map() {
+    let dir = tempfile::tempdir().unwrap();
+    let seq = demo_dir().join("sequence");
+    let preset = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/faster_hazcam.ron");
+    let out = dir.path().join("run.jsonl");
+    let maps = dir.path().join("maps");
+    let st = cairn()
+        .args(["run", "--input"])
+        .arg(&seq)
+        .arg("--preset")
+        .arg(&preset)
+        .arg("--out")
+        .arg(&out)
+        .arg("--save-maps")
+        .arg(&maps)
+        .output()
+        .unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let text = std::fs::read_to_string(&out).unwrap();
+    let rec: serde_json::Value = serde_json::from_str(text.lines().next().unwrap()).unwrap();
+    let hz = &rec["hazards"][0];
+    assert!(hz["outline"].as_array().is_some_and(|o| o.len() >= 3), "{hz}");
+    assert!(hz["score"].as_f64().is_some_and(|s| (0.0..=1.0).contains(&s)), "{hz}");
+    assert!(rec["timings_ms"]["instances_split"].is_number(), "{rec}");
+    // The id map names each hazard's pixels by its JSONL number + 1.
+    let ids = cairn::eval::truth::IdImage::load(&maps.join("0000_instances.png")).unwrap();
+    let [x, y, w, h] = [0, 1, 2, 3].map(|i| hz["bbox"][i].as_u64().unwrap() as usize);
+    let inside = (y..y + h).flat_map(|yy| (x..x + w).map(move |xx| (xx, yy))).filter(|&(xx, yy)| ids.get(xx, yy) == Some(1)).count();
+    assert_eq!(inside as u64, hz["area_px"].as_u64().unwrap());
+
+    let ev = cairn()
+        .args(["eval", "--input"])
+        .arg(&seq)
+        .arg("--hazards")
+        .arg(&out)
+        .arg("--preset")
+        .arg(&preset)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&ev.stdout);
+    assert!(ev.status.success(), "{stdout}");
+    let last = stdout.lines().last().unwrap_or_default();
+    // Before the instance stage: P 0.85, R 0.30 on this sequence.
+    assert!(stat(last, "R") >= 0.6 && stat(last, "P") >= 0.65, "{stdout}");
+    assert!(stdout.contains("boxes holding more than one rock:") && stdout.contains("median"), "{stdout}");
+}
+
+#[test]
+fn tune_learns_a_candidate_score_from_a_sequence_and_cross_checks_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("learnt.ron");
+    let st = cairn()
+        .args(["tune", "--score", "--cross-check", "--input"])
+        .arg(demo_dir().join("sequence"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&st.stdout);
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    // Both held-back halves are scored, candidate by candidate.
+    let rows: Vec<&str> = stdout.lines().filter(|l| l.contains("half | the other")).collect();
+    assert_eq!(rows.len(), 2, "{stdout}");
+    for r in rows {
+        let f1: f64 = r.split('|').map(str::trim).filter(|c| !c.is_empty()).last().unwrap().parse().unwrap();
+        assert!(f1 > 0.6, "{r}");
+    }
+    let p = cairn::Preset::load(&out).unwrap();
+    assert!(p.instances.enabled && p.instances.score.is_some());
+    // It never overwrites without --force.
+    let again = cairn().args(["tune", "--score", "--input"]).arg(demo_dir().join("sequence")).arg("--out").arg(&out).output().unwrap();
+    assert!(!again.status.success());
+    assert!(String::from_utf8_lossy(&again.stderr).contains("exists"));
+}
