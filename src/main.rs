@@ -73,6 +73,8 @@ enum GuiView {
     Saliency,
     Binary,
     Disparity,
+    Contrast,
+    Instances,
     FeatureGrid,
     Compare,
 }
@@ -92,6 +94,8 @@ fn gui(args: GuiArgs) -> anyhow::Result<ExitCode> {
         GuiView::Saliency => View::Saliency,
         GuiView::Binary => View::Binary,
         GuiView::Disparity => View::Disparity,
+        GuiView::Contrast => View::Contrast,
+        GuiView::Instances => View::Instances,
         GuiView::FeatureGrid => View::FeatureGrid,
         GuiView::Compare => View::Compare,
     });

@@ -205,7 +205,10 @@ fn the_hazard_camera_preset_boxes_rocks_one_each_with_outlines_and_an_instance_m
     // The id map names each hazard's pixels by its JSONL number + 1.
     let ids = cairn::eval::truth::IdImage::load(&maps.join("0000_instances.png")).unwrap();
     let [x, y, w, h] = [0, 1, 2, 3].map(|i| hz["bbox"][i].as_u64().unwrap() as usize);
-    let inside = (y..y + h).flat_map(|yy| (x..x + w).map(move |xx| (xx, yy))).filter(|&(xx, yy)| ids.get(xx, yy) == Some(1)).count();
+    let inside = (y..y + h)
+        .flat_map(|yy| (x..x + w).map(move |xx| (xx, yy)))
+        .filter(|&(xx, yy)| ids.get(xx, yy) == Some(1))
+        .count();
     assert_eq!(inside as u64, hz["area_px"].as_u64().unwrap());
 
     let ev = cairn()
@@ -242,13 +245,19 @@ fn tune_learns_a_candidate_score_from_a_sequence_and_cross_checks_it() {
     let rows: Vec<&str> = stdout.lines().filter(|l| l.contains("half | the other")).collect();
     assert_eq!(rows.len(), 2, "{stdout}");
     for r in rows {
-        let f1: f64 = r.split('|').map(str::trim).filter(|c| !c.is_empty()).last().unwrap().parse().unwrap();
+        let f1: f64 = r.split('|').map(str::trim).rfind(|c| !c.is_empty()).unwrap().parse().unwrap();
         assert!(f1 > 0.6, "{r}");
     }
     let p = cairn::Preset::load(&out).unwrap();
     assert!(p.instances.enabled && p.instances.score.is_some());
     // It never overwrites without --force.
-    let again = cairn().args(["tune", "--score", "--input"]).arg(demo_dir().join("sequence")).arg("--out").arg(&out).output().unwrap();
+    let again = cairn()
+        .args(["tune", "--score", "--input"])
+        .arg(demo_dir().join("sequence"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
     assert!(!again.status.success());
     assert!(String::from_utf8_lossy(&again.stderr).contains("exists"));
 }

@@ -401,7 +401,8 @@ fn bench_image(args: &BenchArgs, name: &str, img: &dyn RgbSource, lines: &mut Ve
 
     // The instance stage on top of the peer's chain, as faster_hazcam.ron runs it (without its
     // mask): the contrast maps, the split, the score, and the whole chain.
-    let hazcam = Preset::from_ron(include_str!("../../presets/faster_hazcam.ron"), std::path::Path::new("faster_hazcam.ron"))?;
+    let hazcam =
+        Preset::from_ron(include_str!("../../presets/faster_hazcam.ron"), std::path::Path::new("faster_hazcam.ron"))?;
     let instances = cairn::segment::InstanceParams { enabled: true, ..hazcam.instances };
     let preset = Preset {
         model: ModelKind::SpectralResidual,

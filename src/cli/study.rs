@@ -7,10 +7,10 @@ use std::time::Instant;
 
 use cairn::Preset;
 use cairn::eval::MaskEval;
+use cairn::eval::learn::{Example, candidate_scores, examples_from_sequence, examples_from_set, fit};
 use cairn::eval::study::{Labelled, evaluate, load_labelled};
 use cairn::preset::Overwrite;
 use cairn::saliency::{ModelKind, WorkingWidth};
-use cairn::eval::learn::{Example, candidate_scores, examples_from_sequence, examples_from_set, fit};
 use cairn::segment::{ScoreModel, ThresholdMode};
 use clap::Args;
 

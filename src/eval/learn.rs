@@ -141,8 +141,9 @@ mod tests {
             let d = |cx: f32| (x as f32 - cx).powi(2) + (y as f32 - 50.0).powi(2) <= 144.0;
             if d(50.0) || d(150.0) { [0.3, 0.25, 0.2] } else { [0.7, 0.55, 0.42] }
         });
-        let truth: Vec<bool> =
-            (0..200 * 100).map(|i| ((i % 200) as f32 - 50.0).powi(2) + ((i / 200) as f32 - 50.0).powi(2) <= 144.0).collect();
+        let truth: Vec<bool> = (0..200 * 100)
+            .map(|i| ((i % 200) as f32 - 50.0).powi(2) + ((i / 200) as f32 - 50.0).powi(2) <= 144.0)
+            .collect();
         let mut p = Pipeline::new(unscored(&Preset::default()));
         let mut out = FrameResult::default();
         assert!(p.run(&img, false, &mut out).is_ok());

@@ -449,7 +449,10 @@ pub fn evaluate_dirs(truth_dir: &Path, pred_dir: &Path) -> Result<MaskEval> {
             let objects = if ipath.exists() {
                 let ids = super::truth::IdImage::load(&ipath)?;
                 if (ids.width, ids.height) != (tw, th) {
-                    return Err(Error::bad_input(&ipath, format!("is {}x{} but its mask is {tw}x{th}", ids.width, ids.height)));
+                    return Err(Error::bad_input(
+                        &ipath,
+                        format!("is {}x{} but its mask is {tw}x{th}", ids.width, ids.height),
+                    ));
                 }
                 pred = ids.ids.iter().map(|&v| v != 0).collect();
                 Some(id_boxes(&ids.ids, tw))
@@ -466,7 +469,12 @@ pub fn evaluate_dirs(truth_dir: &Path, pred_dir: &Path) -> Result<MaskEval> {
             } else {
                 None
             };
-            Ok((score_image_objects(&stem, tw, th, &truth, &pred, objects.as_deref(), saliency.as_deref()), tw, th, truth))
+            Ok((
+                score_image_objects(&stem, tw, th, &truth, &pred, objects.as_deref(), saliency.as_deref()),
+                tw,
+                th,
+                truth,
+            ))
         })();
         match scored {
             Ok((s, w, h, truth)) => ev.push(s, w, h, &truth),

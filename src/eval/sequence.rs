@@ -225,7 +225,10 @@ pub fn evaluate_sequence(seq: &Path, hazards: &Path, maps: Option<&Path>, target
                     .iter()
                     .filter(|r| r.visible_px >= targets.min_visible_px)
                     .filter(|r| {
-                        let (cx, cy) = (f64::from(r.bbox[0]) + f64::from(r.bbox[2]) / 2.0, f64::from(r.bbox[1]) + f64::from(r.bbox[3]) / 2.0);
+                        let (cx, cy) = (
+                            f64::from(r.bbox[0]) + f64::from(r.bbox[2]) / 2.0,
+                            f64::from(r.bbox[1]) + f64::from(r.bbox[3]) / 2.0,
+                        );
                         cx >= f64::from(x) && cx <= f64::from(x + w) && cy >= f64::from(y) && cy <= f64::from(y + hh)
                     })
                     .count();

@@ -61,8 +61,14 @@ pub fn predicted_objects(out: &FrameResult) -> (Vec<bool>, Option<Vec<Object>>) 
         return (out.binary.data().iter().map(|&b| b != 0).collect(), None);
     }
     let kept: Vec<bool> = out.blobs.iter().map(|b| b.status == crate::segment::BlobStatus::Kept).collect();
-    let pred = out.instance_ids.iter().map(|&id| id > 0 && kept.get(id as usize - 1).copied().unwrap_or(false)).collect();
-    let objects = out.blobs.iter().filter(|b| b.status == crate::segment::BlobStatus::Kept).map(|b| (b.bbox, b.area_px)).collect();
+    let pred =
+        out.instance_ids.iter().map(|&id| id > 0 && kept.get(id as usize - 1).copied().unwrap_or(false)).collect();
+    let objects = out
+        .blobs
+        .iter()
+        .filter(|b| b.status == crate::segment::BlobStatus::Kept)
+        .map(|b| (b.bbox, b.area_px))
+        .collect();
     (pred, Some(objects))
 }
 

@@ -89,6 +89,19 @@ pub fn load_truth(path: &Path) -> Result<TruthMask> {
 }
 
 impl TruthMask {
+    /// Scores what a frame predicts: its kept instance candidates when the instance stage ran
+    /// (one object each), else its binary map. `None` when the sizes differ.
+    #[must_use]
+    pub fn score_frame(&self, result: &crate::pipeline::FrameResult) -> Option<LiveScore> {
+        if (result.width, result.height) != (self.width, self.height) {
+            return None;
+        }
+        let (pred, objects) = super::study::predicted_objects(result);
+        let s =
+            super::masks::score_image_objects("", self.width, self.height, &self.rock, &pred, objects.as_deref(), None);
+        Some(LiveScore { objects: s.objects, pixels: s.counts })
+    }
+
     /// Scores `binary`; `None` when the sizes differ.
     #[must_use]
     pub fn score(&self, binary: &BinaryMap) -> Option<LiveScore> {

@@ -114,7 +114,7 @@ pub fn start_batch(source: Arc<FrameSource>, preset: Preset, ctx: egui::Context)
         let mut rows = Vec::new();
         let mut notices = Vec::new();
         let mut on_frame = |f: &crate::input::frames::Frame, r: &crate::FrameResult, _: &crate::track::Tracker| {
-            let score = truth_path(&source, f.index).and_then(|p| load_truth(&p).ok()).and_then(|t| t.score(&r.binary));
+            let score = truth_path(&source, f.index).and_then(|p| load_truth(&p).ok()).and_then(|t| t.score_frame(r));
             let kept: Vec<_> = r.hazards.iter().filter(|h| h.status == HazardStatus::Kept).collect();
             rows.push(BatchRow {
                 frame: f.index,

@@ -141,7 +141,15 @@ impl Workbench {
             }
             ThresholdMode::Hysteresis(r) => {
                 let s = if let ThresholdMode::Hysteresis(s) = saved.threshold { s } else { 0.5 };
-                slider(ui, "low / high", r, 0.0..=1.0, "", s, "Regions reaching Otsu's level grow down to this share of it");
+                slider(
+                    ui,
+                    "low / high",
+                    r,
+                    0.0..=1.0,
+                    "",
+                    s,
+                    "Regions reaching Otsu's level grow down to this share of it",
+                );
             }
         }
         self.histogram_ui(ui);
@@ -191,7 +199,15 @@ impl Workbench {
                 "Scale of the background a rock is compared with (recomputes the contrast)",
             );
             slider(ui, "seed z", &mut ins.seed_z, 0.0..=20.0, " σ", s.seed_z, "Contrast a region must reach somewhere");
-            slider(ui, "grow z", &mut ins.grow_z, 0.0..=20.0, " σ", s.grow_z, "Contrast a pixel needs to join a region");
+            slider(
+                ui,
+                "grow z",
+                &mut ins.grow_z,
+                0.0..=20.0,
+                " σ",
+                s.grow_z,
+                "Contrast a pixel needs to join a region",
+            );
             slider(
                 ui,
                 "split depth",
@@ -201,11 +217,29 @@ impl Workbench {
                 s.split_depth,
                 "Saddle depth (share of the lower peak) that splits two touching rocks; 1 never splits",
             );
-            slider(ui, "min area", &mut ins.min_area_px, 1..=5000, " px", s.min_area_px, "Smaller candidates are dropped");
+            slider(
+                ui,
+                "min area",
+                &mut ins.min_area_px,
+                1..=5000,
+                " px",
+                s.min_area_px,
+                "Smaller candidates are dropped",
+            );
             if ins.score.is_some() {
-                slider(ui, "score cut", &mut ins.min_score, 0.0..=1.0, "", s.min_score, "Candidates scoring less are not hazards");
+                slider(
+                    ui,
+                    "score cut",
+                    &mut ins.min_score,
+                    0.0..=1.0,
+                    "",
+                    s.min_score,
+                    "Candidates scoring less are not hazards",
+                );
             } else {
-                ui.label(RichText::new("No score model: every candidate is kept (cairn tune --score learns one)").weak());
+                ui.label(
+                    RichText::new("No score model: every candidate is kept (cairn tune --score learns one)").weak(),
+                );
             }
         }
 

@@ -351,7 +351,8 @@ impl Workbench {
         for h in s.result.hazards.iter().filter(|h| o.filtered || h.status == HazardStatus::Kept) {
             if let Some(b) = s.result.blobs.get(h.blob).filter(|b| b.outline.len() > 2) {
                 // The rock's own outline (instance stage), inside its box.
-                let pts: Vec<Pos2> = b.outline.iter().map(|p| place.to_screen([p[0] as f32 + 0.5, p[1] as f32 + 0.5])).collect();
+                let pts: Vec<Pos2> =
+                    b.outline.iter().map(|p| place.to_screen([p[0] as f32 + 0.5, p[1] as f32 + 0.5])).collect();
                 painter.add(egui::Shape::closed_line(pts, Stroke::new(1.0, OUTLINE)));
             }
             let [x, y, w, bh] = h.bbox.map(|v| v as f32);

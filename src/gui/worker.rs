@@ -8,7 +8,9 @@ use std::time::Instant;
 
 use eframe::egui::{self, ColorImage};
 
-use super::images::{binary_image, contrast_image, disparity_image, instances_image, plane_image, rgb_image, truth_image};
+use super::images::{
+    binary_image, contrast_image, disparity_image, instances_image, plane_image, rgb_image, truth_image,
+};
 use crate::eval::truth::{LiveScore, TruthMask, load_truth, truth_path};
 use crate::image::LoadLimits;
 use crate::input::frames::{CameraInfo, Frame, FrameSource};
@@ -332,7 +334,7 @@ impl State {
             self.truth = Some((req.frame, truth));
         }
         let truth = self.truth.as_ref().and_then(|(_, t)| t.clone());
-        let score_of = |r: &FrameResult| truth.as_ref().and_then(|t| t.as_ref().ok()).and_then(|t| t.score(&r.binary));
+        let score_of = |r: &FrameResult| truth.as_ref().and_then(|t| t.as_ref().ok()).and_then(|t| t.score_frame(r));
 
         let features_changed = work == Work::Full;
         let equalise_changed = features_changed || self.equalise_shown != req.preset.equalise;
@@ -361,7 +363,8 @@ impl State {
             contrast: (!self.ra.instance_maps.contrast.is_empty())
                 .then(|| Arc::new(contrast_image(&self.ra.instance_maps.contrast))),
             instances: (!self.ra.instance_ids.is_empty()).then(|| {
-                let kept: Vec<bool> = self.ra.blobs.iter().map(|b| b.status == crate::segment::BlobStatus::Kept).collect();
+                let kept: Vec<bool> =
+                    self.ra.blobs.iter().map(|b| b.status == crate::segment::BlobStatus::Kept).collect();
                 Arc::new(instances_image(&self.ra.instance_ids, self.ra.width, self.ra.height, &kept))
             }),
             score: score_of(&self.ra),

@@ -171,7 +171,16 @@ mod tests {
     fn blob(bbox: [u32; 4]) -> Blob {
         let [x, y, w, h] = bbox;
         let centre_px = [x as f32 + (w as f32 - 1.0) / 2.0, y as f32 + (h as f32 - 1.0) / 2.0];
-        Blob { bbox, centre_px, centroid_px: centre_px, area_px: w * h, saliency: 1.0, status: BlobStatus::Kept, score: None, outline: Vec::new() }
+        Blob {
+            bbox,
+            centre_px,
+            centroid_px: centre_px,
+            area_px: w * h,
+            saliency: 1.0,
+            status: BlobStatus::Kept,
+            score: None,
+            outline: Vec::new(),
+        }
     }
 
     fn rig() -> Rig {

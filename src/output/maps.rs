@@ -49,8 +49,9 @@ pub fn save_instances_png(path: &Path, result: &FrameResult) -> Result<Option<()
         }
     }
     let px: Vec<u16> = result.instance_ids.iter().map(|&id| number.get(id as usize).copied().unwrap_or(0)).collect();
-    let img = ::image::ImageBuffer::<::image::Luma<u16>, Vec<u16>>::from_raw(result.width as u32, result.height as u32, px)
-        .ok_or_else(|| Error::bad_input(path, "map size does not match its data"))?;
+    let img =
+        ::image::ImageBuffer::<::image::Luma<u16>, Vec<u16>>::from_raw(result.width as u32, result.height as u32, px)
+            .ok_or_else(|| Error::bad_input(path, "map size does not match its data"))?;
     let mut bytes = Cursor::new(Vec::new());
     img.write_to(&mut bytes, ImageFormat::Png).map_err(|e| Error::bad_input(path, e.to_string()))?;
     write_atomic(path, bytes.get_ref(), Overwrite::Yes)?;

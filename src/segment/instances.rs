@@ -185,7 +185,13 @@ const BACKGROUND_DECIMATION: usize = 4;
 
 impl InstanceFinder {
     /// The contrast maps of `img` (masked pixels get zero contrast).
-    pub fn contrast(&mut self, img: &dyn RgbSource, params: &InstanceParams, mask: Option<&Mask>, out: &mut InstanceMaps) {
+    pub fn contrast(
+        &mut self,
+        img: &dyn RgbSource,
+        params: &InstanceParams,
+        mask: Option<&Mask>,
+        out: &mut InstanceMaps,
+    ) {
         let (w, h) = img.size();
         let mut scratch = RowScratch::default();
         for p in &mut self.smooth {
@@ -314,38 +320,51 @@ fn decimate(src: &[f32], w: usize, h: usize, f: usize, weights: Option<&[f32]>, 
     let (sw, sh) = (w.div_ceil(f), h.div_ceil(f));
     dst.reshape(sw, sh);
     dst.data_mut().fill(0.0);
-    let mut count = vec![0u32; sw * sh];
     for y in 0..h {
-        let drow = (y / f) * sw;
-        for x in 0..w {
-            let i = y * w + x;
-            let v = weights.map_or(src[i], |wt| src[i] * wt[i]);
-            dst.data_mut()[drow + x / f] += v;
-            count[drow + x / f] += 1;
+        let row = &src[y * w..(y + 1) * w];
+        let out = dst.row_mut(y / f);
+        match weights {
+            Some(wt) => {
+                for ((o, s), k) in out.iter_mut().zip(row.chunks(f)).zip(wt[y * w..(y + 1) * w].chunks(f)) {
+                    *o += s.iter().zip(k).map(|(a, b)| a * b).sum::<f32>();
+                }
+            }
+            None => {
+                for (o, s) in out.iter_mut().zip(row.chunks(f)) {
+                    *o += s.iter().sum::<f32>();
+                }
+            }
         }
     }
-    for (d, &c) in dst.data_mut().iter_mut().zip(&count) {
-        *d /= c.max(1) as f32;
+    // Block sizes: f × f inside, smaller along the right and bottom edges.
+    for by in 0..sh {
+        let rows = (h - by * f).min(f);
+        for (bx, d) in dst.row_mut(by).iter_mut().enumerate() {
+            let cols = (w - bx * f).min(f);
+            *d /= (rows * cols) as f32;
+        }
     }
 }
 
 /// Block means of w·(v − B)², B the coarse background at the block.
 fn decimate_sq_residual(src: &[f32], weights: &[f32], w: usize, h: usize, f: usize, bg: &Plane, dst: &mut Plane) {
-    let sw = w.div_ceil(f);
+    let sh = h.div_ceil(f);
     dst.data_mut().fill(0.0);
-    let mut count = vec![0u32; dst.data().len()];
     for y in 0..h {
-        let drow = (y / f) * sw;
-        for x in 0..w {
-            let i = y * w + x;
-            let j = drow + x / f;
-            let r = src[i] - bg.data()[j];
-            dst.data_mut()[j] += weights[i] * r * r;
-            count[j] += 1;
+        let row = &src[y * w..(y + 1) * w];
+        let wt = &weights[y * w..(y + 1) * w];
+        let b = bg.row(y / f);
+        let out = dst.row_mut(y / f);
+        for (((o, s), k), &bv) in out.iter_mut().zip(row.chunks(f)).zip(wt.chunks(f)).zip(b) {
+            *o += s.iter().zip(k).map(|(&a, &kw)| kw * (a - bv) * (a - bv)).sum::<f32>();
         }
     }
-    for (d, &c) in dst.data_mut().iter_mut().zip(&count) {
-        *d /= c.max(1) as f32;
+    for by in 0..sh {
+        let rows = (h - by * f).min(f);
+        for (bx, d) in dst.row_mut(by).iter_mut().enumerate() {
+            let cols = (w - bx * f).min(f);
+            *d /= (rows * cols) as f32;
+        }
     }
 }
 
@@ -400,17 +419,21 @@ fn fill_holes(fg: &[bool], w: usize, h: usize, max_hole: usize) -> Vec<bool> {
             if x == 0 || y == 0 || x + 1 == w || y + 1 == h {
                 touches_border = true;
             }
-            let four = [
-                (x > 0).then(|| i - 1),
-                (x + 1 < w).then(|| i + 1),
-                (y > 0).then(|| i - w),
-                (y + 1 < h).then(|| i + w),
-            ];
-            for n in four.into_iter().flatten() {
-                if !seen[n] {
-                    seen[n] = true;
-                    region.push(n);
-                }
+            if x > 0 && !seen[i - 1] {
+                seen[i - 1] = true;
+                region.push(i - 1);
+            }
+            if x + 1 < w && !seen[i + 1] {
+                seen[i + 1] = true;
+                region.push(i + 1);
+            }
+            if y > 0 && !seen[i - w] {
+                seen[i - w] = true;
+                region.push(i - w);
+            }
+            if y + 1 < h && !seen[i + w] {
+                seen[i + w] = true;
+                region.push(i + w);
             }
         }
         if !touches_border && region.len() <= max_hole {
@@ -535,6 +558,13 @@ pub fn chamfer_distance(fg: &[bool], w: usize, h: usize) -> Vec<u32> {
     d
 }
 
+/// A basin's peak must lie at least 3 px (chamfer units of 1/3 px) from the background for it to
+/// be a rock of its own …
+const MIN_PEAK: u32 = 9;
+/// … and stand at least 2 px above where it meets another: protrusions and noise on an outline
+/// never split a rock.
+const MIN_DEPTH: f32 = 6.0;
+
 fn root(parent: &mut [u32], mut i: u32) -> u32 {
     while parent[i as usize] != i {
         let p = parent[i as usize];
@@ -562,11 +592,8 @@ pub fn watershed_split(dist: &[u32], fg: &[bool], w: usize, h: usize, split_dept
     }
     let mut parent: Vec<u32> = vec![NONE; n];
     let mut peak: Vec<u32> = vec![0; n];
-    // A basin counts as a rock of its own when its peak is at least MIN_PEAK (3 px from the
-    // background) and stands above the meeting level by `split_depth` of its height, at least
-    // MIN_DEPTH (2 px): protrusions and noise on the outline never split a rock.
-    const MIN_PEAK: u32 = 9;
-    const MIN_DEPTH: f32 = 6.0;
+    // A basin counts as a rock of its own when its peak is at least MIN_PEAK and stands above
+    // the meeting level by `split_depth` of its height, at least MIN_DEPTH.
     let significant = |pk: u32, level: u32| -> bool {
         let depth = (split_depth * pk as f32).max(MIN_DEPTH);
         pk >= MIN_PEAK && (pk - level) as f32 >= depth
@@ -897,7 +924,11 @@ mod tests {
         assert_eq!(c.len(), 1);
         let [x, y, w, h] = c[0].bbox;
         // Pixels with centres within r: 81 × 81 box at 80..=120 (2r + 1 wide).
-        assert!((w as f32 - (2.0 * r + 1.0)).abs() <= 2.0 && (h as f32 - (2.0 * r + 1.0)).abs() <= 2.0, "{:?}", c[0].bbox);
+        assert!(
+            (w as f32 - (2.0 * r + 1.0)).abs() <= 2.0 && (h as f32 - (2.0 * r + 1.0)).abs() <= 2.0,
+            "{:?}",
+            c[0].bbox
+        );
         assert!((x as f32 - (cx - r)).abs() <= 1.0 && (y as f32 - (cy - r)).abs() <= 1.0);
         for p in &c[0].outline {
             let d = ((p[0] as f32 - cx).powi(2) + (p[1] as f32 - cy).powi(2)).sqrt();

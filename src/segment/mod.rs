@@ -10,5 +10,5 @@ pub mod score;
 
 pub use blobs::{Blob, BlobFinder, BlobLimits, BlobStatus};
 pub use instances::{Candidate, InstanceFinder, InstanceMaps, InstanceParams, RegionSource, SearchRegion};
-pub use score::ScoreModel;
 pub use otsu::{BinaryMap, ThresholdMode, otsu_threshold, threshold_into};
+pub use score::ScoreModel;

@@ -124,7 +124,12 @@ impl ScoreModel {
     #[must_use]
     pub fn score(&self, f: &[f32]) -> f32 {
         let t: f32 = self.bias
-            + f.iter().zip(&self.mean).zip(&self.scale).zip(&self.weights).map(|(((x, m), s), w)| w * (x - m) / s).sum::<f32>();
+            + f.iter()
+                .zip(&self.mean)
+                .zip(&self.scale)
+                .zip(&self.weights)
+                .map(|(((x, m), s), w)| w * (x - m) / s)
+                .sum::<f32>();
         1.0 / (1.0 + (-t).exp())
     }
 
@@ -154,7 +159,9 @@ impl ScoreModel {
             *s = s.sqrt().max(1e-6);
         }
         // Design matrix with a leading column of ones.
-        let x = DMatrix::from_fn(n, d + 1, |i, j| if j == 0 { 1.0 } else { (f64::from(samples[i].0[j - 1]) - mean[j - 1]) / scale[j - 1] });
+        let x = DMatrix::from_fn(n, d + 1, |i, j| {
+            if j == 0 { 1.0 } else { (f64::from(samples[i].0[j - 1]) - mean[j - 1]) / scale[j - 1] }
+        });
         let y = DVector::from_fn(n, |i, _| f64::from(u8::from(samples[i].1)));
         // Class weights: each class carries half the total weight.
         let (wp, wn) = (n as f64 / (2.0 * pos as f64), n as f64 / (2.0 * (n - pos) as f64));
@@ -226,13 +233,8 @@ mod tests {
 
     #[test]
     fn a_model_for_other_features_is_refused_with_the_names() {
-        let m = ScoreModel {
-            features: vec!["x".into()],
-            mean: vec![0.0],
-            scale: vec![1.0],
-            weights: vec![1.0],
-            bias: 0.0,
-        };
+        let m =
+            ScoreModel { features: vec!["x".into()], mean: vec![0.0], scale: vec![1.0], weights: vec![1.0], bias: 0.0 };
         let e = m.validate().err().unwrap_or_default();
         assert!(e.contains("reads features [x]") && e.contains("retrain"), "{e}");
     }
