@@ -157,6 +157,7 @@ proptest! {
         split in 0.0f32..1.0,
         edge in 0.0f32..0.9,
         salient in any::<bool>(),
+        regions in 0usize..3,
     ) {
         let img = if flat { image(w, h, Content::Max) } else { rocks(w, h, seed) };
         let mut preset = Preset::default();
@@ -164,6 +165,7 @@ proptest! {
         preset.instances.split_depth = split;
         preset.instances.edge_share = edge;
         preset.instances.min_area_px = 1;
+        preset.instances.regions = [cairn::segment::RegionSource::Contrast, cairn::segment::RegionSource::Saliency, cairn::segment::RegionSource::Both][regions];
         if salient {
             preset.instances.search = cairn::segment::SearchRegion::Salient;
         }

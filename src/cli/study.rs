@@ -281,6 +281,23 @@ fn with_score(base: &Preset, model: ScoreModel, cut: f32) -> Preset {
     p
 }
 
+/// On an image set the cut is the one with the best objective (mean of object and pixel F1)
+/// over the training images, which is what the set is scored by; elsewhere `cut` stands.
+fn best_cut_on_images(base: &Preset, model: &ScoreModel, cut: f32, images: &[Labelled]) -> anyhow::Result<f32> {
+    if images.is_empty() {
+        return Ok(cut);
+    }
+    let mut best = (cut, evaluate(&with_score(base, model.clone(), cut), images)?.objective());
+    for k in 1..20 {
+        let c = k as f32 * 0.05;
+        let objective = evaluate(&with_score(base, model.clone(), c), images)?.objective();
+        if objective > best.1 + 1e-9 {
+            best = (c, objective);
+        }
+    }
+    Ok(best.0)
+}
+
 /// `cairn tune --score`: the candidate score learnt from an image set's masks and/or sequences'
 /// truth ids, cross-checked on held-back halves.
 fn tune_score(args: &TuneArgs) -> anyhow::Result<ExitCode> {
@@ -328,6 +345,8 @@ fn tune_score(args: &TuneArgs) -> anyhow::Result<ExitCode> {
             let Some((model, cut)) = fit(&train.concat()) else {
                 anyhow::bail!("the {name} half holds only one class of candidate: label more frames");
             };
+            let train_set = if name == "even" { &set_a } else { &set_b };
+            let cut = if n_images == groups.len() { best_cut_on_images(&base, &model, cut, train_set)? } else { cut };
             let (p, r, f1) = candidate_scores(&model, cut, &test.concat());
             println!("| {name} half | the other | {cut:.2} | {p:.3} | {r:.3} | {f1:.3} |");
             if !test_set.is_empty() && n_images == groups.len() {
@@ -344,6 +363,7 @@ fn tune_score(args: &TuneArgs) -> anyhow::Result<ExitCode> {
     let Some((model, cut)) = fit(&all) else {
         anyhow::bail!("the labelled frames hold only one class of candidate: label more frames");
     };
+    let cut = if args.input.is_empty() { best_cut_on_images(&base, &model, cut, &set)? } else { cut };
     let (p, r, f1) = candidate_scores(&model, cut, &all);
     eprintln!("cairn: score cut {cut:.2}; on the training candidates P {p:.3} R {r:.3} F1 {f1:.3}");
     let best = with_score(&base, model, cut);

@@ -41,6 +41,34 @@ pub fn label_candidates(out: &FrameResult, rock: &[bool]) -> Vec<Example> {
         .collect()
 }
 
+/// The examples of one frame labelled the way the object scores count: a candidate is a rock
+/// when it is matched one to one to a truth rock (an 8-connected component of `rock`) at box
+/// IoU ≥ 0.3, best overlap first; a second piece of a rock already matched is not.
+#[must_use]
+pub fn label_candidates_one_to_one(out: &FrameResult, rock: &[bool]) -> Vec<Example> {
+    let speck = ((super::masks::SPECK_FRACTION * (out.width * out.height) as f64).ceil() as u32).max(1);
+    let truth = super::masks::component_boxes(rock, out.width, out.height, speck);
+    let boxes: Vec<[u32; 4]> = out.blobs.iter().map(|b| b.bbox).collect();
+    let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
+    for (i, &t) in truth.iter().enumerate() {
+        for (j, &p) in boxes.iter().enumerate() {
+            let iou = super::masks::box_iou(t, p);
+            if iou >= 0.3 {
+                pairs.push((iou, i, j));
+            }
+        }
+    }
+    pairs.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let (mut used_t, mut rockish) = (vec![false; truth.len()], vec![false; boxes.len()]);
+    for (_, i, j) in pairs {
+        if !used_t[i] && !rockish[j] {
+            used_t[i] = true;
+            rockish[j] = true;
+        }
+    }
+    out.candidate_features.iter().cloned().zip(rockish).collect()
+}
+
 /// `preset` with the instance stage on and no score, so every candidate is an example.
 fn unscored(preset: &Preset) -> Preset {
     let mut p = preset.clone();
@@ -49,7 +77,8 @@ fn unscored(preset: &Preset) -> Preset {
     p
 }
 
-/// The examples of each image of a labelled set.
+/// The examples of each image of a labelled set, labelled one to one as its object scores count
+/// (a second piece of a rock is not a rock).
 pub fn examples_from_set(preset: &Preset, set: &[Labelled]) -> Result<Vec<Vec<Example>>> {
     let p = unscored(preset);
     set.par_iter()
@@ -59,7 +88,7 @@ pub fn examples_from_set(preset: &Preset, set: &[Labelled]) -> Result<Vec<Vec<Ex
                 pipeline
                     .run(&item.image.rgb, item.image.is_grey, out)
                     .map_err(|message| Error::Frame { path: item.stem.clone().into(), message })?;
-                Ok(label_candidates(out, &item.truth))
+                Ok(label_candidates_one_to_one(out, &item.truth))
             },
         )
         .collect()

@@ -35,6 +35,9 @@ pub enum RegionSource {
     Contrast,
     /// The saliency binary map, split into one region per rock: the paper's regions, separated.
     Saliency,
+    /// Both: the contrast regions, and the split saliency regions that the contrast regions
+    /// cover less than half of (large, textured rocks that contrast breaks up).
+    Both,
 }
 
 /// Where candidates may come from.
@@ -298,8 +301,9 @@ impl InstanceFinder {
         let (w, h) = (maps.contrast.width(), maps.contrast.height());
         let z = maps.contrast.data();
         let has_salient = salient.width() == w && salient.height() == h;
+        let salient_fg = || -> Vec<bool> { salient.data().iter().map(|&v| v != 0).collect() };
         let mut fg = if params.regions == RegionSource::Saliency && has_salient {
-            salient.data().iter().map(|&v| v != 0).collect()
+            salient_fg()
         } else {
             let mut fg = hysteresis(z, w, h, params.seed_z, params.grow_z);
             trim_to_edge(&mut fg, z, w, h, params.edge_share, &mut self.labels);
@@ -309,9 +313,33 @@ impl InstanceFinder {
             keep_touching(&mut fg, salient.data(), w, h, &mut self.labels);
         }
         let dist = chamfer_distance(&fg, w, h);
-        let basins = watershed_split(&dist, &fg, w, h, params.split_depth);
+        let mut basins = watershed_split(&dist, &fg, w, h, params.split_depth);
+        if params.regions == RegionSource::Both && has_salient {
+            let sfg = salient_fg();
+            let sdist = chamfer_distance(&sfg, w, h);
+            let sbasins = watershed_split(&sdist, &sfg, w, h, params.split_depth);
+            add_uncovered(&mut basins, &sbasins, w * h);
+        }
         let max_area = (params.max_area_frac * (w * h) as f32) as u64;
         gather(&basins, maps, saliency, w, h, params.min_area_px, max_area, ids)
+    }
+}
+
+/// Adds to `basins` each basin of `extra` whose pixels are less than half covered by `basins`,
+/// on its uncovered pixels, labelled `n` + its own label so the two sets never collide.
+fn add_uncovered(basins: &mut [u32], extra: &[u32], n: usize) {
+    const NONE: u32 = u32::MAX;
+    let (mut total, mut covered) = (vec![0u32; n], vec![0u32; n]);
+    for (&e, &b) in extra.iter().zip(basins.iter()) {
+        if e != NONE {
+            total[e as usize] += 1;
+            covered[e as usize] += u32::from(b != NONE);
+        }
+    }
+    for (b, &e) in basins.iter_mut().zip(extra) {
+        if e != NONE && *b == NONE && 2 * covered[e as usize] < total[e as usize] {
+            *b = (n + e as usize) as u32;
+        }
     }
 }
 
@@ -670,7 +698,7 @@ fn gather(
 ) -> Vec<Candidate> {
     const NONE: u32 = u32::MAX;
     // Basin labels are pixel indices: a dense table maps each to its accumulator.
-    let mut slot: Vec<u32> = vec![NONE; w * h];
+    let mut slot: Vec<u32> = vec![NONE; 2 * w * h];
     let mut accs: Vec<Acc> = Vec::new();
     let has_sal = saliency.width() == w && saliency.height() == h;
     let (z, sg, ch) = (maps.contrast.data(), maps.signed.data(), maps.chroma.data());
