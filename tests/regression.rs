@@ -37,10 +37,10 @@ const EXPECTED: &[(&str, &str, usize, f64)] = &[
     ("itti.ron", "1401_1401ML0068650120601763E01_DXXX", 14, 0.6635),
     ("itti.ron", "1524_1524ML0077720070604331E01_DXXX", 7, 0.5402),
     ("itti.ron", "522_0522ML0020620010203098E01_DXXX", 9, 0.5299),
-    ("mars_mastcam.ron", "1044_1044MR0045730190204467E01_DXXX", 14, 0.6877),
-    ("mars_mastcam.ron", "1401_1401ML0068650120601763E01_DXXX", 13, 0.7066),
-    ("mars_mastcam.ron", "1524_1524ML0077720070604331E01_DXXX", 10, 0.7067),
-    ("mars_mastcam.ron", "522_0522ML0020620010203098E01_DXXX", 18, 0.5381),
+    ("mars_mastcam.ron", "1044_1044MR0045730190204467E01_DXXX", 16, 0.6833),
+    ("mars_mastcam.ron", "1401_1401ML0068650120601763E01_DXXX", 12, 0.7041),
+    ("mars_mastcam.ron", "1524_1524ML0077720070604331E01_DXXX", 9, 0.7036),
+    ("mars_mastcam.ron", "522_0522ML0020620010203098E01_DXXX", 11, 0.5636),
 ];
 
 fn measure(preset: &str, stem: &str) -> (usize, f64) {
@@ -48,7 +48,8 @@ fn measure(preset: &str, stem: &str) -> (usize, f64) {
     let img = load_rgb(&assets().join(format!("images/{stem}.jpg")), LoadLimits::default()).unwrap();
     let mut out = FrameResult::default();
     Pipeline::new(preset).run(&img.rgb, img.is_grey, &mut out).unwrap();
-    let pred: Vec<bool> = out.binary.data().iter().map(|&b| b != 0).collect();
+    // With the instance stage on, the kept candidates' pixels are what the frame predicts.
+    let (pred, _) = cairn::eval::study::predicted_objects(&out);
     (out.kept_blobs().count(), PixelCounts::of(&pred, &mask(stem)).f1())
 }
 
