@@ -338,6 +338,21 @@ fn cases() -> Vec<(&'static str, Setup, Expect)> {
             refused("the itti weights w_i, w_c, w_o are all zero"),
         ),
         (
+            "preset whose instance stage could grow nothing",
+            |d| with_preset(d, "(instances: (enabled: true, grow_z: 5.0))"),
+            refused("p.ron:1:29: grow_z (5) is above seed_z (3): no pixel could grow a region"),
+        ),
+        (
+            "preset with a score model for other features",
+            |d| {
+                with_preset(
+                    d,
+                    "(instances: (enabled: true, score: Some((features: [\"a\"], mean: [0.0], scale: [1.0], weights: [1.0], bias: 0.0))))",
+                )
+            },
+            refused("score model reads features [a], but this cairn computes [ln_area"),
+        ),
+        (
             "preset with NaN",
             |d| with_preset(d, "(rudinac: (w_rg: NaN))"),
             refused("rudinac weight w_rg must be a finite number >= 0, got NaN"),
