@@ -521,33 +521,9 @@ fn trim_to_edge(fg: &mut [bool], z: &[f32], w: usize, h: usize, share: f32, labe
 
 /// Clears the 8-connected regions of `fg` that share no pixel with `salient`.
 fn keep_touching(fg: &mut [bool], salient: &[u8], w: usize, h: usize, labels: &mut Vec<u32>) {
-    labels.clear();
-    labels.resize(w * h, 0);
-    let mut next = 0u32;
-    let mut region = Vec::new();
-    for start in 0..w * h {
-        if !fg[start] || labels[start] != 0 {
-            continue;
-        }
-        next += 1;
-        region.clear();
-        region.push(start);
-        labels[start] = next;
-        let mut k = 0;
-        let mut touches = false;
-        while k < region.len() {
-            let i = region[k];
-            k += 1;
-            touches |= salient[i] != 0;
-            for n in neighbours(i, w, h) {
-                if fg[n] && labels[n] == 0 {
-                    labels[n] = next;
-                    region.push(n);
-                }
-            }
-        }
-        if !touches {
-            for &i in &region {
+    for region in regions(fg, w, h, labels) {
+        if !region.iter().any(|&i| salient[i] != 0) {
+            for i in region {
                 fg[i] = false;
             }
         }
