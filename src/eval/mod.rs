@@ -1,4 +1,6 @@
-//! Scoring against ground truth.
+//! Scoring against ground truth: masks (`masks.rs`, `study.rs`), disparity (`disparity.rs`),
+//! synthetic sequences (`sequence.rs`), live scores beside a source (`truth.rs`), and learning the
+//! instance stage's candidate score from labelled frames (`learn.rs`).
 
 pub mod disparity;
 pub mod learn;
