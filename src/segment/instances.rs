@@ -399,11 +399,23 @@ fn decimate_sq_residual(src: &[f32], weights: &[f32], w: usize, h: usize, f: usi
 const NEIGHBOURS8: [(isize, isize); 8] = [(-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1)];
 
 fn neighbours(i: usize, w: usize, h: usize) -> impl Iterator<Item = usize> {
-    let (x, y) = ((i % w) as isize, (i / w) as isize);
-    NEIGHBOURS8.iter().filter_map(move |&(dx, dy)| {
-        let (nx, ny) = (x + dx, y + dy);
-        (nx >= 0 && ny >= 0 && (nx as usize) < w && (ny as usize) < h).then(|| ny as usize * w + nx as usize)
-    })
+    let (x, y) = (i % w, i / w);
+    let mut buf = [0usize; 8];
+    let mut len = 0;
+    if x > 0 && y > 0 && x + 1 < w && y + 1 < h {
+        // Inside the frame (nearly every pixel): all eight, in the order of NEIGHBOURS8.
+        buf = [i - w - 1, i - w, i - w + 1, i - 1, i + 1, i + w - 1, i + w, i + w + 1];
+        len = 8;
+    } else {
+        for &(dx, dy) in &NEIGHBOURS8 {
+            let (nx, ny) = (x as isize + dx, y as isize + dy);
+            if nx >= 0 && ny >= 0 && (nx as usize) < w && (ny as usize) < h {
+                buf[len] = ny as usize * w + nx as usize;
+                len += 1;
+            }
+        }
+    }
+    buf.into_iter().take(len)
 }
 
 /// Pixels with `z ≥ low` 8-connected to a pixel with `z ≥ high`.
