@@ -4,9 +4,13 @@
 //! "centre_px": [u, v], "area_px": n, "saliency": s, "disparity_px": d | null, "depth_source":
 //! "centre" | "box_median" | "invalid" | "none", "position_cam_m": [x, y, z] | null,
 //! "position_world_m": [x, y, z] | null, "range_m", "diameter_m", "height_m": m | null,
-//! "status": "kept" | "too_small" | "too_large" | "too_far", "track_id": n | null}],
+//! "status": "kept" | "too_small" | "too_large" | "too_far", "track_id": n | null,
+//! "score": s, "outline": [[x, y], …]}],
 //! "timings_ms": {"<stage>": ms}}`.
 //! Every blob that passed the pixel-area limits is listed; `status` says whether it is a hazard.
+//! `score` and `outline` appear only with the instance stage (the learnt score, when the preset
+//! has one; the rock's outline as the convex hull of its pixels); candidates under the score cut
+//! are not listed.
 //!
 //! Lines go to `<out>.partial` as each frame finishes (flushed, so a crash keeps every finished
 //! frame) and the file is renamed to `<out>` when the run ends.
