@@ -770,6 +770,7 @@ fn gather(
         let (ring, ring_signed) = ring_contrast(z, sg, basins, basin, w, h, [a.x0, a.y0, bw, bh]);
         let features = super::score::features(&super::score::Stats {
             area_px: n,
+            image_px: (w * h) as f64,
             mean_z: a.z / n,
             max_z: f64::from(a.z_max),
             mean_signed: a.signed / n,
@@ -951,6 +952,15 @@ mod tests {
             assert!((d - r).abs() <= 1.0, "outline point {p:?} at {d} from the centre");
         }
         assert!(c[0].outline.len() >= 8);
+    }
+
+    #[test]
+    fn the_area_feature_is_the_same_for_the_same_scene_at_twice_the_size() {
+        let small = run(&scene(200, 140, &[(100.0, 70.0, 20.0)]), &InstanceParams::default());
+        let large = run(&scene(400, 280, &[(200.0, 140.0, 40.0)]), &InstanceParams::default());
+        assert_eq!((small.len(), large.len()), (1, 1));
+        let (a, b) = (small[0].features[0], large[0].features[0]);
+        assert!((a - b).abs() < 0.1, "ln area share {a} at 200 px wide, {b} at 400 px");
     }
 
     #[test]

@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 
 /// The features, in the order [`features`] writes them.
 pub const FEATURE_NAMES: [&str; 13] = [
-    "ln_area",
+    "ln_area_share",
     "mean_contrast",
     "peak_contrast",
     "mean_signed_contrast",
@@ -32,6 +32,9 @@ pub const FEATURE_NAMES: [&str; 13] = [
 pub struct Stats {
     /// Pixel count.
     pub area_px: f64,
+    /// Pixels in the frame: the area feature is the candidate's share of it, so a score learnt
+    /// at one image size holds at another.
+    pub image_px: f64,
     /// Mean local contrast.
     pub mean_z: f64,
     /// Peak local contrast.
@@ -62,7 +65,7 @@ pub struct Stats {
 #[must_use]
 pub fn features(s: &Stats) -> Vec<f32> {
     [
-        s.area_px.max(1.0).ln(),
+        (s.area_px.max(1.0) / s.image_px.max(1.0)).ln(),
         s.mean_z,
         s.max_z.min(50.0),
         s.mean_signed.clamp(-50.0, 50.0),
@@ -203,8 +206,8 @@ mod tests {
 
     #[test]
     fn the_score_model_learns_a_separable_toy_class() {
-        // The class: large and dark, ln_area − 5 > mean signed contrast / 2 (a line in two of the
-        // features); the other features are noise.
+        // The class: large and dark, ln_area_share − 5 > mean signed contrast / 2 (a line in two
+        // of the features); the other features are noise.
         let mut samples = Vec::new();
         let mut seed = 1u64;
         let mut rnd = || {
