@@ -8,7 +8,7 @@ use std::time::Instant;
 use cairn::Preset;
 use cairn::eval::MaskEval;
 use cairn::eval::learn::{Example, candidate_scores, examples_from_sequence, examples_from_set, fit};
-use cairn::eval::study::{Labelled, evaluate, load_labelled};
+use cairn::eval::study::{Labelled, evaluate, evaluate_variants, load_labelled};
 use cairn::preset::Overwrite;
 use cairn::saliency::{ModelKind, WorkingWidth};
 use cairn::segment::{ScoreModel, ThresholdMode};
@@ -287,12 +287,14 @@ fn best_cut_on_images(base: &Preset, model: &ScoreModel, cut: f32, images: &[Lab
     if images.is_empty() {
         return Ok(cut);
     }
-    let mut best = (cut, evaluate(&with_score(base, model.clone(), cut), images)?.objective());
-    for k in 1..20 {
-        let c = k as f32 * 0.05;
-        let objective = evaluate(&with_score(base, model.clone(), c), images)?.objective();
-        if objective > best.1 + 1e-9 {
-            best = (c, objective);
+    // Each image runs once; every other cut only re-scores its candidates.
+    let cuts: Vec<f32> = (1..20).map(|k| k as f32 * 0.05).collect();
+    let variants: Vec<Preset> = cuts.iter().map(|&c| with_score(base, model.clone(), c)).collect();
+    let evs = evaluate_variants(&with_score(base, model.clone(), cut), &variants, images)?;
+    let mut best = (cut, evs[0].objective());
+    for (&c, ev) in cuts.iter().zip(&evs[1..]) {
+        if ev.objective() > best.1 + 1e-9 {
+            best = (c, ev.objective());
         }
     }
     Ok(best.0)

@@ -7,6 +7,7 @@ use std::path::Path;
 
 use rayon::prelude::*;
 
+use super::masks::ObjectCounts;
 use super::study::Labelled;
 use super::truth::IdImage;
 use crate::error::{Error, Result};
@@ -49,22 +50,9 @@ pub fn label_candidates_one_to_one(out: &FrameResult, rock: &[bool]) -> Vec<Exam
     let speck = ((super::masks::SPECK_FRACTION * (out.width * out.height) as f64).ceil() as u32).max(1);
     let truth = super::masks::component_boxes(rock, out.width, out.height, speck);
     let boxes: Vec<[u32; 4]> = out.blobs.iter().map(|b| b.bbox).collect();
-    let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
-    for (i, &t) in truth.iter().enumerate() {
-        for (j, &p) in boxes.iter().enumerate() {
-            let iou = super::masks::box_iou(t, p);
-            if iou >= 0.3 {
-                pairs.push((iou, i, j));
-            }
-        }
-    }
-    pairs.sort_by(|a, b| b.0.total_cmp(&a.0));
-    let (mut used_t, mut rockish) = (vec![false; truth.len()], vec![false; boxes.len()]);
-    for (_, i, j) in pairs {
-        if !used_t[i] && !rockish[j] {
-            used_t[i] = true;
-            rockish[j] = true;
-        }
+    let mut rockish = vec![false; boxes.len()];
+    for (_, j) in super::masks::matched_pairs(&truth, &boxes) {
+        rockish[j] = true;
     }
     out.candidate_features.iter().cloned().zip(rockish).collect()
 }
@@ -127,19 +115,16 @@ pub fn examples_from_sequence(preset: &Preset, seq: &Path) -> Result<Vec<Vec<Exa
 /// Candidate-level precision, recall and F1 of `model` at cut `cut` on `examples`.
 #[must_use]
 pub fn candidate_scores(model: &ScoreModel, cut: f32, examples: &[Example]) -> (f64, f64, f64) {
-    let (mut tp, mut fp, mut fn_) = (0u64, 0u64, 0u64);
+    let mut c = ObjectCounts::default();
     for (f, rock) in examples {
         match (model.score(f) >= cut, *rock) {
-            (true, true) => tp += 1,
-            (true, false) => fp += 1,
-            (false, true) => fn_ += 1,
+            (true, true) => c.tp += 1,
+            (true, false) => c.fp += 1,
+            (false, true) => c.fn_ += 1,
             (false, false) => {}
         }
     }
-    let p = if tp + fp > 0 { tp as f64 / (tp + fp) as f64 } else { 0.0 };
-    let r = if tp + fn_ > 0 { tp as f64 / (tp + fn_) as f64 } else { 0.0 };
-    let f1 = if p + r > 0.0 { 2.0 * p * r / (p + r) } else { 0.0 };
-    (p, r, f1)
+    (c.precision(), c.recall(), c.f1())
 }
 
 /// L2 penalty on the standardised weights: enough to keep a dozen weights finite on a small,
@@ -153,8 +138,9 @@ pub fn fit(examples: &[Example]) -> Option<(ScoreModel, f32)> {
     let model = ScoreModel::train(examples, PENALTY)?;
     let cut = (1..20)
         .map(|k| k as f32 * 0.05)
-        .max_by(|a, b| candidate_scores(&model, *a, examples).2.total_cmp(&candidate_scores(&model, *b, examples).2))
-        .unwrap_or(0.5);
+        .map(|c| (c, candidate_scores(&model, c, examples).2))
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .map_or(0.5, |(c, _)| c);
     Some((model, cut))
 }
 

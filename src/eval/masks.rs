@@ -146,6 +146,14 @@ pub fn box_iou(a: [u32; 4], b: [u32; 4]) -> f64 {
 /// One-to-one greedy matching in decreasing box IoU; returns the counts.
 #[must_use]
 pub fn match_objects(truth: &[[u32; 4]], pred: &[[u32; 4]]) -> ObjectCounts {
+    let tp = matched_pairs(truth, pred).len() as u64;
+    ObjectCounts { tp, fp: pred.len() as u64 - tp, fn_: truth.len() as u64 - tp }
+}
+
+/// The (truth, prediction) pairs of the one-to-one greedy matching in decreasing box IoU, each
+/// pair at IoU ≥ 0.3.
+#[must_use]
+pub fn matched_pairs(truth: &[[u32; 4]], pred: &[[u32; 4]]) -> Vec<(usize, usize)> {
     let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
     for (i, &t) in truth.iter().enumerate() {
         for (j, &p) in pred.iter().enumerate() {
@@ -157,15 +165,15 @@ pub fn match_objects(truth: &[[u32; 4]], pred: &[[u32; 4]]) -> ObjectCounts {
     }
     pairs.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
     let (mut used_t, mut used_p) = (vec![false; truth.len()], vec![false; pred.len()]);
-    let mut tp = 0u64;
+    let mut matched = Vec::new();
     for (_, i, j) in pairs {
         if !used_t[i] && !used_p[j] {
             used_t[i] = true;
             used_p[j] = true;
-            tp += 1;
+            matched.push((i, j));
         }
     }
-    ObjectCounts { tp, fp: pred.len() as u64 - tp, fn_: truth.len() as u64 - tp }
+    matched
 }
 
 /// Boxes of the 8-connected components of `map` with at least `min_area` pixels.

@@ -6,7 +6,7 @@ use std::path::Path;
 
 use rayon::prelude::*;
 
-use super::masks::{MaskEval, read_flags, score_image_objects};
+use super::masks::{ImageScore, MaskEval, read_flags, score_image_objects};
 use crate::error::{Error, Result};
 use crate::image::{LoadLimits, LoadedImage, load_rgb};
 use crate::pipeline::{FrameResult, Pipeline};
@@ -75,32 +75,53 @@ pub fn predicted_objects(out: &FrameResult) -> (Vec<bool>, Option<Vec<Object>>) 
 /// Runs `preset` on every labelled image and scores the results. A frame the preset cannot run
 /// on (say a working width wider than the image) is an error naming the image.
 pub fn evaluate(preset: &Preset, set: &[Labelled]) -> Result<MaskEval> {
-    let scored: Vec<Result<_>> = set
+    let mut evs = evaluate_variants(preset, &[], set)?;
+    Ok(evs.remove(0))
+}
+
+/// Scores `preset` and then each of `variants` on every labelled image, each image run once:
+/// a variant re-enters the pipeline where it differs (a score cut only re-scores), which
+/// `Pipeline::update` proves equal to a run from the start. One evaluation per preset, in order.
+pub fn evaluate_variants(preset: &Preset, variants: &[Preset], set: &[Labelled]) -> Result<Vec<MaskEval>> {
+    let scored: Vec<Result<Vec<ImageScore>>> = set
         .par_iter()
         .map_init(
             || (Pipeline::new(preset.clone()), FrameResult::default()),
             |(pipeline, out), item| {
-                pipeline
-                    .run(&item.image.rgb, item.image.is_grey, out)
-                    .map_err(|message| Error::Frame { path: item.stem.clone().into(), message })?;
-                let (pred, objects) = predicted_objects(out);
-                let s = score_image_objects(
-                    &item.stem,
-                    out.width,
-                    out.height,
-                    &item.truth,
-                    &pred,
-                    objects.as_deref(),
-                    Some(out.saliency.data()),
-                );
-                Ok((s, out.width, out.height))
+                let fail = |message| Error::Frame { path: item.stem.clone().into(), message };
+                pipeline.set_preset(preset.clone());
+                pipeline.run(&item.image.rgb, item.image.is_grey, out).map_err(fail)?;
+                let mut scores = vec![score_item(item, out)];
+                for v in variants {
+                    if pipeline.update(v.clone(), out) == Some(crate::pipeline::Reentry::Features) {
+                        pipeline.run(&item.image.rgb, item.image.is_grey, out).map_err(fail)?;
+                    }
+                    scores.push(score_item(item, out));
+                }
+                Ok(scores)
             },
         )
         .collect();
-    let mut ev = MaskEval::default();
+    let mut evs = vec![MaskEval::default(); variants.len() + 1];
     for (r, item) in scored.into_iter().zip(set) {
-        let (s, w, h) = r?;
-        ev.push(s, w, h, &item.truth);
+        let (w, h) = crate::image::RgbSource::size(&item.image.rgb);
+        for (ev, s) in evs.iter_mut().zip(r?) {
+            ev.push(s, w, h, &item.truth);
+        }
     }
-    Ok(ev)
+    Ok(evs)
+}
+
+/// One image's scores against its mask.
+fn score_item(item: &Labelled, out: &FrameResult) -> ImageScore {
+    let (pred, objects) = predicted_objects(out);
+    score_image_objects(
+        &item.stem,
+        out.width,
+        out.height,
+        &item.truth,
+        &pred,
+        objects.as_deref(),
+        Some(out.saliency.data()),
+    )
 }

@@ -116,6 +116,21 @@ pub trait RgbSource {
     }
 }
 
+impl RgbPlanes {
+    /// Copies `src` into these planes, reshaped to its size (no allocation when the size holds).
+    pub fn copy_from(&mut self, src: &dyn RgbSource) {
+        let (w, h) = src.size();
+        self.reshape(w, h);
+        let mut scratch = RowScratch::default();
+        for y in 0..h {
+            let rows = src.rows(y, &mut scratch);
+            for (plane, row) in self.planes_mut().into_iter().zip(rows) {
+                plane.row_mut(y).copy_from_slice(row);
+            }
+        }
+    }
+}
+
 impl RgbSource for RgbPlanes {
     fn size(&self) -> (usize, usize) {
         (self.width(), self.height())

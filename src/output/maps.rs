@@ -3,7 +3,7 @@
 use std::io::Cursor;
 use std::path::Path;
 
-use ::image::{GrayImage, ImageFormat, RgbImage};
+use ::image::{EncodableLayout, GrayImage, ImageBuffer, ImageFormat, Luma, PixelWithColorType, RgbImage};
 
 use crate::error::{Error, Result};
 use crate::hazard::HazardStatus;
@@ -12,7 +12,12 @@ use crate::pipeline::FrameResult;
 use crate::preset::{Overwrite, write_atomic};
 use crate::segment::BinaryMap;
 
-fn save_grey(path: &Path, img: &GrayImage) -> Result<()> {
+/// Encodes `img` as PNG and writes it atomically.
+fn save_png<P>(path: &Path, img: &ImageBuffer<P, Vec<P::Subpixel>>) -> Result<()>
+where
+    P: PixelWithColorType,
+    [P::Subpixel]: EncodableLayout,
+{
     let mut bytes = Cursor::new(Vec::new());
     img.write_to(&mut bytes, ImageFormat::Png).map_err(|e| Error::bad_input(path, e.to_string()))?;
     write_atomic(path, bytes.get_ref(), Overwrite::Yes)
@@ -23,7 +28,7 @@ pub fn save_map_png(path: &Path, map: &Plane) -> Result<()> {
     let px: Vec<u8> = map.data().iter().map(|&v| (v.clamp(0.0, 1.0) * 255.0 + 0.5) as u8).collect();
     let img = GrayImage::from_raw(map.width() as u32, map.height() as u32, px)
         .ok_or_else(|| Error::bad_input(path, "map size does not match its data"))?;
-    save_grey(path, &img)
+    save_png(path, &img)
 }
 
 /// Writes a binary map as 0 / 255.
@@ -31,15 +36,15 @@ pub fn save_binary_png(path: &Path, map: &BinaryMap) -> Result<()> {
     let px: Vec<u8> = map.data().iter().map(|&v| if v != 0 { 255 } else { 0 }).collect();
     let img = GrayImage::from_raw(map.width() as u32, map.height() as u32, px)
         .ok_or_else(|| Error::bad_input(path, "map size does not match its data"))?;
-    save_grey(path, &img)
+    save_png(path, &img)
 }
 
 /// Writes the instance-id map of a frame whose instance stage ran: 16-bit grey, each pixel the
-/// index + 1 of the hazard (in JSONL order) whose rock covers it, 0 elsewhere. `None`: the stage
-/// did not run, nothing is written.
-pub fn save_instances_png(path: &Path, result: &FrameResult) -> Result<Option<()>> {
+/// index + 1 of the hazard (in JSONL order) whose rock covers it, 0 elsewhere. `false`: the
+/// stage did not run, nothing is written.
+pub fn save_instances_png(path: &Path, result: &FrameResult) -> Result<bool> {
     if result.instance_ids.len() != result.width * result.height || result.instance_ids.is_empty() {
-        return Ok(None);
+        return Ok(false);
     }
     // Candidate (blob) index -> hazard number + 1.
     let mut number = vec![0u16; result.blobs.len() + 1];
@@ -49,13 +54,10 @@ pub fn save_instances_png(path: &Path, result: &FrameResult) -> Result<Option<()
         }
     }
     let px: Vec<u16> = result.instance_ids.iter().map(|&id| number.get(id as usize).copied().unwrap_or(0)).collect();
-    let img =
-        ::image::ImageBuffer::<::image::Luma<u16>, Vec<u16>>::from_raw(result.width as u32, result.height as u32, px)
-            .ok_or_else(|| Error::bad_input(path, "map size does not match its data"))?;
-    let mut bytes = Cursor::new(Vec::new());
-    img.write_to(&mut bytes, ImageFormat::Png).map_err(|e| Error::bad_input(path, e.to_string()))?;
-    write_atomic(path, bytes.get_ref(), Overwrite::Yes)?;
-    Ok(Some(()))
+    let img = ImageBuffer::<Luma<u16>, Vec<u16>>::from_raw(result.width as u32, result.height as u32, px)
+        .ok_or_else(|| Error::bad_input(path, "map size does not match its data"))?;
+    save_png(path, &img)?;
+    Ok(true)
 }
 
 /// 3x5 bitmaps of the digits 0-9, rows top to bottom, 3 bits each (MSB left).
@@ -101,9 +103,7 @@ pub fn save_overlay_png(path: &Path, img: &dyn RgbSource, result: &FrameResult) 
             draw_outline(&mut out, &b.outline, [80, 200, 255]);
         }
     }
-    let mut bytes = Cursor::new(Vec::new());
-    out.write_to(&mut bytes, ImageFormat::Png).map_err(|e| Error::bad_input(path, e.to_string()))?;
-    write_atomic(path, bytes.get_ref(), Overwrite::Yes)
+    save_png(path, &out)
 }
 
 /// A closed polygon, one pixel wide.

@@ -5,7 +5,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::image::resize::{AreaResizer, BilinearResizer, working_size};
-use crate::image::{GaussianBlur, Plane, RgbPlanes, RgbSource, RowScratch};
+use crate::image::{GaussianBlur, Plane, RgbPlanes, RgbSource};
 
 /// One excluded region in normalised image coordinates.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -160,14 +160,7 @@ impl Mask {
 /// step in mean colour.
 pub fn fill_masked(src: &dyn RgbSource, mask: &Mask, dst: &mut RgbPlanes) {
     let (w, h) = src.size();
-    dst.reshape(w, h);
-    let mut scratch = RowScratch::default();
-    for y in 0..h {
-        let rows = src.rows(y, &mut scratch);
-        for (plane, row) in dst.planes_mut().into_iter().zip(rows) {
-            plane.row_mut(y).copy_from_slice(row);
-        }
-    }
+    dst.copy_from(src);
     if mask.is_empty() || mask.size() != (w, h) {
         return;
     }

@@ -24,7 +24,7 @@ use serde::{Deserialize, Serialize};
 
 use super::BinaryMap;
 use crate::image::resize::BilinearResizer;
-use crate::image::{GaussianBlur, Plane, RgbSource, RowScratch};
+use crate::image::{GaussianBlur, Plane, RgbPlanes, RgbSource};
 use crate::preprocess::Mask;
 
 /// What the candidates' regions are.
@@ -166,7 +166,7 @@ pub struct InstanceMaps {
 #[derive(Clone, Debug, Default)]
 pub struct InstanceFinder {
     blur: GaussianBlur,
-    smooth: [Plane; 3],
+    smooth: RgbPlanes,
     small: Plane,
     small_w: Plane,
     small_sq: Plane,
@@ -196,17 +196,8 @@ impl InstanceFinder {
         out: &mut InstanceMaps,
     ) {
         let (w, h) = img.size();
-        let mut scratch = RowScratch::default();
-        for p in &mut self.smooth {
-            p.reshape(w, h);
-        }
-        for y in 0..h {
-            let rows = img.rows(y, &mut scratch);
-            for (c, row) in rows.iter().enumerate() {
-                self.smooth[c].row_mut(y).copy_from_slice(row);
-            }
-        }
-        for p in &mut self.smooth {
+        self.smooth.copy_from(img);
+        for p in self.smooth.planes_mut() {
             self.blur.apply(p, params.smooth_px);
         }
         let excluded: Vec<bool> = mask.map_or_else(|| vec![false; w * h], |m| m.excluded().to_vec());
@@ -217,7 +208,8 @@ impl InstanceFinder {
         let sigma = params.background_sigma * w as f32;
         for pass in 0..2 {
             self.estimate_background(w, h, sigma);
-            self.combine(w, h, &excluded, out);
+            // The first pass only decides what to leave out: its contrast alone is needed.
+            self.combine(w, h, &excluded, pass == 1, out);
             if pass == 0 {
                 // Leave out whatever stands out at all, and the inside of it (a large rock's
                 // middle is pulled towards its own colour by the background blur).
@@ -243,7 +235,8 @@ impl InstanceFinder {
         self.blur.apply(&mut wsum, s_sigma);
         for c in 0..3 {
             // Background: blur(I·w) / blur(w).
-            decimate(self.smooth[c].data(), w, h, f, Some(&self.weights), &mut self.small);
+            let channel = self.smooth.planes()[c].data();
+            decimate(channel, w, h, f, Some(&self.weights), &mut self.small);
             self.blur.apply(&mut self.small, s_sigma);
             let mut bg = self.small.clone();
             for (b, &ws) in bg.data_mut().iter_mut().zip(wsum.data()) {
@@ -252,7 +245,7 @@ impl InstanceFinder {
             // Spread: blur(w·(I − B)²) / blur(w), with B taken on the coarse grid.
             let mut sq = std::mem::take(&mut self.small_sq);
             sq.reshape(sw, sh);
-            decimate_sq_residual(self.smooth[c].data(), &self.weights, w, h, f, &bg, &mut sq);
+            decimate_sq_residual(channel, &self.weights, w, h, f, &bg, &mut sq);
             self.blur.apply(&mut sq, s_sigma);
             for (s, &ws) in sq.data_mut().iter_mut().zip(wsum.data()) {
                 *s = if ws > 1e-6 { (*s / ws).max(0.0).sqrt().max(SPREAD_FLOOR) } else { SPREAD_FLOOR };
@@ -265,25 +258,25 @@ impl InstanceFinder {
         }
     }
 
-    fn combine(&self, w: usize, h: usize, excluded: &[bool], out: &mut InstanceMaps) {
+    /// The contrast map, and with `all` the signed and chroma maps too.
+    fn combine(&self, w: usize, h: usize, excluded: &[bool], all: bool, out: &mut InstanceMaps) {
         out.contrast.reshape(w, h);
-        out.signed.reshape(w, h);
-        out.chroma.reshape(w, h);
-        let n = w * h;
-        for i in 0..n {
-            if excluded[i] {
-                out.contrast.data_mut()[i] = 0.0;
-                out.signed.data_mut()[i] = 0.0;
-                out.chroma.data_mut()[i] = 0.0;
-                continue;
-            }
-            let mut z = [0.0f32; 3];
-            for c in 0..3 {
-                z[c] = (self.smooth[c].data()[i] - self.background[c].data()[i]) / self.spread[c].data()[i];
-            }
+        if all {
+            out.signed.reshape(w, h);
+            out.chroma.reshape(w, h);
+        }
+        let smooth = self.smooth.planes();
+        for i in 0..w * h {
+            let z = if excluded[i] {
+                [0.0f32; 3]
+            } else {
+                [0, 1, 2].map(|c| (smooth[c].data()[i] - self.background[c].data()[i]) / self.spread[c].data()[i])
+            };
             out.contrast.data_mut()[i] = ((z[0] * z[0] + z[1] * z[1] + z[2] * z[2]) / 3.0).sqrt();
-            out.signed.data_mut()[i] = (z[0] + z[1] + z[2]) / 3.0;
-            out.chroma.data_mut()[i] = (z[0] - z[2]).abs();
+            if all {
+                out.signed.data_mut()[i] = (z[0] + z[1] + z[2]) / 3.0;
+                out.chroma.data_mut()[i] = (z[0] - z[2]).abs();
+            }
         }
     }
 
@@ -364,8 +357,13 @@ fn decimate(src: &[f32], w: usize, h: usize, f: usize, weights: Option<&[f32]>, 
             }
         }
     }
-    // Block sizes: f × f inside, smaller along the right and bottom edges.
-    for by in 0..sh {
+    divide_by_block_area(dst, w, h, f);
+}
+
+/// Turns block sums into block means: blocks are f × f inside, smaller along the right and
+/// bottom edges.
+fn divide_by_block_area(dst: &mut Plane, w: usize, h: usize, f: usize) {
+    for by in 0..h.div_ceil(f) {
         let rows = (h - by * f).min(f);
         for (bx, d) in dst.row_mut(by).iter_mut().enumerate() {
             let cols = (w - bx * f).min(f);
@@ -376,7 +374,6 @@ fn decimate(src: &[f32], w: usize, h: usize, f: usize, weights: Option<&[f32]>, 
 
 /// Block means of w·(v − B)², B the coarse background at the block.
 fn decimate_sq_residual(src: &[f32], weights: &[f32], w: usize, h: usize, f: usize, bg: &Plane, dst: &mut Plane) {
-    let sh = h.div_ceil(f);
     dst.data_mut().fill(0.0);
     for y in 0..h {
         let row = &src[y * w..(y + 1) * w];
@@ -387,13 +384,7 @@ fn decimate_sq_residual(src: &[f32], weights: &[f32], w: usize, h: usize, f: usi
             *o += s.iter().zip(k).map(|(&a, &kw)| kw * (a - bv) * (a - bv)).sum::<f32>();
         }
     }
-    for by in 0..sh {
-        let rows = (h - by * f).min(f);
-        for (bx, d) in dst.row_mut(by).iter_mut().enumerate() {
-            let cols = (w - bx * f).min(f);
-            *d /= (rows * cols) as f32;
-        }
-    }
+    divide_by_block_area(dst, w, h, f);
 }
 
 const NEIGHBOURS8: [(isize, isize); 8] = [(-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1)];
@@ -886,7 +877,6 @@ pub fn convex_hull(mut pts: Vec<[u32; 2]>) -> Vec<[u32; 2]> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::image::RgbPlanes;
 
     fn disc(x: f32, y: f32, cx: f32, cy: f32, r: f32) -> bool {
         (x - cx).powi(2) + (y - cy).powi(2) <= r * r
