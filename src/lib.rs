@@ -13,6 +13,7 @@
 pub mod batch;
 pub mod error;
 pub mod eval;
+pub mod ground;
 #[cfg(feature = "gui")]
 pub mod gui;
 pub mod hazard;

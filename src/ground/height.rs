@@ -1,0 +1,239 @@
+//! Heights above the fitted ground: the per-pixel map, the pixels beyond the ground's useful
+//! range (above the horizon, or too far), and a rock's measured height.
+
+use nalgebra::{Point3, Vector3};
+
+use super::fit::GroundPoint;
+use super::{GroundModel, GroundParams};
+use crate::image::Plane;
+use crate::stereo::{DisparityMap, Rig};
+
+/// About this many points are offered to the fit, whatever the image size.
+const FIT_POINTS: usize = 20_000;
+/// A rock's height is this quantile of its points' heights: its top, robust to a few mismatches.
+pub const HEIGHT_QUANTILE: f64 = 0.95;
+/// Fewest points on a rock for its height to be measured.
+pub const MIN_HEIGHT_POINTS: usize = 8;
+
+/// Full-resolution pixel coordinates (u, v) and disparity of pixel (x, y) of a map made at
+/// `1/scale` resolution by averaging `scale`×`scale` blocks.
+fn full_res(x: usize, y: usize, d: f32, scale: usize) -> (f64, f64, f64) {
+    let s = scale as f64;
+    let off = (s - 1.0) / 2.0;
+    (x as f64 * s + off, y as f64 * s + off, f64::from(d) * s)
+}
+
+/// The points a fit is offered from `disp` (made at `1/scale` resolution): an even grid of valid
+/// disparities within `max_fit_range_m`, off the excluded pixels, each with its height tolerance
+/// (`inlier_m` plus the height the disparity noise moves it by, which grows as range squared).
+#[must_use]
+pub fn sample_points(
+    disp: &DisparityMap,
+    scale: usize,
+    rig: &Rig,
+    up: &Vector3<f64>,
+    params: &GroundParams,
+) -> Vec<GroundPoint> {
+    let (w, h) = (disp.width(), disp.height());
+    let step = ((w * h) as f64 / FIT_POINTS as f64).sqrt().floor().max(1.0) as usize;
+    let mut out = Vec::with_capacity(FIT_POINTS + w + h);
+    for y in (step / 2..h).step_by(step) {
+        let row = disp.row(y);
+        for x in (step / 2..w).step_by(step) {
+            let d = row[x];
+            if !crate::stereo::is_valid(d) {
+                continue;
+            }
+            let (u, v, d) = full_res(x, y, d, scale);
+            let Some(p) = rig.triangulate(u, v, d) else { continue };
+            if p.z > params.max_fit_range_m {
+                continue;
+            }
+            // dZ = Z² / (f·B) per pixel of disparity, along the ray; its vertical share.
+            let along = p.z * p.z / (rig.fx * rig.baseline_m) * params.disparity_noise_px;
+            let vertical = rig.ray(u, v).dot(up).abs();
+            out.push(GroundPoint { p, tol_m: params.inlier_m + along * vertical });
+        }
+    }
+    out
+}
+
+/// The height above `model` (m) of every full-resolution pixel of a `width`×`height` frame from
+/// `disp` (made at `1/scale` resolution); NaN where the disparity is invalid.
+pub fn height_map(disp: &DisparityMap, scale: usize, rig: &Rig, model: &GroundModel, width: usize, height: usize, out: &mut Plane) {
+    out.reshape(width, height);
+    let (dw, dh) = (disp.width(), disp.height());
+    let mut small = vec![f32::NAN; dw * dh];
+    for y in 0..dh {
+        for (x, &d) in disp.row(y).iter().enumerate() {
+            if crate::stereo::is_valid(d) {
+                let (u, v, d) = full_res(x, y, d, scale);
+                if let Some(p) = rig.triangulate(u, v, d) {
+                    small[y * dw + x] = model.height(&p) as f32;
+                }
+            }
+        }
+    }
+    let data = out.data_mut();
+    for y in 0..height {
+        let sy = (y / scale).min(dh.saturating_sub(1));
+        for x in 0..width {
+            let sx = (x / scale).min(dw.saturating_sub(1));
+            data[y * width + x] = if dw == 0 || dh == 0 { f32::NAN } else { small[sy * dw + sx] };
+        }
+    }
+}
+
+/// The horizon's row at column `u`: where rays run parallel to the ground plane.
+#[must_use]
+pub fn horizon_row(model: &GroundModel, rig: &Rig, u: f64) -> Option<f64> {
+    let n = model.normal;
+    // n · ((u − cx)/fx, (v − cy)/fy, 1) = 0, solved for v.
+    (n.y.abs() > 1e-9).then(|| rig.cy - rig.fy * (n.z + n.x * (u - rig.cx) / rig.fx) / n.y)
+}
+
+/// Per pixel of a `width`×`height` frame, `true` where the ray does not meet the ground plane
+/// within `beyond_m`: the sky, and terrain too far to matter. Rocks standing up near that range
+/// are seen against nearer ground, so are kept.
+#[must_use]
+pub fn exclusion_mask(model: &GroundModel, rig: &Rig, width: usize, height: usize, beyond_m: f64) -> Vec<bool> {
+    let mut out = vec![false; width * height];
+    if beyond_m <= 0.0 {
+        return out;
+    }
+    for y in 0..height {
+        for x in 0..width {
+            let ray = rig.ray(x as f64, y as f64);
+            out[y * width + x] = model.ray_distance(&ray).is_none_or(|t| t > beyond_m);
+        }
+    }
+    out
+}
+
+/// A rock's measured height: the [`HEIGHT_QUANTILE`] of the heights above `model` of the 3D
+/// points at `pixels` (full-resolution (u, v) of a full-resolution disparity map), with the
+/// number of points used; `None` with fewer than [`MIN_HEIGHT_POINTS`].
+#[must_use]
+pub fn measured_height(
+    disp: &DisparityMap,
+    rig: &Rig,
+    model: &GroundModel,
+    pixels: impl Iterator<Item = (usize, usize)>,
+) -> Option<(f64, usize)> {
+    let mut hs: Vec<f64> = pixels
+        .filter_map(|(u, v)| {
+            let d = disp.get(u, v)?;
+            let p: Point3<f64> = rig.triangulate(u as f64, v as f64, f64::from(d))?;
+            Some(model.height(&p))
+        })
+        .collect();
+    if hs.len() < MIN_HEIGHT_POINTS {
+        return None;
+    }
+    hs.sort_by(f64::total_cmp);
+    let k = ((hs.len() - 1) as f64 * HEIGHT_QUANTILE).round() as usize;
+    Some((hs[k].max(0.0), hs.len()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ground::{GroundStatus, fit_ground};
+    use crate::stereo::Mount;
+
+    /// The exact disparity of a camera 1.2 m over flat ground, tilted 30° down, with a box
+    /// 0.25 m high, 0.4 m wide and deep, its near face 3 m ahead along the ground.
+    fn scene() -> (Rig, DisparityMap, GroundModel) {
+        let mount = Mount { height_m: 1.2, tilt_deg: 30.0, forward_m: 0.0, left_m: 0.0 };
+        let rig = Rig::pinhole(640, 480, 500.0, 319.5, 239.5, 0.12).with_mount(mount);
+        let wfc = mount.rover_from_camera();
+        let truth = GroundModel::from_mount(&wfc);
+        let mut disp = DisparityMap::new(640, 480);
+        let o = nalgebra::Point3::from(wfc.translation.vector);
+        for v in 0..480 {
+            for u in 0..640 {
+                let ray_c = rig.ray(u as f64, v as f64);
+                let d = wfc.rotation * ray_c;
+                // The ground z = 0, and the box x in [3, 3.4], y in [−0.2, 0.2], z in [0, 0.25].
+                let mut t_hit = if d.z < -1e-9 { -o.z / d.z } else { f64::INFINITY };
+                let (lo, hi) = ([3.0, -0.2, 0.0], [3.4, 0.2, 0.25]);
+                let (mut t0, mut t1) = (0.0f64, f64::INFINITY);
+                let mut hit = true;
+                for k in 0..3 {
+                    if d[k].abs() < 1e-12 {
+                        if o[k] < lo[k] || o[k] > hi[k] {
+                            hit = false;
+                        }
+                        continue;
+                    }
+                    let (a, b) = ((lo[k] - o[k]) / d[k], (hi[k] - o[k]) / d[k]);
+                    t0 = t0.max(a.min(b));
+                    t1 = t1.min(a.max(b));
+                }
+                if hit && t0 <= t1 {
+                    t_hit = t_hit.min(t0);
+                }
+                if t_hit.is_finite() {
+                    let z = ray_c.z * t_hit;
+                    disp.data_mut()[v * 640 + u] = (rig.fx * rig.baseline_m / z) as f32;
+                }
+            }
+        }
+        (rig, disp, truth)
+    }
+
+    #[test]
+    fn a_box_of_known_height_measures_within_a_centimetre_at_three_metres() {
+        let (rig, disp, truth) = scene();
+        let params = GroundParams::default();
+        let pts = sample_points(&disp, 1, &rig, &truth.normal, &params);
+        let fit = fit_ground(&pts, None, &params, &rig);
+        assert_eq!(fit.status, GroundStatus::Fitted);
+        let model = fit.model.unwrap();
+        assert!((fit.camera_height_m.unwrap() - 1.2).abs() < 1e-3, "{fit:?}");
+        assert!((fit.tilt_deg.unwrap() - 30.0).abs() < 0.05, "{fit:?}");
+        // The box's pixels: where the disparity stands above the ground by more than 1 cm.
+        let mut hmap = Plane::default();
+        height_map(&disp, 1, &rig, &model, 640, 480, &mut hmap);
+        let on_box: Vec<(usize, usize)> =
+            (0..640 * 480).filter(|&i| hmap.data()[i] > 0.01).map(|i| (i % 640, i / 640)).collect();
+        assert!(on_box.len() > 500, "{}", on_box.len());
+        let (hgt, n) = measured_height(&disp, &rig, &model, on_box.into_iter()).unwrap();
+        assert!(n > 500);
+        assert!((hgt - 0.25).abs() < 0.01, "{hgt}");
+        // Half resolution gives the same ground.
+        let half = DisparityMap::from_vec(
+            320,
+            240,
+            (0..320 * 240).map(|i| disp.get((i % 320) * 2, (i / 320) * 2).map_or(0.0, |d| d / 2.0)).collect(),
+        )
+        .unwrap();
+        let fit2 = fit_ground(&sample_points(&half, 2, &rig, &truth.normal, &params), None, &params, &rig);
+        assert!((fit2.camera_height_m.unwrap() - 1.2).abs() < 0.01, "{fit2:?}");
+    }
+
+    #[test]
+    fn the_horizon_of_a_known_rig_is_where_its_tilt_puts_it() {
+        // 30° down with fy = 500: the horizon is 500·tan 30° = 288.7 px above the centre row.
+        let (rig, _, truth) = scene();
+        let row = horizon_row(&truth, &rig, 319.5).unwrap();
+        assert!((row - (239.5 - 500.0 * 30f64.to_radians().tan())).abs() < 1e-6, "{row}");
+        // Everything above it is excluded; below, only what lies beyond the range.
+        let m = exclusion_mask(&truth, &rig, 640, 480, 10.0);
+        assert!(m[0] && !m[479 * 640 + 320]);
+        // The ray meeting the ground at 10 m: 1.2 m down over 10 m, atan(0.12) below horizontal.
+        let v10 = 239.5 - 500.0 * (30f64.to_radians() - (1.2f64 / 10.0).atan()).tan();
+        let vv = v10.round() as usize;
+        assert!(m[(vv - 2) * 640 + 320] && !m[(vv + 2) * 640 + 320], "{v10}");
+    }
+
+    #[test]
+    fn all_invalid_disparity_gives_no_points_and_a_clear_state() {
+        let rig = Rig::pinhole(64, 48, 50.0, 31.5, 23.5, 0.1);
+        let disp = DisparityMap::new(64, 48);
+        let p = GroundParams::default();
+        let pts = sample_points(&disp, 1, &rig, &-Vector3::y(), &p);
+        assert!(pts.is_empty());
+        assert_eq!(fit_ground(&pts, None, &p, &rig).status, GroundStatus::TooFewPoints);
+    }
+}
