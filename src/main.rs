@@ -75,6 +75,7 @@ enum GuiView {
     Disparity,
     Contrast,
     Instances,
+    Height,
     FeatureGrid,
     Compare,
 }
@@ -96,6 +97,7 @@ fn gui(args: GuiArgs) -> anyhow::Result<ExitCode> {
         GuiView::Disparity => View::Disparity,
         GuiView::Contrast => View::Contrast,
         GuiView::Instances => View::Instances,
+        GuiView::Height => View::Height,
         GuiView::FeatureGrid => View::FeatureGrid,
         GuiView::Compare => View::Compare,
     });

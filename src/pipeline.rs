@@ -9,6 +9,9 @@ use std::time::Instant;
 
 use nalgebra::Isometry3;
 
+use crate::ground::{
+    GroundFit, GroundModel, exclusion_mask, fit_ground, height_map, measured_height, sample_points,
+};
 use crate::hazard::{Hazard, MonoCamera, localise, place_on_ground};
 use crate::image::resize::BilinearResizer;
 use crate::image::{Plane, RgbBytes, RgbPlanes, RgbSource};
@@ -44,9 +47,15 @@ pub mod stage {
     pub const INSTANCES_SCORE: &str = "instances_score";
     /// Both images to 8-bit grey for matching.
     pub const GREY_PAIR: &str = "grey_pair";
+    /// The ground stage's matching: the frame at half resolution (or the full-frame map).
+    pub const GROUND_DISPARITY: &str = "ground_disparity";
+    /// The ground surface fitted to the disparity.
+    pub const GROUND_FIT: &str = "ground_fit";
+    /// The height map and the pixels beyond the horizon.
+    pub const GROUND_HEIGHT: &str = "ground_height";
     /// Semi-global matching (regions of interest or the full frame), or reading a given map.
     pub const DISPARITY: &str = "disparity";
-    /// Disparity at each blob, 3D position, size, filters.
+    /// Disparity at each blob, 3D position, size (measured heights with the ground), filters.
     pub const LOCALISE: &str = "localise";
 }
 
@@ -86,6 +95,14 @@ impl Reentry {
         };
         let (b, a) = (weights_of(before), weights_of(after));
         let (bi, ai) = (&before.instances, &after.instances);
+        let ground_of = |p: &Preset| {
+            let mut g = p.ground.clone();
+            g.height_weight = 0.0;
+            g.seed_height_m = 0.0;
+            g.grow_height_m = 0.0;
+            g
+        };
+        let seeds_of = |p: &Preset| (p.ground.seed_height_m, p.ground.grow_height_m);
         let contrast_of = |i: &crate::segment::InstanceParams| (i.enabled, i.background_sigma, i.smooth_px);
         let candidates_of = |i: &crate::segment::InstanceParams| {
             let mut i = i.clone();
@@ -96,13 +113,17 @@ impl Reentry {
         if (b.model, b.equalise, &b.masks, &b.spectral, &b.rudinac, &b.itti)
             != (a.model, a.equalise, &a.masks, &a.spectral, &a.rudinac, &a.itti)
             || contrast_of(bi) != contrast_of(ai)
+            || ground_of(before) != ground_of(after)
         {
             Some(Self::Features)
-        } else if before.rudinac != after.rudinac || before.itti != after.itti {
+        } else if before.rudinac != after.rudinac
+            || before.itti != after.itti
+            || before.ground.height_weight != after.ground.height_weight
+        {
             Some(Self::Combine)
         } else if before.threshold != after.threshold || before.blobs != after.blobs {
             Some(Self::Threshold)
-        } else if candidates_of(bi) != candidates_of(ai) {
+        } else if candidates_of(bi) != candidates_of(ai) || seeds_of(before) != seeds_of(after) {
             Some(Self::Instances)
         } else if bi != ai {
             Some(Self::Score)
@@ -210,6 +231,14 @@ pub struct FrameResult {
     /// With the instance stage on: each candidate's score features (parallel to `blobs`, in the
     /// order of `segment::score::FEATURE_NAMES`), what `cairn tune` learns the score from.
     pub candidate_features: Vec<Vec<f32>>,
+    /// The ground found in this frame (status `off` without the ground stage or stereo).
+    pub ground: GroundFit,
+    /// With the ground stage: each pixel's height above the ground (m; NaN where unknown or
+    /// excluded), from the ground stage's matching.
+    pub height_above_ground: Plane,
+    /// With the ground stage: the pixels excluded this frame (the preset's masks, and the sky
+    /// and far terrain beyond the ground's range), row-major, `true` = excluded.
+    pub excluded: Vec<bool>,
     /// The left disparity (empty without stereo; outside the regions of interest invalid in
     /// ROI mode).
     pub disparity: DisparityMap,
@@ -249,6 +278,13 @@ pub struct Pipeline {
     sgm: Sgm,
     grey_left: Grey8,
     grey_right: Grey8,
+    /// The ground stage's matcher and half-resolution pair and map.
+    ground_sgm: Sgm,
+    half_left: Grey8,
+    half_right: Grey8,
+    ground_disp: DisparityMap,
+    /// This frame's mask when the ground stage excludes pixels (the preset's masks included).
+    frame_mask: Option<Arc<Mask>>,
     stereo: Option<StereoState>,
     mono: Option<MonoCamera>,
 }
@@ -270,6 +306,11 @@ impl Pipeline {
             sgm: Sgm::default(),
             grey_left: Grey8::default(),
             grey_right: Grey8::default(),
+            ground_sgm: Sgm::default(),
+            half_left: Grey8::default(),
+            half_right: Grey8::default(),
+            ground_disp: DisparityMap::default(),
+            frame_mask: None,
             stereo: None,
             mono: None,
         };
@@ -295,6 +336,9 @@ impl Pipeline {
     }
 
     fn mask_for(&mut self, w: usize, h: usize) -> Option<Arc<Mask>> {
+        if let Some(m) = self.frame_mask.as_ref().filter(|m| m.size() == (w, h)) {
+            return Some(Arc::clone(m));
+        }
         if self.preset.masks.is_empty() {
             return None;
         }
@@ -309,6 +353,10 @@ impl Pipeline {
     pub fn run(&mut self, img: &dyn RgbSource, is_grey: bool, out: &mut FrameResult) -> Result<(), String> {
         self.stereo = None;
         self.mono = None;
+        self.frame_mask = None;
+        out.ground = GroundFit::default();
+        out.height_above_ground.reshape(0, 0);
+        out.excluded.clear();
         out.timings.0.clear();
         out.disparity.reset(0, 0);
         out.disparity_source = None;
@@ -377,7 +425,75 @@ impl Pipeline {
             precomputed,
             full_done: None,
         });
+        self.frame_mask = None;
+        out.ground = GroundFit::default();
+        out.height_above_ground.reshape(0, 0);
+        out.excluded.clear();
+        if self.preset.ground.enabled {
+            self.ground_stage(stereo.rig, precomputed, out);
+        }
         self.detect(left, is_grey, out)
+    }
+
+    /// The ground stage: matching for the ground (half resolution over the frame, or the
+    /// full-frame map), the fit, the height map, and this frame's mask (the preset's masks and
+    /// the pixels beyond the ground's range).
+    fn ground_stage(&mut self, rig: &Rig, precomputed: bool, out: &mut FrameResult) {
+        let gp = self.preset.ground.clone();
+        let (w, h) = (rig.width as usize, rig.height as usize);
+        let t = Instant::now();
+        let scale = if precomputed {
+            1
+        } else if gp.half_resolution {
+            half_grey(&self.grey_left, &mut self.half_left);
+            half_grey(&self.grey_right, &mut self.half_right);
+            let mut p = self.preset.stereo.clone();
+            p.num_disparities = (p.num_disparities / 2).next_multiple_of(16).max(16);
+            p.lr_max_diff_px = p.lr_max_diff_px.min(p.num_disparities);
+            self.ground_sgm.full(&self.half_left, &self.half_right, &p, &mut self.ground_disp);
+            2
+        } else {
+            // The full frame at full resolution: the map the depth stage would make in full mode.
+            let p = self.preset.stereo.clone();
+            let stats = self.sgm.full(&self.grey_left, &self.grey_right, &p, &mut out.disparity);
+            out.matched_px = stats.matched_px;
+            out.disparity_source = Some(DisparitySource::SgmFull);
+            if let Some(st) = &mut self.stereo {
+                st.full_done = Some(p);
+            }
+            1
+        };
+        out.timings.set(stage::GROUND_DISPARITY, t);
+        let disp = if scale == 2 { &self.ground_disp } else { &out.disparity };
+
+        let t = Instant::now();
+        let prior = rig.rover_from_camera.as_ref().map(GroundModel::from_mount);
+        let up = prior.map_or(-nalgebra::Vector3::y(), |p| p.normal);
+        let points = sample_points(disp, scale, rig, &up, &gp);
+        out.ground = fit_ground(&points, prior.as_ref(), &gp, rig);
+        out.timings.set(stage::GROUND_FIT, t);
+
+        let t = Instant::now();
+        if let Some(model) = out.ground.model {
+            height_map(disp, scale, rig, &model, w, h, &mut out.height_above_ground);
+            if gp.exclude_beyond_m > 0.0 {
+                let mut ex = exclusion_mask(&model, rig, w, h, gp.exclude_beyond_m);
+                if !self.preset.masks.is_empty() {
+                    let fixed = Mask::rasterise(&self.preset.masks, w, h);
+                    for (e, &f) in ex.iter_mut().zip(fixed.excluded()) {
+                        *e |= f;
+                    }
+                }
+                for (v, &e) in out.height_above_ground.data_mut().iter_mut().zip(&ex) {
+                    if e {
+                        *v = f32::NAN;
+                    }
+                }
+                out.excluded.clone_from(&ex);
+                self.frame_mask = Mask::from_excluded(w, h, ex).map(Arc::new);
+            }
+        }
+        out.timings.set(stage::GROUND_HEIGHT, t);
     }
 
     fn detect(&mut self, img: &dyn RgbSource, is_grey: bool, out: &mut FrameResult) -> Result<(), String> {
@@ -444,8 +560,23 @@ impl Pipeline {
             self.upsample = BilinearResizer::new(src.0, src.1, w, h);
         }
         self.upsample.resize(&out.working_map, &mut out.saliency);
-        if let Some(mask) = self.mask_for(w, h) {
-            normalise_outside_mask(&mut out.saliency, &mask);
+        let gp = self.preset.ground.clone();
+        if gp.enabled && gp.height_weight > 0.0 && out.height_above_ground.width() == w && out.height_above_ground.height() == h {
+            // The height channel: height over `height_full_m`, clamped to [0, 1], weighted
+            // beside the saliency map.
+            let (wg, full) = (gp.height_weight, gp.height_full_m as f32);
+            for (s, &hv) in out.saliency.data_mut().iter_mut().zip(out.height_above_ground.data()) {
+                let g = if hv.is_finite() { (hv / full).clamp(0.0, 1.0) } else { 0.0 };
+                *s = (*s + wg * g) / (1.0 + wg);
+            }
+        }
+        match self.mask_for(w, h) {
+            Some(mask) => normalise_outside_mask(&mut out.saliency, &mask),
+            None if gp.enabled && gp.height_weight > 0.0 => {
+                let (lo, hi) = out.saliency.data().iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+                crate::image::plane_normalise_with(out.saliency.data_mut(), lo, hi);
+            }
+            None => {}
         }
         out.timings.set(stage::UPSAMPLE, t);
         self.rethreshold(out);
@@ -482,10 +613,16 @@ impl Pipeline {
             return;
         }
         let t = Instant::now();
+        let height = (self.preset.ground.enabled && !out.height_above_ground.is_empty()).then(|| crate::segment::HeightRegions {
+            map: &out.height_above_ground,
+            seed_m: self.preset.ground.seed_height_m as f32,
+            grow_m: self.preset.ground.grow_height_m as f32,
+        });
         let candidates = self.instance_finder.candidates(
             &out.instance_maps,
             &out.saliency,
             &out.binary,
+            height,
             params,
             &mut out.instance_ids,
         );
@@ -587,7 +724,7 @@ impl Pipeline {
         let wfc = self.stereo.as_ref().and_then(|st| st.world_from_camera);
         let params = &self.preset.hazard;
         let mono = if self.stereo.is_none() { self.mono.as_ref() } else { None };
-        let hazards = out
+        let mut hazards: Vec<Hazard> = out
             .blobs
             .iter()
             .enumerate()
@@ -597,11 +734,35 @@ impl Pipeline {
                 None => localise(i, b, stereo, params, wfc.as_ref()),
             })
             .collect();
+        if let (Some((disp, rig)), Some(model)) = (stereo, out.ground.model) {
+            for hz in hazards.iter_mut().filter(|hz| hz.position_cam_m.is_some()) {
+                let [x, y, bw, bh] = out.blobs[hz.blob].bbox.map(|v| v as usize);
+                let (ids, fw, own) = (&out.instance_ids, out.width, hz.blob as u32 + 1);
+                let pixels = (y..y + bh)
+                    .flat_map(move |v| (x..x + bw).map(move |u| (u, v)))
+                    .filter(|&(u, v)| ids.is_empty() || ids[v * fw + u] == own);
+                if let Some((hm, _)) = measured_height(disp, rig, &model, pixels) {
+                    // A rock higher than it is wide is a mismatch more often than a rock.
+                    let cap = hz.diameter_m.unwrap_or(f64::INFINITY);
+                    hz.set_measured_height(hm.min(cap), params);
+                }
+            }
+        }
         out.hazards = hazards;
         if self.stereo.is_some() || self.mono.is_some() {
             out.timings.set(stage::LOCALISE, t);
         }
     }
+}
+
+/// `dst` at half the size of `src`, each pixel the mean of a 2×2 block.
+fn half_grey(src: &Grey8, dst: &mut Grey8) {
+    let (w, h) = (src.width() / 2, src.height() / 2);
+    *dst = Grey8::from_fn(w, h, |x, y| {
+        let (a, b) = (src.row(2 * y), src.row(2 * y + 1));
+        let s = u16::from(a[2 * x]) + u16::from(a[2 * x + 1]) + u16::from(b[2 * x]) + u16::from(b[2 * x + 1]);
+        ((s + 2) / 4) as u8
+    });
 }
 
 /// Rescales the map to [0, 1] over the pixels outside the mask and zeroes the masked ones, so

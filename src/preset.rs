@@ -46,6 +46,8 @@ pub struct Preset {
     pub blobs: BlobLimits,
     /// Instance separation, full-resolution extents and the learned candidate score.
     pub instances: InstanceParams,
+    /// The ground from stereo: height above it, the horizon, measured heights.
+    pub ground: crate::ground::GroundParams,
     /// Stereo matching.
     pub stereo: StereoParams,
     /// Rock size model and hazard filters.
@@ -69,6 +71,7 @@ impl Default for Preset {
             threshold: ThresholdMode::Otsu,
             blobs: BlobLimits::default(),
             instances: InstanceParams::default(),
+            ground: crate::ground::GroundParams::default(),
             stereo: StereoParams::default(),
             hazard: HazardParams::default(),
             track: TrackParams::default(),
@@ -247,6 +250,7 @@ impl Preset {
         self.stereo.validate().map_err(in_section("stereo"))?;
         self.hazard.validate().map_err(in_section("hazard"))?;
         self.instances.validate().map_err(in_section("instances"))?;
+        self.ground.validate().map_err(in_section("ground"))?;
         self.track.validate().map_err(in_section("track"))?;
         Ok(())
     }

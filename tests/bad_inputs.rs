@@ -350,7 +350,7 @@ fn cases() -> Vec<(&'static str, Setup, Expect)> {
                     "(instances: (enabled: true, score: Some((features: [\"a\"], mean: [0.0], scale: [1.0], weights: [1.0], bias: 0.0))))",
                 )
             },
-            refused("score model reads features [a], but this cairn computes [ln_area"),
+            refused("score model reads features [a] that this cairn does not compute (it computes [ln_area"),
         ),
         (
             "preset with NaN",

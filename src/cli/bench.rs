@@ -423,12 +423,12 @@ fn bench_image(args: &BenchArgs, name: &str, img: &dyn RgbSource, lines: &mut Ve
         json!({}),
     );
     let mut ids = Vec::new();
-    let n = finder.candidates(&maps, &result.saliency, &result.binary, &instances, &mut ids).len();
+    let n = finder.candidates(&maps, &result.saliency, &result.binary, None, &instances, &mut ids).len();
     emit(
         "instances_split",
         "hysteresis, hole filling, distance transform, watershed split, features (InstanceFinder::candidates)",
         time_stage(runs("instances_split"), warm, || {
-            let _ = finder.candidates(&maps, &result.saliency, &result.binary, &instances, &mut ids);
+            let _ = finder.candidates(&maps, &result.saliency, &result.binary, None, &instances, &mut ids);
         }),
         json!({"candidates": n}),
     );

@@ -129,8 +129,13 @@ fn eval_sequence(args: &EvalArgs, seq: &std::path::Path, hazards: &std::path::Pa
     let targets = Targets::for_hazards(&preset.hazard);
     let s = evaluate_sequence(seq, hazards, args.maps.as_deref(), targets)?;
     println!(
-        "{} frames; target rocks (>= {} m wide, <= {} m away, >= {} px in view): {}",
-        s.frames, targets.min_diameter_m, targets.max_range_m, targets.min_visible_px, s.targets
+        "{} frames; target rocks (>= {} m wide{}, <= {} m away, >= {} px in view): {}",
+        s.frames,
+        targets.min_diameter_m,
+        if targets.min_height_m > 0.0 { format!(", >= {} m high", targets.min_height_m) } else { String::new() },
+        targets.max_range_m,
+        targets.min_visible_px,
+        s.targets
     );
     println!(
         "detection: P={:.3} R={:.3} F1={:.3}, {} matched, {} false positives ({:.2} per frame)",
@@ -142,18 +147,21 @@ fn eval_sequence(args: &EvalArgs, seq: &std::path::Path, hazards: &std::path::Pa
         println!("{label:<12} {:>5} {:>12.3} {:>10.3}", b.n, b.mean_err_m, b.mean_rel_err);
     }
     println!(
-        "all          {:>5} {:>12.3} {:>10.3}   ({} matched without a position)",
+        "all          {:>5} {:>12.3} {:>10.3}   (median err/range {:.3}; {} matched without a position)",
         s.range_bins.iter().map(|b| b.n).sum::<usize>(),
         s.mean_err_m,
         s.mean_rel_err,
+        s.median_rel_err,
         s.matched_without_position
     );
     println!(
-        "size: diameter error {:.3} m ({:.1} %, median {:.1} %), height error {:.3} m",
+        "size: diameter error {:.3} m ({:.1} %, median {:.1} %), height error {:.3} m (median {:.3} m, {:.0} % measured)",
         s.diameter_err_m,
         100.0 * s.diameter_rel_err,
         100.0 * s.diameter_median_rel_err,
-        s.height_err_m
+        s.height_err_m,
+        s.height_median_err_m,
+        100.0 * s.measured_height_share
     );
     println!(
         "boxes holding more than one rock: {} of {} matched ({:.1} %)",

@@ -27,13 +27,20 @@ pub struct Targets {
     pub max_range_m: f64,
     /// Fewest visible pixels for a rock to count.
     pub min_visible_px: u32,
+    /// Lowest rock that counts (m): the hazard rule's `min_height_m`.
+    pub min_height_m: f64,
 }
 
 impl Targets {
     /// The rocks that count under a preset's hazard limits.
     #[must_use]
     pub fn for_hazards(h: &crate::hazard::HazardParams) -> Self {
-        Self { min_diameter_m: h.min_diameter_m, max_range_m: h.max_range_m, min_visible_px: 50 }
+        Self {
+            min_diameter_m: h.min_diameter_m,
+            max_range_m: h.max_range_m,
+            min_visible_px: 50,
+            min_height_m: h.min_height_m,
+        }
     }
 }
 
@@ -112,6 +119,8 @@ pub struct SequenceScore {
     pub mean_err_m: f64,
     /// Mean of error / range.
     pub mean_rel_err: f64,
+    /// Median of error / range.
+    pub median_rel_err: f64,
     /// Matched hazards without a position.
     pub matched_without_position: usize,
     /// Mean |diameter error| (m) and relative to the true diameter.
@@ -125,6 +134,10 @@ pub struct SequenceScore {
     pub multi_rock_boxes: usize,
     /// Mean |height error| (m).
     pub height_err_m: f64,
+    /// Median |height error| (m).
+    pub height_median_err_m: f64,
+    /// Share of the matched hazards whose height was measured (not from the Golombek ratio).
+    pub measured_height_share: f64,
     /// Full-frame disparity scores, over the frames where cairn matched the whole frame and its
     /// map was given.
     pub disparity: Option<DisparityScore>,
@@ -166,6 +179,7 @@ pub fn evaluate_sequence(seq: &Path, hazards: &Path, maps: Option<&Path>, target
     let mut together: HashMap<(u32, u64), usize> = HashMap::new();
     let mut predicted_total = 0usize;
     let mut diam_rels: Vec<f64> = Vec::new();
+    let (mut rels, mut height_errs, mut measured) = (Vec::new(), Vec::new(), 0usize);
     for (ln, line) in lines.lines().enumerate() {
         if line.trim().is_empty() {
             continue;
@@ -187,8 +201,11 @@ pub fn evaluate_sequence(seq: &Path, hazards: &Path, maps: Option<&Path>, target
         let preds: Vec<&serde_json::Value> =
             rec["hazards"].as_array().map(|a| a.iter().filter(|h| h["status"] == "kept").collect()).unwrap_or_default();
         let is_target = |v: &Visible| {
-            let d = rocks.get(&v.id).map_or(0.0, |r| r.diameter_m);
-            v.visible_px >= targets.min_visible_px && d >= targets.min_diameter_m && v.range_m <= targets.max_range_m
+            let (d, hgt) = rocks.get(&v.id).map_or((0.0, 0.0), |r| (r.diameter_m, r.height_m));
+            v.visible_px >= targets.min_visible_px
+                && d >= targets.min_diameter_m
+                && hgt >= targets.min_height_m
+                && v.range_m <= targets.max_range_m
         };
         // Candidate pairs, best first.
         let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
@@ -250,6 +267,7 @@ pub fn evaluate_sequence(seq: &Path, hazards: &Path, maps: Option<&Path>, target
             let err = ((p[0] - t[0]).powi(2) + (p[1] - t[1]).powi(2) + (p[2] - t[2]).powi(2)).sqrt();
             let rel = err / v.range_m.max(1e-9);
             let b = edges.windows(2).position(|w| v.range_m >= w[0] && v.range_m < w[1]).unwrap_or(3);
+            rels.push(rel);
             for acc in [&mut bins[b], &mut all] {
                 acc.err += err;
                 acc.rel += rel;
@@ -259,7 +277,10 @@ pub fn evaluate_sequence(seq: &Path, hazards: &Path, maps: Option<&Path>, target
                 diam += (dp - rock.diameter_m).abs();
                 diam_rel += (dp - rock.diameter_m).abs() / rock.diameter_m;
                 diam_rels.push((dp - rock.diameter_m).abs() / rock.diameter_m);
-                height += (h["height_m"].as_f64().unwrap_or(0.0) - rock.height_m).abs();
+                let he = (h["height_m"].as_f64().unwrap_or(0.0) - rock.height_m).abs();
+                height += he;
+                height_errs.push(he);
+                measured += usize::from(h["height_source"] == "measured");
                 sized += 1;
             }
         }
@@ -342,6 +363,13 @@ pub fn evaluate_sequence(seq: &Path, hazards: &Path, maps: Option<&Path>, target
         diam_rels.sort_by(f64::total_cmp);
         s.diameter_median_rel_err = diam_rels[diam_rels.len() / 2];
         s.height_err_m = height / sized as f64;
+        height_errs.sort_by(f64::total_cmp);
+        s.height_median_err_m = height_errs[height_errs.len() / 2];
+        s.measured_height_share = measured as f64 / sized as f64;
+    }
+    if !rels.is_empty() {
+        rels.sort_by(f64::total_cmp);
+        s.median_rel_err = rels[rels.len() / 2];
     }
     if !disparity_scores.is_empty() {
         let n = disparity_scores.len() as f64;

@@ -9,9 +9,11 @@ use crate::image::Plane;
 use crate::stereo::{DisparityMap, Rig};
 
 /// About this many points are offered to the fit, whatever the image size.
-const FIT_POINTS: usize = 20_000;
-/// A rock's height is this quantile of its points' heights: its top, robust to a few mismatches.
-pub const HEIGHT_QUANTILE: f64 = 0.95;
+const FIT_POINTS: usize = 6_000;
+/// A rock's height is this quantile of its points' heights: 1, its highest point. Matching
+/// rounds off a small rock's top, so the 95th percentile measured generated rocks 2 cm low
+/// (README, Results); the pipeline caps the height at the rock's width against mismatches.
+pub const HEIGHT_QUANTILE: f64 = 1.0;
 /// Fewest points on a rock for its height to be measured.
 pub const MIN_HEIGHT_POINTS: usize = 8;
 
@@ -35,7 +37,7 @@ pub fn sample_points(
     params: &GroundParams,
 ) -> Vec<GroundPoint> {
     let (w, h) = (disp.width(), disp.height());
-    let step = ((w * h) as f64 / FIT_POINTS as f64).sqrt().floor().max(1.0) as usize;
+    let step = ((w * h) as f64 / FIT_POINTS as f64).sqrt().ceil().max(1.0) as usize;
     let mut out = Vec::with_capacity(FIT_POINTS + w + h);
     for y in (step / 2..h).step_by(step) {
         let row = disp.row(y);
@@ -101,10 +103,19 @@ pub fn exclusion_mask(model: &GroundModel, rig: &Rig, width: usize, height: usiz
     if beyond_m <= 0.0 {
         return out;
     }
+    let (n, h2) = (model.normal, beyond_m * beyond_m);
     for y in 0..height {
+        let ry = (y as f64 - rig.cy) / rig.fy;
         for x in 0..width {
-            let ray = rig.ray(x as f64, y as f64);
-            out[y * width + x] = model.ray_distance(&ray).is_none_or(|t| t > beyond_m);
+            // The unnormalised ray r meets the plane at t·r, t = −h / (n·r), range t·|r|.
+            let rx = (x as f64 - rig.cx) / rig.fx;
+            let nd = n.x * rx + n.y * ry + n.z;
+            out[y * width + x] = if nd < -1e-12 {
+                let t = -model.offset_m / nd;
+                t * t * (rx * rx + ry * ry + 1.0) > h2
+            } else {
+                true
+            };
         }
     }
     out

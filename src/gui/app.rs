@@ -76,6 +76,8 @@ pub enum View {
     Contrast,
     /// The instance stage's candidates, one colour each.
     Instances,
+    /// Height above the ground (the ground stage).
+    Height,
     /// Every feature map in a labelled grid.
     FeatureGrid,
     /// One feature map, by name.
@@ -95,6 +97,7 @@ pub(super) struct Textures {
     pub binary: Option<TextureHandle>,
     pub contrast: Option<TextureHandle>,
     pub instances: Option<TextureHandle>,
+    pub height: Option<TextureHandle>,
     pub disparity: Option<TextureHandle>,
     pub truth: Option<TextureHandle>,
     pub b_binary: Option<TextureHandle>,
@@ -506,6 +509,7 @@ impl Workbench {
         self.tex.disparity = s.disparity.as_ref().map(|d| load("disparity", d));
         self.tex.contrast = s.contrast.as_ref().map(|d| load("contrast", d));
         self.tex.instances = s.instances.as_ref().map(|d| load("instances", d));
+        self.tex.height = s.height.as_ref().map(|d| load("height", d));
         self.tex.b_binary = s.b.as_ref().map(|b| load("b_binary", &b.binary));
     }
 

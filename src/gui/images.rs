@@ -25,6 +25,23 @@ pub fn contrast_image(p: &Plane) -> ColorImage {
     ColorImage::new([p.width(), p.height()], pixels)
 }
 
+/// Height above the ground: 0 m dark blue to `full_m` and above red, unknown black.
+pub fn height_image(p: &Plane, full_m: f32) -> ColorImage {
+    let pixels = p
+        .data()
+        .iter()
+        .map(|&v| {
+            if v.is_finite() {
+                let t = (v / full_m).clamp(0.0, 1.0);
+                Color32::from(eframe::egui::ecolor::Hsva::new(0.66 * (1.0 - t), 0.85, 0.35 + 0.6 * t, 1.0))
+            } else {
+                Color32::BLACK
+            }
+        })
+        .collect();
+    ColorImage::new([p.width(), p.height()], pixels)
+}
+
 /// The instance-id map: each kept candidate in a colour of its own, filtered ones dark grey.
 pub fn instances_image(ids: &[u32], w: usize, h: usize, kept: &[bool]) -> ColorImage {
     let pixels = ids

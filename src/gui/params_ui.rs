@@ -283,6 +283,54 @@ impl Workbench {
             s.height_ratio,
             "Height / diameter (Golombek & Rapp 1997: 0.5)",
         );
+        slider(
+            ui,
+            "min height",
+            &mut h.min_height_m,
+            0.0..=1.0,
+            " m",
+            s.min_height_m,
+            "Lower rocks are filtered as too low: the rover's clearance (0: off)",
+        );
+
+        if self.source.as_ref().is_some_and(|s| s.is_stereo()) {
+            ui.separator();
+            ui.heading("Ground");
+            let s = &saved.ground;
+            let g = &mut p.ground;
+            ui.checkbox(&mut g.enabled, "Ground from stereo").on_hover_text(
+                "Fit the ground to a half-resolution disparity: height above it, the horizon, measured rock heights",
+            );
+            if g.enabled {
+                slider(
+                    ui,
+                    "height weight",
+                    &mut g.height_weight,
+                    0.0..=4.0,
+                    "",
+                    s.height_weight,
+                    "Weight of \"stands up\" beside \"salient\" in the final map (w_G)",
+                );
+                slider(
+                    ui,
+                    "seed height",
+                    &mut g.seed_height_m,
+                    0.0..=1.0,
+                    " m",
+                    s.seed_height_m,
+                    "Regions this high become candidates of their own (instance stage; 0: off)",
+                );
+                slider(
+                    ui,
+                    "exclude beyond",
+                    &mut g.exclude_beyond_m,
+                    0.0..=50.0,
+                    " m",
+                    s.exclude_beyond_m,
+                    "Pixels above the horizon or whose ground lies farther are excluded (0: none)",
+                );
+            }
+        }
 
         if self.source.as_ref().is_some_and(|s| s.is_stereo()) {
             ui.separator();

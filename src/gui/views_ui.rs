@@ -96,6 +96,7 @@ impl Workbench {
             View::Disparity => self.tex.disparity.clone(),
             View::Contrast => self.tex.contrast.clone(),
             View::Instances => self.tex.instances.clone(),
+            View::Height => self.tex.height.clone(),
             View::Feature(name) => self.tex.features.iter().find(|(n, _)| n == name).map(|(_, t)| t.clone()),
             View::FeatureGrid | View::Compare => None,
         }
@@ -127,6 +128,9 @@ impl Workbench {
         if self.tex.contrast.is_some() {
             entries.push((View::Contrast, "Contrast".into(), self.tex.contrast.clone()));
             entries.push((View::Instances, "Instances".into(), self.tex.instances.clone()));
+        }
+        if self.tex.height.is_some() {
+            entries.push((View::Height, "Height".into(), self.tex.height.clone()));
         }
         if self.tex.disparity.is_some() {
             entries.push((View::Disparity, "Disparity".into(), self.tex.disparity.clone()));
@@ -607,6 +611,11 @@ impl Workbench {
                 }
                 ui.end_row();
             }
+            if let Some(v) = s.result.height_above_ground.get(xi, yi) {
+                ui.label("height above ground");
+                ui.label(if v.is_finite() { format!("{v:.3} m") } else { "unknown".into() });
+                ui.end_row();
+            }
             if s.result.features.len() > 4 {
                 ui.label(RichText::new("feature maps").small());
                 ui.label(RichText::new("(below)").small());
@@ -641,5 +650,6 @@ fn status_text(s: HazardStatus) -> &'static str {
         HazardStatus::TooSmall => "too small",
         HazardStatus::TooLarge => "too large",
         HazardStatus::TooFar => "too far",
+        HazardStatus::TooLow => "too low",
     }
 }

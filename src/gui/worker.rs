@@ -9,7 +9,7 @@ use std::time::Instant;
 use eframe::egui::{self, ColorImage};
 
 use super::images::{
-    binary_image, contrast_image, disparity_image, instances_image, plane_image, rgb_image, truth_image,
+    binary_image, contrast_image, disparity_image, height_image, instances_image, plane_image, rgb_image, truth_image,
 };
 use crate::eval::truth::{LiveScore, TruthMask, load_truth, truth_path};
 use crate::image::LoadLimits;
@@ -106,6 +106,8 @@ pub struct Shown {
     pub contrast: Option<Image>,
     /// The instance-id map (one colour per kept candidate), when the stage is on.
     pub instances: Option<Image>,
+    /// Height above the ground, with the ground stage on a stereo frame.
+    pub height: Option<Image>,
     /// The frame's truth, when the source has it (and a message when it could not be read).
     pub truth: Option<Result<TruthMask, String>>,
     /// The live score against the truth.
@@ -366,6 +368,9 @@ impl State {
                 let kept: Vec<bool> =
                     self.ra.blobs.iter().map(|b| b.status == crate::segment::BlobStatus::Kept).collect();
                 Arc::new(instances_image(&self.ra.instance_ids, self.ra.width, self.ra.height, &kept))
+            }),
+            height: (!self.ra.height_above_ground.is_empty()).then(|| {
+                Arc::new(height_image(&self.ra.height_above_ground, req.preset.ground.height_full_m as f32))
             }),
             score: score_of(&self.ra),
             b: req.b.as_ref().map(|_| BSide {

@@ -24,6 +24,17 @@ pub enum DepthSource {
     GroundPlane,
 }
 
+/// Where a hazard's height came from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HeightSource {
+    /// The diameter times the Golombek ratio (no ground model, or too few points on the rock).
+    #[default]
+    Golombek,
+    /// Measured: the top of the rock's 3D points above the ground model.
+    Measured,
+}
+
 /// Why a hazard is kept or not.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -36,6 +47,8 @@ pub enum HazardStatus {
     TooLarge,
     /// Beyond `max_range_m`.
     TooFar,
+    /// Lower than `min_height_m`: the rover clears it.
+    TooLow,
 }
 
 /// A blob placed in metres.
@@ -57,8 +70,10 @@ pub struct Hazard {
     pub range_m: Option<f64>,
     /// Width of the box at the rock's depth (m).
     pub diameter_m: Option<f64>,
-    /// Height from the diameter and the Golombek ratio (m).
+    /// Height (m): measured above the ground, or from the diameter and the Golombek ratio.
     pub height_m: Option<f64>,
+    /// Where the height came from.
+    pub height_source: HeightSource,
     /// Kept, or the filter that removed it.
     pub status: HazardStatus,
     /// The confirmed track it belongs to (set by the tracker; `None` while tentative).
@@ -79,6 +94,7 @@ impl Hazard {
             range_m: None,
             diameter_m: None,
             height_m: None,
+            height_source: HeightSource::Golombek,
             status: HazardStatus::Kept,
             track_id: None,
         }
@@ -96,10 +112,24 @@ impl Hazard {
     ) {
         self.diameter_m = Some(diameter_m);
         self.height_m = Some(diameter_m * params.height_ratio);
+        self.height_source = HeightSource::Golombek;
         self.position_cam_m = Some(position_cam_m);
         self.position_world_m = position_world_m;
         self.range_m = Some(range_m);
-        self.status = super::rock::judge(diameter_m, range_m, params);
+        self.rejudge(params);
+    }
+
+    /// Replaces the Golombek height with a measured one and judges again.
+    pub fn set_measured_height(&mut self, height_m: f64, params: &HazardParams) {
+        self.height_m = Some(height_m);
+        self.height_source = HeightSource::Measured;
+        self.rejudge(params);
+    }
+
+    fn rejudge(&mut self, params: &HazardParams) {
+        if let (Some(d), Some(r), Some(h)) = (self.diameter_m, self.range_m, self.height_m) {
+            self.status = super::rock::judge(d, h, r, params);
+        }
     }
 }
 

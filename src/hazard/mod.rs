@@ -7,5 +7,5 @@ pub mod localise;
 pub mod rock;
 
 pub use ground::{MonoCamera, place_on_ground};
-pub use localise::{DepthSource, Hazard, HazardStatus, localise, sample_disparity};
+pub use localise::{DepthSource, Hazard, HazardStatus, HeightSource, localise, sample_disparity};
 pub use rock::HazardParams;

@@ -15,11 +15,14 @@ pub struct HazardParams {
     pub max_diameter_m: f64,
     /// Hazards beyond this range are left to a later frame (m); the rover plans legs of 4-5 m.
     pub max_range_m: f64,
+    /// Rocks lower than this are no hazard: the rover's clearance (m; 0 turns the rule off).
+    /// Measured heights when the ground stage gives them, else the Golombek height.
+    pub min_height_m: f64,
 }
 
 impl Default for HazardParams {
     fn default() -> Self {
-        Self { height_ratio: 0.5, min_diameter_m: 0.1, max_diameter_m: 3.0, max_range_m: 5.0 }
+        Self { height_ratio: 0.5, min_diameter_m: 0.1, max_diameter_m: 3.0, max_range_m: 5.0, min_height_m: 0.0 }
     }
 }
 
@@ -33,6 +36,7 @@ impl HazardParams {
             ("min_diameter_m", self.min_diameter_m),
             ("max_diameter_m", self.max_diameter_m),
             ("max_range_m", self.max_range_m),
+            ("min_height_m", self.min_height_m),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err((key, format!("{key} must be a finite number >= 0, got {v}")));
@@ -54,11 +58,13 @@ impl HazardParams {
     }
 }
 
-/// The verdict on a rock of this diameter at this range.
+/// The verdict on a rock of this diameter and height at this range.
 #[must_use]
-pub fn judge(diameter_m: f64, range_m: f64, params: &HazardParams) -> super::HazardStatus {
+pub fn judge(diameter_m: f64, height_m: f64, range_m: f64, params: &HazardParams) -> super::HazardStatus {
     use super::HazardStatus;
-    if diameter_m < params.min_diameter_m {
+    if height_m < params.min_height_m {
+        HazardStatus::TooLow
+    } else if diameter_m < params.min_diameter_m {
         HazardStatus::TooSmall
     } else if range_m > params.max_range_m {
         HazardStatus::TooFar

@@ -4,9 +4,12 @@
 //! "centre_px": [u, v], "area_px": n, "saliency": s, "disparity_px": d | null, "depth_source":
 //! "centre" | "box_median" | "invalid" | "none", "position_cam_m": [x, y, z] | null,
 //! "position_world_m": [x, y, z] | null, "range_m", "diameter_m", "height_m": m | null,
-//! "status": "kept" | "too_small" | "too_large" | "too_far", "track_id": n | null,
-//! "score": s, "outline": [[x, y], …]}],
-//! "timings_ms": {"<stage>": ms}}`.
+//! "height_source": "measured" | "golombek", "status": "kept" | "too_small" | "too_large" |
+//! "too_far" | "too_low", "track_id": n | null, "score": s, "outline": [[x, y], …]}],
+//! "ground": {"status": "fitted" | "prior" | "too_few_points" | "no_ground", "points", "inliers",
+//! "residual_rms_m", "residual_median_m", "camera_height_m", "tilt_deg", "roll_deg",
+//! "horizon_row", "message"?}, "timings_ms": {"<stage>": ms}}`.
+//! `ground` appears only with the ground stage on a stereo frame.
 //! Every blob that passed the pixel-area limits is listed; `status` says whether it is a hazard.
 //! `score` and `outline` appear only with the instance stage (the learnt score, when the preset
 //! has one; the rock's outline as the convex hull of its pixels); candidates under the score cut
@@ -22,7 +25,7 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 
 use crate::error::{Error, Result};
-use crate::hazard::{DepthSource, HazardStatus};
+use crate::hazard::{DepthSource, HazardStatus, HeightSource};
 use crate::pipeline::{DisparitySource, FrameResult};
 
 /// One hazard in a frame record.
@@ -48,8 +51,10 @@ pub struct HazardRecord {
     pub range_m: Option<f64>,
     /// Width (m).
     pub diameter_m: Option<f64>,
-    /// Height from the Golombek ratio (m).
+    /// Height (m).
     pub height_m: Option<f64>,
+    /// Where the height came from: measured above the ground model, or the Golombek ratio.
+    pub height_source: HeightSource,
     /// Kept, or the filter that removed it.
     pub status: HazardStatus,
     /// The confirmed track it belongs to (null while tentative, or without tracking).
@@ -78,6 +83,9 @@ pub struct FrameRecord {
     pub disparity_source: Option<DisparitySource>,
     /// Pixels matched, margins included.
     pub matched_px: usize,
+    /// The ground found (with the ground stage on a stereo frame).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ground: Option<crate::ground::GroundFit>,
     /// The kept blobs, placed and judged.
     pub hazards: Vec<HazardRecord>,
     /// Per-stage timings in milliseconds.
@@ -107,6 +115,7 @@ impl FrameRecord {
                     range_m: r3(h.range_m),
                     diameter_m: r3(h.diameter_m),
                     height_m: r3(h.height_m),
+                    height_source: h.height_source,
                     status: h.status,
                     track_id: h.track_id,
                     score: b.score.map(round4),
@@ -127,6 +136,17 @@ impl FrameRecord {
             height: result.height,
             disparity_source: result.disparity_source,
             matched_px: result.matched_px,
+            ground: (result.ground.status != crate::ground::GroundStatus::Off).then(|| {
+                let mut g = result.ground.clone();
+                let r = |v: Option<f64>| v.map(|x| (x * 1e4).round() / 1e4);
+                g.residual_rms_m = r(g.residual_rms_m);
+                g.residual_median_m = r(g.residual_median_m);
+                g.camera_height_m = r(g.camera_height_m);
+                g.tilt_deg = r(g.tilt_deg);
+                g.roll_deg = r(g.roll_deg);
+                g.horizon_row = r(g.horizon_row);
+                g
+            }),
             hazards,
             timings_ms,
         }

@@ -128,6 +128,16 @@ impl Mask {
         Self { width, height, excluded, count }
     }
 
+    /// A mask from per-pixel flags (row-major, `true` = excluded) for a `width` x `height`
+    /// frame; `None` when the flags do not fill the frame exactly.
+    #[must_use]
+    pub fn from_excluded(width: usize, height: usize, excluded: Vec<bool>) -> Option<Self> {
+        (excluded.len() == width * height).then(|| {
+            let count = excluded.iter().filter(|e| **e).count();
+            Self { width, height, excluded, count }
+        })
+    }
+
     /// Frame size the mask was made for.
     #[must_use]
     pub fn size(&self) -> (usize, usize) {

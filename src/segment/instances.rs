@@ -38,6 +38,22 @@ pub enum RegionSource {
     /// Both: the contrast regions, and the split saliency regions that the contrast regions
     /// cover less than half of (large, textured rocks that contrast breaks up).
     Both,
+    /// Only the regions that stand above the ground (the ground stage's height map, seeded at
+    /// `seed_height_m`): geometry alone.
+    Height,
+}
+
+/// The ground stage's height map, as the instance stage reads it: regions standing higher than
+/// `seed_m` (grown over pixels higher than `grow_m`) become candidates of their own where the
+/// other regions do not cover them, and every candidate gets its height features.
+#[derive(Clone, Copy, Debug)]
+pub struct HeightRegions<'a> {
+    /// Height above the ground per pixel (m; NaN unknown), full resolution.
+    pub map: &'a Plane,
+    /// Seed height (m; 0: the map gives features only, no regions).
+    pub seed_m: f32,
+    /// Growth height (m).
+    pub grow_m: f32,
 }
 
 /// Where candidates may come from.
@@ -281,13 +297,15 @@ impl InstanceFinder {
     }
 
     /// The candidates in `maps`: hysteresis regions, split into instances. With
-    /// [`SearchRegion::Salient`] only regions touching `salient` are kept. `ids` receives the
-    /// candidate index + 1 at each of its pixels (0 elsewhere).
+    /// [`SearchRegion::Salient`] only regions touching `salient` are kept. `height` adds the
+    /// regions that stand up, and the height features. `ids` receives the candidate index + 1 at
+    /// each of its pixels (0 elsewhere).
     pub fn candidates(
         &mut self,
         maps: &InstanceMaps,
         saliency: &Plane,
         salient: &BinaryMap,
+        height: Option<HeightRegions<'_>>,
         params: &InstanceParams,
         ids: &mut Vec<u32>,
     ) -> Vec<Candidate> {
@@ -295,7 +313,15 @@ impl InstanceFinder {
         let z = maps.contrast.data();
         let has_salient = salient.width() == w && salient.height() == h;
         let salient_fg = || -> Vec<bool> { salient.data().iter().map(|&v| v != 0).collect() };
-        let mut fg = if params.regions == RegionSource::Saliency && has_salient {
+        let height = height.filter(|hr| hr.map.width() == w && hr.map.height() == h);
+        let height_fg = height.filter(|hr| hr.seed_m > 0.0).map(|hr| {
+            let hz: Vec<f32> = hr.map.data().iter().map(|&v| if v.is_finite() { v } else { 0.0 }).collect();
+            let fg = hysteresis(&hz, w, h, hr.seed_m, hr.grow_m);
+            fill_holes(&fg, w, h, (w * h) / 400)
+        });
+        let mut fg = if params.regions == RegionSource::Height {
+            height_fg.clone().unwrap_or_else(|| vec![false; w * h])
+        } else if params.regions == RegionSource::Saliency && has_salient {
             salient_fg()
         } else {
             let mut fg = hysteresis(z, w, h, params.seed_z, params.grow_z);
@@ -313,15 +339,25 @@ impl InstanceFinder {
             let sbasins = watershed_split(&sdist, &sfg, w, h, params.split_depth);
             add_uncovered(&mut basins, &sbasins, w * h);
         }
+        if params.regions != RegionSource::Height
+            && let Some(hfg) = &height_fg
+        {
+            let hdist = chamfer_distance(hfg, w, h);
+            let hbasins = watershed_split(&hdist, hfg, w, h, params.split_depth);
+            add_uncovered(&mut basins, &hbasins, 2 * w * h);
+        }
         let max_area = (params.max_area_frac * (w * h) as f32) as u64;
-        gather(&basins, maps, saliency, w, h, params.min_area_px, max_area, ids)
+        gather(&basins, maps, saliency, height.map(|hr| hr.map), w, h, params.min_area_px, max_area, ids)
     }
 }
 
 /// Adds to `basins` each basin of `extra` whose pixels are less than half covered by `basins`,
-/// on its uncovered pixels, labelled `n` + its own label so the two sets never collide.
-fn add_uncovered(basins: &mut [u32], extra: &[u32], n: usize) {
+/// on its uncovered pixels, labelled `offset` + its own label so the sets never collide (the
+/// labels are pixel indices: offsets of one and two frame sizes keep the saliency and the height
+/// regions apart).
+fn add_uncovered(basins: &mut [u32], extra: &[u32], offset: usize) {
     const NONE: u32 = u32::MAX;
+    let n = basins.len();
     let (mut total, mut covered) = (vec![0u32; n], vec![0u32; n]);
     for (&e, &b) in extra.iter().zip(basins.iter()) {
         if e != NONE {
@@ -331,7 +367,7 @@ fn add_uncovered(basins: &mut [u32], extra: &[u32], n: usize) {
     }
     for (b, &e) in basins.iter_mut().zip(extra) {
         if e != NONE && *b == NONE && 2 * covered[e as usize] < total[e as usize] {
-            *b = (n + e as usize) as u32;
+            *b = (offset + e as usize) as u32;
         }
     }
 }
@@ -669,6 +705,7 @@ fn gather(
     basins: &[u32],
     maps: &InstanceMaps,
     saliency: &Plane,
+    height: Option<&Plane>,
     w: usize,
     h: usize,
     min_area: u32,
@@ -677,8 +714,9 @@ fn gather(
 ) -> Vec<Candidate> {
     const NONE: u32 = u32::MAX;
     // Basin labels are pixel indices: a dense table maps each to its accumulator.
-    let mut slot: Vec<u32> = vec![NONE; 2 * w * h];
+    let mut slot: Vec<u32> = vec![NONE; 3 * w * h];
     let mut accs: Vec<Acc> = Vec::new();
+    let mut heights: Vec<Vec<f32>> = Vec::new();
     let has_sal = saliency.width() == w && saliency.height() == h;
     let (z, sg, ch) = (maps.contrast.data(), maps.signed.data(), maps.chroma.data());
     for i in 0..w * h {
@@ -705,6 +743,7 @@ fn gather(
                 chroma: 0.0,
                 halves: [(0.0, 0); 4],
             });
+            heights.push(Vec::new());
         }
         let k = slot[b as usize] as usize;
         let (x, y) = ((i % w) as u32, (i / w) as u32);
@@ -724,6 +763,9 @@ fn gather(
         a.signed += f64::from(sg[i]);
         a.dark += u64::from(sg[i] < 0.0);
         a.chroma += f64::from(ch[i]);
+        if let Some(hv) = height.map(|p| p.data()[i]).filter(|v| v.is_finite()) {
+            heights[k].push(hv);
+        }
     }
     // Second pass for the halves (needs the boxes).
     for i in 0..w * h {
@@ -759,6 +801,7 @@ fn gather(
         let half = |j: usize| if a.halves[j].1 > 0 { a.halves[j].0 / a.halves[j].1 as f64 } else { 0.0 };
         let asym = (half(0) - half(1)).abs().max((half(2) - half(3)).abs());
         let (ring, ring_signed) = ring_contrast(z, sg, basins, basin, w, h, [a.x0, a.y0, bw, bh]);
+        let (peak_height_m, mean_height_m) = height_stats(&mut heights[k]);
         let features = super::score::features(&super::score::Stats {
             area_px: n,
             image_px: (w * h) as f64,
@@ -774,6 +817,8 @@ fn gather(
             ring_z: ring,
             ring_signed,
             asymmetry: asym,
+            peak_height_m,
+            mean_height_m,
         });
         out.push(Candidate {
             bbox: [a.x0, a.y0, bw, bh],
@@ -817,6 +862,17 @@ fn gather(
         c.outline = convex_hull(pts);
     }
     out
+}
+
+/// The 95th percentile and the mean of a candidate's known heights (m); zeros when none is known.
+fn height_stats(hs: &mut [f32]) -> (f64, f64) {
+    if hs.is_empty() {
+        return (0.0, 0.0);
+    }
+    hs.sort_by(f32::total_cmp);
+    let k = ((hs.len() - 1) as f64 * 0.95).round() as usize;
+    let mean = hs.iter().map(|&v| f64::from(v)).sum::<f64>() / hs.len() as f64;
+    (f64::from(hs[k]), mean)
 }
 
 /// Mean contrast and mean signed contrast over the ring of pixels in the box grown by half its
@@ -899,7 +955,7 @@ mod tests {
         let mut maps = InstanceMaps::default();
         f.contrast(img, params, None, &mut maps);
         let mut ids = Vec::new();
-        f.candidates(&maps, &Plane::default(), &BinaryMap::default(), params, &mut ids)
+        f.candidates(&maps, &Plane::default(), &BinaryMap::default(), None, params, &mut ids)
     }
 
     #[test]

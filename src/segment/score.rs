@@ -11,7 +11,7 @@ use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
 /// The features, in the order [`features`] writes them.
-pub const FEATURE_NAMES: [&str; 13] = [
+pub const FEATURE_NAMES: [&str; 15] = [
     "ln_area_share",
     "mean_contrast",
     "peak_contrast",
@@ -25,6 +25,8 @@ pub const FEATURE_NAMES: [&str; 13] = [
     "ring_contrast",
     "ring_signed_contrast",
     "shading_asymmetry",
+    "peak_height_m",
+    "mean_height_m",
 ];
 
 /// What a candidate's features are made from.
@@ -59,6 +61,10 @@ pub struct Stats {
     pub ring_signed: f64,
     /// Largest difference of mean signed contrast between opposite halves (lit and shaded sides).
     pub asymmetry: f64,
+    /// The 95th percentile of its pixels' heights above the ground (m; 0 without a ground).
+    pub peak_height_m: f64,
+    /// Mean height of its pixels above the ground (m; 0 without a ground).
+    pub mean_height_m: f64,
 }
 
 /// The feature vector of `s`, in the order of [`FEATURE_NAMES`].
@@ -78,6 +84,8 @@ pub fn features(s: &Stats) -> Vec<f32> {
         s.ring_z.min(50.0),
         s.ring_signed.clamp(-50.0, 50.0),
         s.asymmetry.min(50.0),
+        s.peak_height_m.clamp(-1.0, 5.0),
+        s.mean_height_m.clamp(-1.0, 5.0),
     ]
     .map(|v| v as f32)
     .to_vec()
@@ -100,19 +108,27 @@ pub struct ScoreModel {
 }
 
 impl ScoreModel {
-    /// Checks that the model reads this cairn's features with finite numbers.
+    /// Checks that the model reads features this cairn computes (any of them, each once), with
+    /// finite numbers.
     pub fn validate(&self) -> Result<(), String> {
         let names: Vec<&str> = self.features.iter().map(String::as_str).collect();
-        if names != FEATURE_NAMES {
+        let unknown: Vec<&str> = names.iter().copied().filter(|n| !FEATURE_NAMES.contains(n)).collect();
+        if !unknown.is_empty() {
             return Err(format!(
-                "score model reads features [{}], but this cairn computes [{}]; retrain it with cairn tune",
-                names.join(", "),
+                "score model reads features [{}] that this cairn does not compute (it computes [{}]); retrain it with cairn tune",
+                unknown.join(", "),
                 FEATURE_NAMES.join(", ")
             ));
         }
-        let n = FEATURE_NAMES.len();
+        if let Some(dup) = names.iter().enumerate().find(|(i, n)| names[..*i].contains(n)) {
+            return Err(format!("score model reads feature {} twice", dup.1));
+        }
+        let n = names.len();
+        if n == 0 {
+            return Err("score model reads no features".into());
+        }
         if self.mean.len() != n || self.scale.len() != n || self.weights.len() != n {
-            return Err(format!("score model needs {n} means, scales and weights"));
+            return Err(format!("score model reads {n} features, so needs {n} means, scales and weights"));
         }
         if !self.mean.iter().chain(&self.weights).chain([&self.bias]).all(|v| v.is_finite()) {
             return Err("score model holds a number that is not finite".into());
@@ -125,13 +141,19 @@ impl ScoreModel {
 
     /// The probability that a candidate with features `f` is of the class.
     #[must_use]
+    /// `f` holds every feature in the order of [`FEATURE_NAMES`]; the model reads its own.
     pub fn score(&self, f: &[f32]) -> f32 {
         let t: f32 = self.bias
-            + f.iter()
+            + self
+                .features
+                .iter()
                 .zip(&self.mean)
                 .zip(&self.scale)
                 .zip(&self.weights)
-                .map(|(((x, m), s), w)| w * (x - m) / s)
+                .map(|(((name, m), s), w)| {
+                    let x = FEATURE_NAMES.iter().position(|n| n == name).and_then(|i| f.get(i)).copied().unwrap_or(*m);
+                    w * (x - m) / s
+                })
                 .sum::<f32>();
         1.0 / (1.0 + (-t).exp())
     }
@@ -159,11 +181,19 @@ impl ScoreModel {
             }
         }
         for s in &mut scale {
-            *s = s.sqrt().max(1e-6);
+            *s = s.sqrt();
+        }
+        // A feature that never varies in the training set (the heights, on images without
+        // stereo) carries nothing: the model leaves it out and reads only the others.
+        let used: Vec<usize> = (0..d).filter(|&j| scale[j] > 1e-9).collect();
+        let (mean, scale): (Vec<f64>, Vec<f64>) = used.iter().map(|&j| (mean[j], scale[j])).unzip();
+        let d = used.len();
+        if d == 0 {
+            return None;
         }
         // Design matrix with a leading column of ones.
         let x = DMatrix::from_fn(n, d + 1, |i, j| {
-            if j == 0 { 1.0 } else { (f64::from(samples[i].0[j - 1]) - mean[j - 1]) / scale[j - 1] }
+            if j == 0 { 1.0 } else { (f64::from(samples[i].0[used[j - 1]]) - mean[j - 1]) / scale[j - 1] }
         });
         let y = DVector::from_fn(n, |i, _| f64::from(u8::from(samples[i].1)));
         // Class weights: each class carries half the total weight.
@@ -191,7 +221,7 @@ impl ScoreModel {
             return None;
         }
         Some(Self {
-            features: FEATURE_NAMES.iter().map(ToString::to_string).collect(),
+            features: used.iter().map(|&j| FEATURE_NAMES[j].to_string()).collect(),
             mean: mean.iter().map(|&v| v as f32).collect(),
             scale: scale.iter().map(|&v| v as f32).collect(),
             weights: beta.iter().skip(1).map(|&v| v as f32).collect(),
@@ -240,5 +270,25 @@ mod tests {
             ScoreModel { features: vec!["x".into()], mean: vec![0.0], scale: vec![1.0], weights: vec![1.0], bias: 0.0 };
         let e = m.validate().err().unwrap_or_default();
         assert!(e.contains("reads features [x]") && e.contains("retrain"), "{e}");
+        let mut m = m;
+        m.features = vec!["fill".into(), "fill".into()];
+        assert!(m.validate().err().unwrap_or_default().contains("fill twice"));
+    }
+
+    #[test]
+    fn a_model_reads_its_own_features_by_name_and_constant_ones_are_left_out() {
+        // Only "fill" varies; the class is fill > 0.5.
+        let samples: Vec<(Vec<f32>, bool)> = (0..100)
+            .map(|i| {
+                let mut f = vec![1.0; FEATURE_NAMES.len()];
+                let fill = FEATURE_NAMES.iter().position(|n| *n == "fill").unwrap_or(0);
+                f[fill] = i as f32 / 100.0;
+                (f, i >= 50)
+            })
+            .collect();
+        let m = ScoreModel::train(&samples, 1e-3).unwrap_or_else(|| panic!("no model"));
+        assert_eq!(m.features, vec!["fill".to_string()]);
+        assert!(m.validate().is_ok());
+        assert!(m.score(&samples[90].0) > 0.5 && m.score(&samples[10].0) < 0.5);
     }
 }

@@ -345,6 +345,7 @@ mod tests {
             range_m: Some(x.hypot(y)),
             diameter_m: Some(d),
             height_m: Some(d / 2.0),
+            height_source: crate::hazard::HeightSource::Golombek,
             status: HazardStatus::Kept,
             track_id: None,
         }
