@@ -741,10 +741,15 @@ impl Pipeline {
                 let pixels = (y..y + bh)
                     .flat_map(move |v| (x..x + bw).map(move |u| (u, v)))
                     .filter(|&(u, v)| ids.is_empty() || ids[v * fw + u] == own);
-                if let Some((hm, _)) = measured_height(disp, rig, &model, pixels) {
+                if let Some(rock) = measured_height(disp, rig, &model, pixels) {
                     // A rock higher than it is wide is a mismatch more often than a rock.
                     let cap = hz.diameter_m.unwrap_or(f64::INFINITY);
-                    hz.set_measured_height(hm.min(cap), params);
+                    let centre = rock.centre(&model);
+                    let world = wfc.map(|t| {
+                        let p = t * centre;
+                        [p.x, p.y, p.z]
+                    });
+                    hz.set_measured(rock.height_m.min(cap), [centre.x, centre.y, centre.z], world, params);
                 }
             }
         }

@@ -82,10 +82,12 @@ pub fn examples_from_set(preset: &Preset, set: &[Labelled]) -> Result<Vec<Vec<Ex
         .collect()
 }
 
-/// The examples of each frame of a synthetic sequence with `truth/<stem>_ids.png`, from the
-/// left images alone.
+/// The examples of each frame of a synthetic sequence with `truth/<stem>_ids.png`. Stereo
+/// frames run as `cairn run --match` runs them (the pair matched, not the folder's exact
+/// disparity), so a score that reads the height features learns from the heights it will see.
 pub fn examples_from_sequence(preset: &Preset, seq: &Path) -> Result<Vec<Vec<Example>>> {
-    let source = FrameSource::open(seq)?;
+    let mut source = FrameSource::open(seq)?;
+    source.match_pairs();
     let p = unscored(preset);
     (0..source.len())
         .into_par_iter()
@@ -93,9 +95,7 @@ pub fn examples_from_sequence(preset: &Preset, seq: &Path) -> Result<Vec<Vec<Exa
             || (Pipeline::new(p.clone()), FrameResult::default()),
             |(pipeline, out), i| {
                 let frame = source.load(i, LoadLimits::default())?;
-                pipeline
-                    .run(&frame.image.rgb, frame.image.is_grey, out)
-                    .map_err(|message| Error::Frame { path: frame.path.clone(), message })?;
+                frame.run(pipeline, out)?;
                 let stem = frame.path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
                 let ids_path = seq.join("truth").join(format!("{stem}_ids.png"));
                 let ids = IdImage::load(&ids_path)?;

@@ -121,29 +121,53 @@ pub fn exclusion_mask(model: &GroundModel, rig: &Rig, width: usize, height: usiz
     out
 }
 
-/// A rock's measured height: the [`HEIGHT_QUANTILE`] of the heights above `model` of the 3D
-/// points at `pixels` (full-resolution (u, v) of a full-resolution disparity map), with the
-/// number of points used; `None` with fewer than [`MIN_HEIGHT_POINTS`].
+/// A rock measured on the ground: its height and the point on its axis.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MeasuredRock {
+    /// The [`HEIGHT_QUANTILE`] of its points' heights above the ground (m).
+    pub height_m: f64,
+    /// The mean of its highest points (those within a fifth of the height of the top), the
+    /// rock's top, which for a rock that rests on the ground lies over its middle.
+    pub top: Point3<f64>,
+    /// Points used.
+    pub points: usize,
+}
+
+impl MeasuredRock {
+    /// The rock's centre: on the vertical through its top, at half its height above the ground.
+    #[must_use]
+    pub fn centre(&self, model: &GroundModel) -> Point3<f64> {
+        let above = model.height(&self.top);
+        self.top - model.normal * (above - self.height_m / 2.0)
+    }
+}
+
+/// A rock's measured height and top from the 3D points at `pixels` (full-resolution (u, v) of a
+/// full-resolution disparity map); `None` with fewer than [`MIN_HEIGHT_POINTS`].
 #[must_use]
 pub fn measured_height(
     disp: &DisparityMap,
     rig: &Rig,
     model: &GroundModel,
     pixels: impl Iterator<Item = (usize, usize)>,
-) -> Option<(f64, usize)> {
-    let mut hs: Vec<f64> = pixels
+) -> Option<MeasuredRock> {
+    let mut pts: Vec<(f64, Point3<f64>)> = pixels
         .filter_map(|(u, v)| {
             let d = disp.get(u, v)?;
             let p: Point3<f64> = rig.triangulate(u as f64, v as f64, f64::from(d))?;
-            Some(model.height(&p))
+            Some((model.height(&p), p))
         })
         .collect();
-    if hs.len() < MIN_HEIGHT_POINTS {
+    if pts.len() < MIN_HEIGHT_POINTS {
         return None;
     }
-    hs.sort_by(f64::total_cmp);
-    let k = ((hs.len() - 1) as f64 * HEIGHT_QUANTILE).round() as usize;
-    Some((hs[k].max(0.0), hs.len()))
+    pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let k = ((pts.len() - 1) as f64 * HEIGHT_QUANTILE).round() as usize;
+    let height_m = pts[k].0.max(0.0);
+    let band = (0.2 * height_m).max(0.01);
+    let top: Vec<&Point3<f64>> = pts.iter().filter(|(h, _)| *h >= height_m - band).map(|(_, p)| p).collect();
+    let top = Point3::from(top.iter().fold(Vector3::zeros(), |a, p| a + p.coords) / top.len().max(1) as f64);
+    Some(MeasuredRock { height_m, top, points: pts.len() })
 }
 
 #[cfg(test)]
@@ -209,9 +233,12 @@ mod tests {
         let on_box: Vec<(usize, usize)> =
             (0..640 * 480).filter(|&i| hmap.data()[i] > 0.01).map(|i| (i % 640, i / 640)).collect();
         assert!(on_box.len() > 500, "{}", on_box.len());
-        let (hgt, n) = measured_height(&disp, &rig, &model, on_box.into_iter()).unwrap();
-        assert!(n > 500);
-        assert!((hgt - 0.25).abs() < 0.01, "{hgt}");
+        let rock = measured_height(&disp, &rig, &model, on_box.into_iter()).unwrap();
+        assert!(rock.points > 500);
+        assert!((rock.height_m - 0.25).abs() < 0.01, "{rock:?}");
+        // Its centre: 3.2 m ahead of the camera along the ground, 0.125 m up, in the middle.
+        let c = model.height(&rock.centre(&model));
+        assert!((c - 0.125).abs() < 0.01, "{c}");
         // Half resolution gives the same ground.
         let half = DisparityMap::from_vec(
             320,

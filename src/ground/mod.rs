@@ -22,7 +22,7 @@ use serde::{Deserialize, Serialize};
 
 pub use fit::fit_ground;
 pub use fit::GroundPoint;
-pub use height::{exclusion_mask, height_map, measured_height, sample_points};
+pub use height::{MeasuredRock, exclusion_mask, height_map, measured_height, sample_points};
 
 /// The ground stage's parameters (preset section `ground`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -119,10 +119,20 @@ impl Hazard {
         self.rejudge(params);
     }
 
-    /// Replaces the Golombek height with a measured one and judges again.
-    pub fn set_measured_height(&mut self, height_m: f64, params: &HazardParams) {
+    /// Replaces the Golombek height with a measured one, and the position with the centre the
+    /// ground model gives (over the rock's top, at half its height), and judges again.
+    pub fn set_measured(
+        &mut self,
+        height_m: f64,
+        position_cam_m: [f64; 3],
+        position_world_m: Option<[f64; 3]>,
+        params: &HazardParams,
+    ) {
         self.height_m = Some(height_m);
         self.height_source = HeightSource::Measured;
+        self.position_cam_m = Some(position_cam_m);
+        self.position_world_m = position_world_m;
+        self.range_m = Some(position_cam_m.iter().map(|v| v * v).sum::<f64>().sqrt());
         self.rejudge(params);
     }
 
