@@ -478,6 +478,9 @@ impl Pipeline {
             height_map(disp, scale, rig, &model, w, h, &mut out.height_above_ground);
             if gp.exclude_beyond_m > 0.0 {
                 let mut ex = exclusion_mask(&model, rig, w, h, gp.exclude_beyond_m);
+                // A rock taller than the camera stands above the horizon: what the matching
+                // places within range stays in, whatever the ground plane says.
+                keep_near(&mut ex, disp, scale, rig, gp.exclude_beyond_m);
                 if !self.preset.masks.is_empty() {
                     let fixed = Mask::rasterise(&self.preset.masks, w, h);
                     for (e, &f) in ex.iter_mut().zip(fixed.excluded()) {
@@ -756,6 +759,33 @@ impl Pipeline {
         out.hazards = hazards;
         if self.stereo.is_some() || self.mono.is_some() {
             out.timings.set(stage::LOCALISE, t);
+        }
+    }
+}
+
+/// Clears the exclusion of each pixel whose disparity (in `disp`, made at `1/scale` resolution)
+/// places it within `range_m` of the camera.
+fn keep_near(excluded: &mut [bool], disp: &DisparityMap, scale: usize, rig: &Rig, range_m: f64) {
+    let (dw, dh) = (disp.width(), disp.height());
+    if dw == 0 || dh == 0 {
+        return;
+    }
+    let w = rig.width as usize;
+    // Z ≤ range is necessary for range ≤ range_m: d ≥ f·B / range (full-resolution pixels).
+    let d_min = (rig.fx * rig.baseline_m / range_m) as f32 / scale as f32;
+    for (i, e) in excluded.iter_mut().enumerate() {
+        if !*e {
+            continue;
+        }
+        let (x, y) = (i % w, i / w);
+        let (sx, sy) = ((x / scale).min(dw - 1), (y / scale).min(dh - 1));
+        let d = disp.row(sy)[sx];
+        if crate::stereo::is_valid(d) && d >= d_min {
+            let u = x as f64;
+            let v = y as f64;
+            if rig.triangulate(u, v, f64::from(d) * scale as f64).is_some_and(|p| p.coords.norm() <= range_m) {
+                *e = false;
+            }
         }
     }
 }

@@ -155,7 +155,8 @@ pub fn measured_height(
         .filter_map(|(u, v)| {
             let d = disp.get(u, v)?;
             let p: Point3<f64> = rig.triangulate(u as f64, v as f64, f64::from(d))?;
-            Some((model.height(&p), p))
+            let h = model.height(&p);
+            h.is_finite().then_some((h, p))
         })
         .collect();
     if pts.len() < MIN_HEIGHT_POINTS {

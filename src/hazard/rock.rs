@@ -62,14 +62,14 @@ impl HazardParams {
 #[must_use]
 pub fn judge(diameter_m: f64, height_m: f64, range_m: f64, params: &HazardParams) -> super::HazardStatus {
     use super::HazardStatus;
-    if height_m < params.min_height_m {
-        HazardStatus::TooLow
-    } else if diameter_m < params.min_diameter_m {
+    if diameter_m < params.min_diameter_m {
         HazardStatus::TooSmall
     } else if range_m > params.max_range_m {
         HazardStatus::TooFar
     } else if diameter_m > params.max_diameter_m {
         HazardStatus::TooLarge
+    } else if height_m < params.min_height_m {
+        HazardStatus::TooLow
     } else {
         HazardStatus::Kept
     }
@@ -102,6 +102,16 @@ mod tests {
         assert_eq!(p.validate().unwrap_err().0, "height_ratio");
         let p = HazardParams { max_range_m: f64::NAN, ..HazardParams::default() };
         assert_eq!(p.validate().unwrap_err().0, "max_range_m");
+        let p = HazardParams { min_height_m: -0.1, ..HazardParams::default() };
+        assert_eq!(p.validate().unwrap_err().0, "min_height_m");
+    }
+
+    #[test]
+    fn a_rock_lower_than_the_clearance_is_too_low_and_the_range_rule_comes_first() {
+        let p = HazardParams { min_height_m: 0.1, ..HazardParams::default() };
+        assert_eq!(judge(0.4, 0.05, 3.0, &p), crate::hazard::HazardStatus::TooLow);
+        assert_eq!(judge(0.4, 0.2, 3.0, &p), crate::hazard::HazardStatus::Kept);
+        assert_eq!(judge(0.4, 0.05, 9.0, &p), crate::hazard::HazardStatus::TooFar);
     }
 
     #[test]
