@@ -339,6 +339,11 @@ impl Pipeline {
         if let Some(m) = self.frame_mask.as_ref().filter(|m| m.size() == (w, h)) {
             return Some(Arc::clone(m));
         }
+        self.fixed_mask_for(w, h)
+    }
+
+    /// The preset's own masks, without what the ground stage excludes.
+    fn fixed_mask_for(&mut self, w: usize, h: usize) -> Option<Arc<Mask>> {
         if self.preset.masks.is_empty() {
             return None;
         }
@@ -517,7 +522,15 @@ impl Pipeline {
             out.equalised.reshape(0, 0);
         }
         let mut src: &dyn RgbSource = if self.preset.equalise { &out.equalised } else { img };
-        if let Some(m) = &mask {
+        // The sky and far terrain the ground stage excludes are zeroed after saliency rather
+        // than filled before it, unless the preset asks: filling a third of the frame costs
+        // more than the rest of detection (README, Results).
+        let fill = if self.frame_mask.is_some() && !self.preset.ground.fill_excluded {
+            self.fixed_mask_for(w, h)
+        } else {
+            mask.clone()
+        };
+        if let Some(m) = &fill {
             let t = Instant::now();
             fill_masked(src, m, &mut self.filled);
             src = &self.filled;
@@ -989,6 +1002,73 @@ mod tests {
             p.run_stereo(&left, false, &bad, &mut out),
             Err("the right image is 160x120 but the left is 320x240".to_string())
         );
+    }
+
+    #[test]
+    fn the_ground_stage_measures_a_box_and_calls_a_flat_shadow_too_low() {
+        // A camera 1.2 m up, tilted 30° down, over flat ground with a box 0.25 m high 3 m
+        // ahead (exact disparity), and a dark disc on the ground: a shadow, as dark as the box.
+        let (rig, disp, truth) = crate::ground::height::box_scene();
+        let tex = |x: usize, y: usize| ((x * 7919 + y * 104_729) % 97) as f32 / 97.0 * 0.06;
+        let in_shadow = |x: usize, y: usize| {
+            let (dx, dy) = (x as f32 - 150.0, y as f32 - 380.0);
+            dx * dx + dy * dy < 900.0
+        };
+        let on_box = |x: usize, y: usize| {
+            disp.get(x, y)
+                .and_then(|d| rig.triangulate(x as f64, y as f64, f64::from(d)))
+                .is_some_and(|p| truth.height(&p) > 0.01)
+        };
+        let left = RgbPlanes::from_fn(640, 480, |x, y| {
+            let n = tex(x, y);
+            if on_box(x, y) || in_shadow(x, y) { [0.25 + n, 0.18 + n, 0.15 + n] } else { [0.6 + n, 0.5 + n, 0.4 + n] }
+        });
+        let right = left.clone();
+        let mut preset = Preset { equalise: false, ..Preset::default() };
+        preset.ground.enabled = true;
+        preset.hazard.min_height_m = 0.1;
+        let input = StereoInput { right: &right, rig: &rig, world_from_rover: None, precomputed: Some(&disp) };
+        let mut p = Pipeline::new(preset);
+        let mut out = FrameResult::default();
+        assert!(p.run_stereo(&left, false, &input, &mut out).is_ok());
+        assert_eq!(out.ground.status, crate::ground::GroundStatus::Fitted, "{:?}", out.ground);
+        assert!((out.ground.camera_height_m.unwrap_or(0.0) - 1.2).abs() < 0.01, "{:?}", out.ground);
+        // The box is a hazard, its height measured.
+        let boxed = out.hazards.iter().find(|h| {
+            let [x, y, w, hh] = h.bbox;
+            on_box((x + w / 2) as usize, (y + hh / 2) as usize)
+        });
+        let boxed = boxed.unwrap_or_else(|| panic!("no hazard on the box: {:?}", out.hazards));
+        assert_eq!((boxed.status, boxed.height_source), (crate::hazard::HazardStatus::Kept, crate::hazard::HeightSource::Measured));
+        assert!((boxed.height_m.unwrap_or(0.0) - 0.25).abs() < 0.02, "{boxed:?}");
+        // The shadow is not.
+        for h in &out.hazards {
+            let [x, y, w, hh] = h.bbox;
+            if in_shadow((x + w / 2) as usize, (y + hh / 2) as usize) {
+                assert_eq!(h.status, crate::hazard::HazardStatus::TooLow, "{h:?}");
+            }
+        }
+        // The rows whose ground lies beyond 10 m are excluded; the near ground is not.
+        assert!(out.excluded[0] && !out.excluded[479 * 640 + 320]);
+        assert!(out.height_above_ground.get(320, 470).is_some_and(|v| v.abs() < 0.01));
+        for id in [stage::GROUND_DISPARITY, stage::GROUND_FIT, stage::GROUND_HEIGHT] {
+            assert!(out.timings.0.iter().any(|(s, _)| *s == id), "{id}");
+        }
+    }
+
+    #[test]
+    fn with_all_disparity_invalid_the_ground_stage_says_so_and_the_frame_still_runs() {
+        let (left, right) = rock_pair();
+        let rig = Rig::pinhole(320, 240, 250.0, 159.5, 119.5, 0.16);
+        let disp = DisparityMap::new(320, 240);
+        let input = StereoInput { right: &right, rig: &rig, world_from_rover: None, precomputed: Some(&disp) };
+        let mut preset = Preset { equalise: false, ..Preset::default() };
+        preset.ground.enabled = true;
+        let mut out = FrameResult::default();
+        assert!(Pipeline::new(preset).run_stereo(&left, false, &input, &mut out).is_ok());
+        assert_eq!(out.ground.status, crate::ground::GroundStatus::TooFewPoints);
+        assert!(out.ground.message.is_some() && out.height_above_ground.is_empty());
+        assert!(out.hazards.iter().all(|h| h.height_source == crate::hazard::HeightSource::Golombek));
     }
 
     #[test]

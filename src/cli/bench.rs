@@ -9,13 +9,14 @@ use std::time::Instant;
 use anyhow::Context;
 use cairn::image::resize::BilinearResizer;
 use cairn::image::{LoadLimits, Plane, RgbBytes, RgbSource, load_rgb};
-use cairn::pipeline::StereoInput;
+use cairn::ground::GroundParams;
+use cairn::pipeline::{StereoInput, stage as ids};
 use cairn::preprocess::equalise_rgb_into;
 use cairn::saliency::{
     FeatureMaps, IttiModel, ModelKind, RudinacModel, RudinacParams, SaliencyModel, SpectralModel, SpectralParams,
     WorkingWidth,
 };
-use cairn::segment::{BinaryMap, BlobFinder, BlobLimits, ThresholdMode, threshold_into};
+use cairn::segment::{BinaryMap, BlobFinder, BlobLimits, InstanceParams, ThresholdMode, threshold_into};
 use cairn::stereo::roi::windows_for_boxes;
 use cairn::stereo::{DisparityMap, DisparityMode, Grey8, Paths, Rig, Sgm, StereoParams};
 use cairn::{FrameResult, Pipeline, Preset};
@@ -66,13 +67,21 @@ fn time_stage(runs: usize, warmup: usize, mut f: impl FnMut()) -> serde_json::Va
     for _ in 0..warmup {
         f();
     }
-    let mut ts: Vec<f64> = (0..runs.max(1))
+    let ts: Vec<f64> = (0..runs.max(1))
         .map(|_| {
             let t = Instant::now();
             f();
             t.elapsed().as_secs_f64() * 1e3
         })
         .collect();
+    summary(ts)
+}
+
+/// Median, minimum, mean and 90th percentile of stage times (ms).
+fn summary(mut ts: Vec<f64>) -> serde_json::Value {
+    if ts.is_empty() {
+        return json!({});
+    }
     ts.sort_by(f64::total_cmp);
     let n = ts.len();
     let median = if n % 2 == 1 { ts[n / 2] } else { f64::midpoint(ts[n / 2 - 1], ts[n / 2]) };
@@ -246,14 +255,48 @@ fn bench_stereo(
         blobs: BlobLimits { min_area_px: min_area, max_area_px: None },
         ..Preset::default()
     };
-    for (stage, preset) in [("frame_total", peer_like), ("frame_total_default", Preset::default())] {
+    // `frame_total_ground` adds the ground stage to `frame_total` (half-resolution matching over
+    // the frame, the fit, the height map and horizon, measured heights); `frame_total_hazcam`
+    // is the hazard-camera detector: the instance stage and the ground stage.
+    let with_ground = Preset { ground: GroundParams { enabled: true, ..GroundParams::default() }, ..peer_like.clone() };
+    let hazcam = Preset {
+        instances: InstanceParams { enabled: true, ..InstanceParams::default() },
+        ground: GroundParams { enabled: true, ..GroundParams::default() },
+        ..Preset::default()
+    };
+    for (stage, preset) in [
+        ("frame_total", peer_like),
+        ("frame_total_default", Preset::default()),
+        ("frame_total_ground", with_ground),
+        ("frame_total_hazcam", hazcam),
+    ] {
         let mut pipeline = Pipeline::new(preset);
         let mut result = FrameResult::default();
         let input = StereoInput { right, rig, world_from_rover: None, precomputed: None };
         pipeline.run_stereo(left, false, &input, &mut result).map_err(anyhow::Error::msg)?;
+        let mut ground_ms: Vec<[f64; 3]> = Vec::new();
         let t = time_stage(runs(stage), warm, || {
             let _ = pipeline.run_stereo(left, false, &input, &mut result);
+            let of = |id: &str| result.timings.0.iter().find(|(s, _)| *s == id).map_or(0.0, |(_, ms)| *ms);
+            ground_ms.push([of(ids::GROUND_DISPARITY), of(ids::GROUND_FIT), of(ids::GROUND_HEIGHT)]);
         });
+        if stage == "frame_total_ground" {
+            // The ground stage's own parts, from the timed runs (not the warm-ups).
+            let timed = ground_ms.split_off(ground_ms.len().saturating_sub(runs(stage)));
+            for (k, (id, what)) in [
+                (ids::GROUND_DISPARITY, "cairn SGM over the frame at half resolution, half the disparities"),
+                (ids::GROUND_FIT, "RANSAC plane + least squares + quadratic correction"),
+                (ids::GROUND_HEIGHT, "height map + horizon and far-range exclusion"),
+            ]
+            .into_iter()
+            .enumerate()
+            {
+                if args.wants(id) || args.wants(stage) {
+                    let status = format!("{:?}", result.ground.status).to_lowercase();
+                    emit(id, what, summary(timed.iter().map(|t| t[k]).collect()), json!({"ground": status}));
+                }
+            }
+        }
         let placed = result.hazards.iter().filter(|hz| hz.position_cam_m.is_some()).count();
         emit(
             stage,

@@ -131,6 +131,13 @@ pub fn fit_ground(points: &[GroundPoint], prior: Option<&GroundModel>, params: &
         })
         .collect();
     out.inliers = residuals.len();
+    if residuals.len() < 2 * MIN_POINTS {
+        return fail(
+            out,
+            GroundStatus::TooFewPoints,
+            format!("only {} points lie on the ground, {} needed to trust the fit", residuals.len(), 2 * MIN_POINTS),
+        );
+    }
     let share = residuals.len() as f64 / points.len() as f64;
     if share < params.min_inlier_share {
         return fail(

@@ -14,6 +14,8 @@ const FIT_POINTS: usize = 6_000;
 /// rounds off a small rock's top, so the 95th percentile measured generated rocks 2 cm low
 /// (README, Results); the pipeline caps the height at the rock's width against mismatches.
 pub const HEIGHT_QUANTILE: f64 = 1.0;
+/// At most this many of a region's points are used to measure it.
+const MAX_HEIGHT_POINTS: usize = 4096;
 /// Fewest points on a rock for its height to be measured.
 pub const MIN_HEIGHT_POINTS: usize = 8;
 
@@ -151,7 +153,12 @@ pub fn measured_height(
     model: &GroundModel,
     pixels: impl Iterator<Item = (usize, usize)>,
 ) -> Option<MeasuredRock> {
+    let pixels: Vec<(usize, usize)> = pixels.collect();
+    // A large region is sampled evenly: a few thousand points measure it as well as all.
+    let stride = pixels.len().div_ceil(MAX_HEIGHT_POINTS).max(1);
     let mut pts: Vec<(f64, Point3<f64>)> = pixels
+        .into_iter()
+        .step_by(stride)
         .filter_map(|(u, v)| {
             let d = disp.get(u, v)?;
             let p: Point3<f64> = rig.triangulate(u as f64, v as f64, f64::from(d))?;
@@ -171,56 +178,58 @@ pub fn measured_height(
     Some(MeasuredRock { height_m, top, points: pts.len() })
 }
 
+/// The exact disparity of a camera 1.2 m over flat ground, tilted 30° down, with a box
+/// 0.25 m high, 0.4 m wide and deep, its near face 3 m ahead along the ground.
+#[cfg(test)]
+pub(crate) fn box_scene() -> (Rig, DisparityMap, GroundModel) {
+    use crate::stereo::Mount;
+    let mount = Mount { height_m: 1.2, tilt_deg: 30.0, forward_m: 0.0, left_m: 0.0 };
+    let rig = Rig::pinhole(640, 480, 500.0, 319.5, 239.5, 0.12).with_mount(mount);
+    let wfc = mount.rover_from_camera();
+    let truth = GroundModel::from_mount(&wfc);
+    let mut disp = DisparityMap::new(640, 480);
+    let o = nalgebra::Point3::from(wfc.translation.vector);
+    for v in 0..480 {
+        for u in 0..640 {
+            let ray_c = rig.ray(u as f64, v as f64);
+            let d = wfc.rotation * ray_c;
+            // The ground z = 0, and the box x in [3, 3.4], y in [−0.2, 0.2], z in [0, 0.25].
+            let mut t_hit = if d.z < -1e-9 { -o.z / d.z } else { f64::INFINITY };
+            let (lo, hi) = ([3.0, -0.2, 0.0], [3.4, 0.2, 0.25]);
+            let (mut t0, mut t1) = (0.0f64, f64::INFINITY);
+            let mut hit = true;
+            for k in 0..3 {
+                if d[k].abs() < 1e-12 {
+                    if o[k] < lo[k] || o[k] > hi[k] {
+                        hit = false;
+                    }
+                    continue;
+                }
+                let (a, b) = ((lo[k] - o[k]) / d[k], (hi[k] - o[k]) / d[k]);
+                t0 = t0.max(a.min(b));
+                t1 = t1.min(a.max(b));
+            }
+            if hit && t0 <= t1 {
+                t_hit = t_hit.min(t0);
+            }
+            if t_hit.is_finite() {
+                let z = ray_c.z * t_hit;
+                disp.data_mut()[v * 640 + u] = (rig.fx * rig.baseline_m / z) as f32;
+            }
+        }
+    }
+    (rig, disp, truth)
+}
+
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::ground::{GroundStatus, fit_ground};
-    use crate::stereo::Mount;
-
-    /// The exact disparity of a camera 1.2 m over flat ground, tilted 30° down, with a box
-    /// 0.25 m high, 0.4 m wide and deep, its near face 3 m ahead along the ground.
-    fn scene() -> (Rig, DisparityMap, GroundModel) {
-        let mount = Mount { height_m: 1.2, tilt_deg: 30.0, forward_m: 0.0, left_m: 0.0 };
-        let rig = Rig::pinhole(640, 480, 500.0, 319.5, 239.5, 0.12).with_mount(mount);
-        let wfc = mount.rover_from_camera();
-        let truth = GroundModel::from_mount(&wfc);
-        let mut disp = DisparityMap::new(640, 480);
-        let o = nalgebra::Point3::from(wfc.translation.vector);
-        for v in 0..480 {
-            for u in 0..640 {
-                let ray_c = rig.ray(u as f64, v as f64);
-                let d = wfc.rotation * ray_c;
-                // The ground z = 0, and the box x in [3, 3.4], y in [−0.2, 0.2], z in [0, 0.25].
-                let mut t_hit = if d.z < -1e-9 { -o.z / d.z } else { f64::INFINITY };
-                let (lo, hi) = ([3.0, -0.2, 0.0], [3.4, 0.2, 0.25]);
-                let (mut t0, mut t1) = (0.0f64, f64::INFINITY);
-                let mut hit = true;
-                for k in 0..3 {
-                    if d[k].abs() < 1e-12 {
-                        if o[k] < lo[k] || o[k] > hi[k] {
-                            hit = false;
-                        }
-                        continue;
-                    }
-                    let (a, b) = ((lo[k] - o[k]) / d[k], (hi[k] - o[k]) / d[k]);
-                    t0 = t0.max(a.min(b));
-                    t1 = t1.min(a.max(b));
-                }
-                if hit && t0 <= t1 {
-                    t_hit = t_hit.min(t0);
-                }
-                if t_hit.is_finite() {
-                    let z = ray_c.z * t_hit;
-                    disp.data_mut()[v * 640 + u] = (rig.fx * rig.baseline_m / z) as f32;
-                }
-            }
-        }
-        (rig, disp, truth)
-    }
 
     #[test]
     fn a_box_of_known_height_measures_within_a_centimetre_at_three_metres() {
-        let (rig, disp, truth) = scene();
+        let (rig, disp, truth) = box_scene();
         let params = GroundParams::default();
         let pts = sample_points(&disp, 1, &rig, &truth.normal, &params);
         let fit = fit_ground(&pts, None, &params, &rig);
@@ -254,7 +263,7 @@ mod tests {
     #[test]
     fn the_horizon_of_a_known_rig_is_where_its_tilt_puts_it() {
         // 30° down with fy = 500: the horizon is 500·tan 30° = 288.7 px above the centre row.
-        let (rig, _, truth) = scene();
+        let (rig, _, truth) = box_scene();
         let row = horizon_row(&truth, &rig, 319.5).unwrap();
         assert!((row - (239.5 - 500.0 * 30f64.to_radians().tan())).abs() < 1e-6, "{row}");
         // Everything above it is excluded; below, only what lies beyond the range.
