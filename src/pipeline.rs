@@ -9,9 +9,7 @@ use std::time::Instant;
 
 use nalgebra::Isometry3;
 
-use crate::ground::{
-    GroundFit, GroundModel, exclusion_mask, fit_ground, height_map, measured_height, sample_points,
-};
+use crate::ground::{GroundFit, GroundModel, exclusion_mask, fit_ground, height_map, measured_height, sample_points};
 use crate::hazard::{Hazard, MonoCamera, localise, place_on_ground};
 use crate::image::resize::BilinearResizer;
 use crate::image::{Plane, RgbBytes, RgbPlanes, RgbSource};
@@ -577,7 +575,11 @@ impl Pipeline {
         }
         self.upsample.resize(&out.working_map, &mut out.saliency);
         let gp = self.preset.ground.clone();
-        if gp.enabled && gp.height_weight > 0.0 && out.height_above_ground.width() == w && out.height_above_ground.height() == h {
+        if gp.enabled
+            && gp.height_weight > 0.0
+            && out.height_above_ground.width() == w
+            && out.height_above_ground.height() == h
+        {
             // The height channel: height over `height_full_m`, clamped to [0, 1], weighted
             // beside the saliency map.
             let (wg, full) = (gp.height_weight, gp.height_full_m as f32);
@@ -589,7 +591,11 @@ impl Pipeline {
         match self.mask_for(w, h) {
             Some(mask) => normalise_outside_mask(&mut out.saliency, &mask),
             None if gp.enabled && gp.height_weight > 0.0 => {
-                let (lo, hi) = out.saliency.data().iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+                let (lo, hi) = out
+                    .saliency
+                    .data()
+                    .iter()
+                    .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
                 crate::image::plane_normalise_with(out.saliency.data_mut(), lo, hi);
             }
             None => {}
@@ -629,11 +635,13 @@ impl Pipeline {
             return;
         }
         let t = Instant::now();
-        let height = (self.preset.ground.enabled && !out.height_above_ground.is_empty()).then(|| crate::segment::HeightRegions {
-            map: &out.height_above_ground,
-            seed_m: self.preset.ground.seed_height_m as f32,
-            grow_m: self.preset.ground.grow_height_m as f32,
-        });
+        let height = (self.preset.ground.enabled && !out.height_above_ground.is_empty()).then_some(
+            crate::segment::HeightRegions {
+                map: &out.height_above_ground,
+                seed_m: self.preset.ground.seed_height_m as f32,
+                grow_m: self.preset.ground.grow_height_m as f32,
+            },
+        );
         let candidates = self.instance_finder.candidates(
             &out.instance_maps,
             &out.saliency,
@@ -1039,7 +1047,10 @@ mod tests {
             on_box((x + w / 2) as usize, (y + hh / 2) as usize)
         });
         let boxed = boxed.unwrap_or_else(|| panic!("no hazard on the box: {:?}", out.hazards));
-        assert_eq!((boxed.status, boxed.height_source), (crate::hazard::HazardStatus::Kept, crate::hazard::HeightSource::Measured));
+        assert_eq!(
+            (boxed.status, boxed.height_source),
+            (crate::hazard::HazardStatus::Kept, crate::hazard::HeightSource::Measured)
+        );
         assert!((boxed.height_m.unwrap_or(0.0) - 0.25).abs() < 0.02, "{boxed:?}");
         // The shadow is not.
         for h in &out.hazards {

@@ -7,9 +7,9 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::Context;
+use cairn::ground::GroundParams;
 use cairn::image::resize::BilinearResizer;
 use cairn::image::{LoadLimits, Plane, RgbBytes, RgbSource, load_rgb};
-use cairn::ground::GroundParams;
 use cairn::pipeline::{StereoInput, stage as ids};
 use cairn::preprocess::equalise_rgb_into;
 use cairn::saliency::{

@@ -273,7 +273,10 @@ mod tests {
     fn rocks_on_the_plane_are_outliers_and_do_not_lift_it() {
         // A fifth of the points stand 0.2-0.4 m up on rocks.
         let mut pts = plane_points(2.0, 22.0, 0.0, |_, _| 0.0);
-        let up = GroundModel::from_mount(&Mount { height_m: 2.0, tilt_deg: 22.0, forward_m: 0.0, left_m: 0.0 }.rover_from_camera()).normal;
+        let up = GroundModel::from_mount(
+            &Mount { height_m: 2.0, tilt_deg: 22.0, forward_m: 0.0, left_m: 0.0 }.rover_from_camera(),
+        )
+        .normal;
         for (i, q) in pts.iter_mut().enumerate() {
             if i % 5 == 0 {
                 q.p += up * (0.2 + 0.2 * ((i / 5) % 2) as f64);
@@ -293,7 +296,8 @@ mod tests {
         let swell = |a: f64, b: f64| 0.003 * b * b + 0.02 * a;
         let pts = plane_points(2.0, 22.0, 0.0, swell);
         let quad = fit_ground(&pts, None, &GroundParams::default(), &rig());
-        let plane = fit_ground(&pts, None, &GroundParams { surface: Surface::Plane, ..GroundParams::default() }, &rig());
+        let plane =
+            fit_ground(&pts, None, &GroundParams { surface: Surface::Plane, ..GroundParams::default() }, &rig());
         assert_eq!(quad.status, GroundStatus::Fitted);
         assert!(quad.residual_rms_m.unwrap() < 0.003, "{quad:?}");
         assert!(quad.inliers > plane.inliers || plane.residual_rms_m.unwrap() > 0.005, "{plane:?}");

@@ -64,7 +64,15 @@ pub fn sample_points(
 
 /// The height above `model` (m) of every full-resolution pixel of a `width`×`height` frame from
 /// `disp` (made at `1/scale` resolution); NaN where the disparity is invalid.
-pub fn height_map(disp: &DisparityMap, scale: usize, rig: &Rig, model: &GroundModel, width: usize, height: usize, out: &mut Plane) {
+pub fn height_map(
+    disp: &DisparityMap,
+    scale: usize,
+    rig: &Rig,
+    model: &GroundModel,
+    width: usize,
+    height: usize,
+    out: &mut Plane,
+) {
     out.reshape(width, height);
     let (dw, dh) = (disp.width(), disp.height());
     let mut small = vec![f32::NAN; dw * dh];
@@ -171,9 +179,10 @@ pub fn measured_height(
     }
     pts.sort_by(|a, b| a.0.total_cmp(&b.0));
     let k = ((pts.len() - 1) as f64 * HEIGHT_QUANTILE).round() as usize;
-    let height_m = pts[k].0.max(0.0);
+    let top_m = pts[k].0;
+    let height_m = top_m.max(0.0);
     let band = (0.2 * height_m).max(0.01);
-    let top: Vec<&Point3<f64>> = pts.iter().filter(|(h, _)| *h >= height_m - band).map(|(_, p)| p).collect();
+    let top: Vec<&Point3<f64>> = pts.iter().filter(|(h, _)| *h >= top_m - band).map(|(_, p)| p).collect();
     let top = Point3::from(top.iter().fold(Vector3::zeros(), |a, p| a + p.coords) / top.len().max(1) as f64);
     Some(MeasuredRock { height_m, top, points: pts.len() })
 }
@@ -220,7 +229,6 @@ pub(crate) fn box_scene() -> (Rig, DisparityMap, GroundModel) {
     }
     (rig, disp, truth)
 }
-
 
 #[cfg(test)]
 mod tests {

@@ -20,8 +20,8 @@ pub mod height;
 use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
-pub use fit::fit_ground;
 pub use fit::GroundPoint;
+pub use fit::fit_ground;
 pub use height::{MeasuredRock, exclusion_mask, height_map, measured_height, sample_points};
 
 /// The ground stage's parameters (preset section `ground`).
@@ -112,9 +112,13 @@ impl GroundParams {
             return Err(("iterations", format!("iterations must be 1 to 100000, got {}", self.iterations)));
         }
         if !(self.min_inlier_share.is_finite() && (0.0..=1.0).contains(&self.min_inlier_share)) {
-            return Err(("min_inlier_share", format!("min_inlier_share must be in [0, 1], got {}", self.min_inlier_share)));
+            return Err((
+                "min_inlier_share",
+                format!("min_inlier_share must be in [0, 1], got {}", self.min_inlier_share),
+            ));
         }
-        for (key, v) in [("max_prior_deviation_deg", self.max_prior_deviation_deg), ("max_tilt_deg", self.max_tilt_deg)] {
+        for (key, v) in [("max_prior_deviation_deg", self.max_prior_deviation_deg), ("max_tilt_deg", self.max_tilt_deg)]
+        {
             if !(v.is_finite() && v > 0.0 && v <= 90.0) {
                 return Err((key, format!("{key} must be in (0, 90] degrees, got {v}")));
             }

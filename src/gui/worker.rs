@@ -369,9 +369,8 @@ impl State {
                     self.ra.blobs.iter().map(|b| b.status == crate::segment::BlobStatus::Kept).collect();
                 Arc::new(instances_image(&self.ra.instance_ids, self.ra.width, self.ra.height, &kept))
             }),
-            height: (!self.ra.height_above_ground.is_empty()).then(|| {
-                Arc::new(height_image(&self.ra.height_above_ground, req.preset.ground.height_full_m as f32))
-            }),
+            height: (!self.ra.height_above_ground.is_empty())
+                .then(|| Arc::new(height_image(&self.ra.height_above_ground, req.preset.ground.height_full_m as f32))),
             score: score_of(&self.ra),
             b: req.b.as_ref().map(|_| BSide {
                 binary: Arc::new(binary_image(&self.rb.binary)),

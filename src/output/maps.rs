@@ -88,10 +88,13 @@ pub fn save_overlay_png(path: &Path, img: &dyn RgbSource, result: &FrameResult) 
         }
     }
     let scale = (w.max(h) / 400).max(1) as u32;
-    for (n, hz) in result.hazards.iter().enumerate() {
+    // Rocks too small to matter are left off the picture: with the instance stage there are
+    // hundreds, and they hide the rest.
+    for (n, hz) in result.hazards.iter().enumerate().filter(|(_, hz)| hz.status != HazardStatus::TooSmall) {
         let colour = match (hz.status, hz.position_cam_m.is_some()) {
             (HazardStatus::Kept, true) => [40, 230, 60],
             (HazardStatus::Kept, false) => [250, 230, 40],
+            (HazardStatus::TooLow, _) => [230, 70, 230],
             _ => [255, 140, 0],
         };
         let [bx, by, bw, bh] = hz.bbox;

@@ -9,6 +9,8 @@ pub mod otsu;
 pub mod score;
 
 pub use blobs::{Blob, BlobFinder, BlobLimits, BlobStatus};
-pub use instances::{Candidate, HeightRegions, InstanceFinder, InstanceMaps, InstanceParams, RegionSource, SearchRegion};
+pub use instances::{
+    Candidate, HeightRegions, InstanceFinder, InstanceMaps, InstanceParams, RegionSource, SearchRegion,
+};
 pub use otsu::{BinaryMap, ThresholdMode, otsu_threshold, threshold_into};
 pub use score::ScoreModel;

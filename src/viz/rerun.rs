@@ -59,6 +59,8 @@ pub mod paths {
     pub const SALIENCY: &str = "maps/saliency";
     /// The binary map.
     pub const BINARY: &str = "maps/binary";
+    /// Height above the ground (m, 32-bit float; 0 where unknown), with the ground stage.
+    pub const HEIGHT: &str = "maps/height";
 }
 
 fn rr_err(e: impl std::fmt::Display) -> Error {
@@ -121,6 +123,7 @@ impl Recording {
                 Horizontal::new([
                     Spatial2DView::new("saliency").with_origin(paths::SALIENCY).into(),
                     Spatial2DView::new("binary").with_origin(paths::BINARY).into(),
+                    Spatial2DView::new("height").with_origin(paths::HEIGHT).into(),
                 ])
                 .into(),
             ])
@@ -195,6 +198,12 @@ impl Recording {
         rec.log(paths::SALIENCY, &rerun::Image::from_l8(sal, res)).map_err(rr_err)?;
         let bin: Vec<u8> = result.binary.data().iter().map(|&v| if v != 0 { 255 } else { 0 }).collect();
         rec.log(paths::BINARY, &rerun::Image::from_l8(bin, res)).map_err(rr_err)?;
+        let hmap = &result.height_above_ground;
+        if (hmap.width(), hmap.height()) == (w, h) {
+            // Metres as 32-bit floats, so the viewer shows the height under the cursor.
+            let hv: Vec<f32> = hmap.data().iter().map(|&v| if v.is_finite() { v } else { 0.0 }).collect();
+            rec.log(paths::HEIGHT, &rerun::Image::from_elements(&hv, res, rerun::ColorModel::L)).map_err(rr_err)?;
+        }
         // Every blob's box: hazards coloured by track (or status), filtered blobs grey.
         let hazard_of: HashMap<usize, &crate::hazard::Hazard> = result.hazards.iter().map(|hz| (hz.blob, hz)).collect();
         let (mut mins, mut sizes, mut colours, mut labels) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
