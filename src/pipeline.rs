@@ -758,8 +758,15 @@ impl Pipeline {
                 None => localise(i, b, stereo, params, wfc.as_ref()),
             })
             .collect();
+        if let (Some((_, rig)), Some(model)) = (stereo, out.ground.model) {
+            // No disparity on it (the strip at the left edge the right camera does not see, a
+            // textureless face): the fitted ground places it, as one camera's ground plane does.
+            for hz in hazards.iter_mut().filter(|hz| hz.depth_source == crate::hazard::DepthSource::Invalid) {
+                place_on_fitted_ground(hz, rig, &model, wfc.as_ref(), params);
+            }
+        }
         if let (Some((disp, rig)), Some(model)) = (stereo, out.ground.model) {
-            for hz in hazards.iter_mut().filter(|hz| hz.position_cam_m.is_some()) {
+            for hz in hazards.iter_mut().filter(|hz| hz.depth_source != crate::hazard::DepthSource::GroundPlane && hz.position_cam_m.is_some()) {
                 let [x, y, bw, bh] = out.blobs[hz.blob].bbox.map(|v| v as usize);
                 let (ids, fw, own) = (&out.instance_ids, out.width, hz.blob as u32 + 1);
                 let pixels = (y..y + bh)
@@ -782,6 +789,33 @@ impl Pipeline {
             out.timings.set(stage::LOCALISE, t);
         }
     }
+}
+
+/// Places a hazard with no disparity on the fitted ground: the ray through the middle of its
+/// box's bottom row meets the ground plane there; the box width at that depth is its diameter,
+/// its height the Golombek one, and its centre half a diameter beyond the contact point, half its
+/// height up. Left unplaced when the ray does not meet the ground.
+fn place_on_fitted_ground(
+    hz: &mut Hazard,
+    rig: &Rig,
+    model: &GroundModel,
+    world_from_camera: Option<&Isometry3<f64>>,
+    params: &crate::hazard::HazardParams,
+) {
+    let [x, y, w, h] = hz.bbox.map(f64::from);
+    let ray = rig.ray(x + (w - 1.0) / 2.0, y + h - 1.0);
+    let Some(t) = model.ray_distance(&ray) else { return };
+    let contact = nalgebra::Point3::from(ray * t);
+    let diameter = w * contact.z / rig.fx;
+    let height = diameter * params.height_ratio;
+    let along = (ray - model.normal * model.normal.dot(&ray)).try_normalize(1e-12).unwrap_or(model.axis_b);
+    let centre = contact + along * (diameter / 2.0) + model.normal * (height / 2.0);
+    let world = world_from_camera.map(|t| {
+        let p = t * centre;
+        [p.x, p.y, p.z]
+    });
+    hz.depth_source = crate::hazard::DepthSource::GroundPlane;
+    hz.place(diameter, [centre.x, centre.y, centre.z], world, centre.coords.norm(), params);
 }
 
 /// Clears the exclusion of each pixel whose disparity (in `disp`, made at `1/scale` resolution)

@@ -20,7 +20,8 @@ pub enum DepthSource {
     Invalid,
     /// No stereo for this frame.
     None,
-    /// One camera: the ray through the box's bottom centre met the ground plane.
+    /// No disparity (or one camera): the ray through the box's bottom centre met the ground
+    /// plane (the mono camera's, or the ground stage's).
     GroundPlane,
 }
 
@@ -102,7 +103,7 @@ impl Hazard {
 
     /// Places the hazard: its size (height from the Golombek ratio), its centre in the camera
     /// (and world) frame, its range, and the filters' verdict.
-    pub(crate) fn place(
+    pub fn place(
         &mut self,
         diameter_m: f64,
         position_cam_m: [f64; 3],
