@@ -520,9 +520,9 @@ impl Pipeline {
             out.equalised.reshape(0, 0);
         }
         let mut src: &dyn RgbSource = if self.preset.equalise { &out.equalised } else { img };
-        // The sky and far terrain the ground stage excludes are zeroed after saliency rather
-        // than filled before it, unless the preset asks: filling a third of the frame costs
-        // more than the rest of detection (README, Results).
+        // The sky and far terrain the ground stage excludes are filled like a fixed mask, or
+        // with `fill_excluded: false` only zeroed after saliency: filling a third of the frame
+        // costs more than the rest of detection (README, Results).
         let fill = if self.frame_mask.is_some() && !self.preset.ground.fill_excluded {
             self.fixed_mask_for(w, h)
         } else {
@@ -766,7 +766,10 @@ impl Pipeline {
             }
         }
         if let (Some((disp, rig)), Some(model)) = (stereo, out.ground.model) {
-            for hz in hazards.iter_mut().filter(|hz| hz.depth_source != crate::hazard::DepthSource::GroundPlane && hz.position_cam_m.is_some()) {
+            for hz in hazards
+                .iter_mut()
+                .filter(|hz| hz.depth_source != crate::hazard::DepthSource::GroundPlane && hz.position_cam_m.is_some())
+            {
                 let [x, y, bw, bh] = out.blobs[hz.blob].bbox.map(|v| v as usize);
                 let (ids, fw, own) = (&out.instance_ids, out.width, hz.blob as u32 + 1);
                 let pixels = (y..y + bh)

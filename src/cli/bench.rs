@@ -256,9 +256,16 @@ fn bench_stereo(
         ..Preset::default()
     };
     // `frame_total_ground` adds the ground stage to `frame_total` (half-resolution matching over
-    // the frame, the fit, the height map and horizon, measured heights); `frame_total_hazcam`
+    // the frame, the fit, the height map and horizon, the excluded pixels filled, measured
+    // heights), `frame_total_ground_zeroed` zeroes them instead; `frame_total_hazcam`
     // is the hazard-camera detector: the instance stage and the ground stage.
     let with_ground = Preset { ground: GroundParams { enabled: true, ..GroundParams::default() }, ..peer_like.clone() };
+    // The same with the excluded pixels zeroed after saliency instead of filled (faster_hazcam's
+    // setting).
+    let zeroed = Preset {
+        ground: GroundParams { enabled: true, fill_excluded: false, ..GroundParams::default() },
+        ..peer_like.clone()
+    };
     let hazcam = Preset {
         instances: InstanceParams { enabled: true, ..InstanceParams::default() },
         ground: GroundParams { enabled: true, ..GroundParams::default() },
@@ -268,6 +275,7 @@ fn bench_stereo(
         ("frame_total", peer_like),
         ("frame_total_default", Preset::default()),
         ("frame_total_ground", with_ground),
+        ("frame_total_ground_zeroed", zeroed),
         ("frame_total_hazcam", hazcam),
     ] {
         let mut pipeline = Pipeline::new(preset);

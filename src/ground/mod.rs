@@ -54,8 +54,9 @@ pub struct GroundParams {
     /// Exclude pixels above the horizon and where the ground lies beyond this range (m): the
     /// sky and far terrain. 0: exclude nothing.
     pub exclude_beyond_m: f64,
-    /// Fill the excluded pixels before saliency, as fixed masks are (else they are only zeroed
-    /// after it).
+    /// Fill the excluded pixels before saliency, as fixed masks are; off: only zero them after
+    /// it (cheaper, and enough when the instance stage makes the candidates; a saliency-only
+    /// detector needs the fill, README, Results).
     pub fill_excluded: bool,
     /// Weight of the height channel beside the saliency map (0: saliency alone).
     pub height_weight: f32,
@@ -82,7 +83,7 @@ impl Default for GroundParams {
             max_prior_deviation_deg: 15.0,
             max_tilt_deg: 70.0,
             exclude_beyond_m: 10.0,
-            fill_excluded: false,
+            fill_excluded: true,
             height_weight: 0.0,
             height_full_m: 0.3,
             seed_height_m: 0.0,
