@@ -6,7 +6,9 @@
 //! Otsu or hysteresis, 8-connected blobs), and beyond the paper the instance stage
 //! ([`segment::instances`]: one candidate per rock at full resolution, touching rocks split,
 //! outlines) with its learnt candidate score ([`segment::score`], trained by [`eval::learn`]);
-//! then stereo ([`stereo`]), placement and hazard rules ([`hazard`]) and tracking ([`track`]).
+//! then stereo ([`stereo`]), the ground from stereo ([`ground`]: the surface fitted per frame, the
+//! height above it, the horizon, measured rock heights), placement and hazard rules ([`hazard`])
+//! and tracking ([`track`]).
 //! [`Pipeline::run`] takes one frame through all of it into a [`FrameResult`]; a [`Preset`]
 //! holds every parameter. Nothing here depends on a GUI.
 
