@@ -50,6 +50,7 @@ SEQ=assets/demo/sequence
 MASTCAM=assets/demo/marsdata/images
 shot workbench_hazards 8 "$SEQ" --preset presets/faster_hazcam.ron --frame 6 --view hazards
 shot workbench_instances 8 "$SEQ" --preset presets/faster_hazcam.ron --frame 6 --view instances
+shot workbench_height 8 "$SEQ" --preset presets/faster_hazcam.ron --frame 3 --view height
 shot workbench_itti_grid 10 "$SEQ" --preset presets/itti.ron --frame 6 --view feature-grid
 shot workbench_binary_histogram 8 "$MASTCAM" --preset presets/rudinac.ron --view binary
 shot workbench_compare 10 "$MASTCAM" --preset presets/mars_mastcam.ron --compare presets/rudinac.ron --view compare
