@@ -471,13 +471,13 @@ impl Pipeline {
 
         let t = Instant::now();
         let prior = rig.rover_from_camera.as_ref().map(GroundModel::from_mount);
-        let up = prior.map_or(-nalgebra::Vector3::y(), |p| p.normal);
+        let up = prior.as_ref().map_or(-nalgebra::Vector3::y(), |p| p.normal);
         let points = sample_points(disp, scale, rig, &up, &gp);
         out.ground = fit_ground(&points, prior.as_ref(), &gp, rig);
         out.timings.set(stage::GROUND_FIT, t);
 
         let t = Instant::now();
-        if let Some(model) = out.ground.model {
+        if let Some(model) = out.ground.model.clone() {
             height_map(disp, scale, rig, &model, w, h, &mut out.height_above_ground);
             if gp.exclude_beyond_m > 0.0 {
                 let mut ex = exclusion_mask(&model, rig, w, h, gp.exclude_beyond_m);
@@ -758,14 +758,14 @@ impl Pipeline {
                 None => localise(i, b, stereo, params, wfc.as_ref()),
             })
             .collect();
-        if let (Some((_, rig)), Some(model)) = (stereo, out.ground.model) {
+        if let (Some((_, rig)), Some(model)) = (stereo, out.ground.model.clone()) {
             // No disparity on it (the strip at the left edge the right camera does not see, a
             // textureless face): the fitted ground places it, as one camera's ground plane does.
             for hz in hazards.iter_mut().filter(|hz| hz.depth_source == crate::hazard::DepthSource::Invalid) {
                 place_on_fitted_ground(hz, rig, &model, wfc.as_ref(), params);
             }
         }
-        if let (Some((disp, rig)), Some(model)) = (stereo, out.ground.model) {
+        if let (Some((disp, rig)), Some(model)) = (stereo, out.ground.model.clone()) {
             for hz in hazards
                 .iter_mut()
                 .filter(|hz| hz.depth_source != crate::hazard::DepthSource::GroundPlane && hz.position_cam_m.is_some())

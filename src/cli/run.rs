@@ -8,7 +8,9 @@ use anyhow::Context;
 use cairn::batch::{Notice, Summary, run_source};
 use cairn::input::frames::{Frame, FrameSource};
 use cairn::input::sequence::is_stereo_sequence;
-use cairn::output::{FrameRecord, JsonlWriter, save_binary_png, save_instances_png, save_map_png, save_overlay_png};
+use cairn::output::{
+    FrameRecord, JsonlWriter, save_binary_png, save_height_png, save_instances_png, save_map_png, save_overlay_png,
+};
 use cairn::{FrameResult, Preset};
 use clap::Args;
 
@@ -50,8 +52,9 @@ pub struct RunArgs {
     /// Write one JSON object per frame to this file.
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Write `<stem>_saliency.png`, `<stem>_binary.png`, `<stem>_boxes.png` and, with stereo,
-    /// `<stem>_disparity.png` (16-bit, 1/256 px) for every frame into this folder.
+    /// Write `<stem>_saliency.png`, `<stem>_binary.png`, `<stem>_boxes.png`, with the instance
+    /// stage `<stem>_instances.png`, with the ground stage `<stem>_height.png` (mm + 32768) and,
+    /// with stereo, `<stem>_disparity.png` (16-bit, 1/256 px) for every frame into this folder.
     #[arg(long)]
     pub save_maps: Option<PathBuf>,
 }
@@ -236,6 +239,7 @@ fn detect_observed(
             save_binary_png(&dir.join(format!("{stem}_binary.png")), &result.binary)?;
             save_overlay_png(&dir.join(format!("{stem}_boxes.png")), &frame.image.rgb, result)?;
             save_instances_png(&dir.join(format!("{stem}_instances.png")), result)?;
+            save_height_png(&dir.join(format!("{stem}_height.png")), result)?;
             if !result.disparity.is_empty() {
                 result.disparity.save_png16(&dir.join(format!("{stem}_disparity.png")))?;
             }

@@ -49,7 +49,7 @@ pub fn fit_ground(points: &[GroundPoint], prior: Option<&GroundModel>, params: &
         match prior {
             Some(p) => {
                 out.status = GroundStatus::Prior;
-                out.describe(*p, rig);
+                out.describe(p.clone(), rig);
             }
             None => out.status = status,
         }
@@ -123,6 +123,9 @@ pub fn fit_ground(points: &[GroundPoint], prior: Option<&GroundModel>, params: &
     if params.surface == Surface::Quadratic {
         fit_correction(points, &mut model);
     }
+    if params.grid_cell_m > 0.0 {
+        fit_levels(points, &mut model, params.grid_cell_m);
+    }
     let residuals: Vec<f64> = points
         .iter()
         .filter_map(|q| {
@@ -158,6 +161,78 @@ pub fn fit_ground(points: &[GroundPoint], prior: Option<&GroundModel>, params: &
     out.status = GroundStatus::Fitted;
     out.describe(model, rig);
     out
+}
+
+/// Most cells along either axis of the level grid.
+const MAX_GRID_CELLS: usize = 64;
+/// Fewest points in a cell for its level to be taken.
+const MIN_CELL_POINTS: usize = 8;
+
+/// The local levels of `model`'s ground on cells of `cell_m`: per cell the median height of the
+/// points within three tolerances of the surface (rocks stand out of that band and do not lift
+/// it), cells with too few points taking their neighbours' mean, or none.
+fn fit_levels(points: &[GroundPoint], model: &mut GroundModel, cell_m: f64) {
+    let near: Vec<(f64, f64, f64)> = points
+        .iter()
+        .filter_map(|q| {
+            let r = model.height(&q.p);
+            (r.abs() < 3.0 * q.tol_m).then(|| (model.axis_a.dot(&q.p.coords), model.axis_b.dot(&q.p.coords), r))
+        })
+        .collect();
+    if near.len() < MIN_POINTS {
+        return;
+    }
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for &(a, b, _) in &near {
+        lo = [lo[0].min(a), lo[1].min(b)];
+        hi = [hi[0].max(a), hi[1].max(b)];
+    }
+    let cells = |span: f64| ((span / cell_m).ceil() as usize).clamp(1, MAX_GRID_CELLS);
+    let (na, nb) = (cells(hi[0] - lo[0]), cells(hi[1] - lo[1]));
+    let mut bins: Vec<Vec<f64>> = vec![Vec::new(); na * nb];
+    for &(a, b, r) in &near {
+        let i = (((a - lo[0]) / cell_m) as usize).min(na - 1);
+        let j = (((b - lo[1]) / cell_m) as usize).min(nb - 1);
+        bins[j * na + i].push(r);
+    }
+    let mut levels: Vec<Option<f64>> = bins
+        .iter_mut()
+        .map(|v| {
+            (v.len() >= MIN_CELL_POINTS).then(|| {
+                let k = v.len() / 2;
+                v.select_nth_unstable_by(k, f64::total_cmp);
+                v[k]
+            })
+        })
+        .collect();
+    // Empty cells: the mean of their known neighbours, grown outwards a ring at a time.
+    for _ in 0..na.max(nb) {
+        if levels.iter().all(Option::is_some) {
+            break;
+        }
+        let prev = levels.clone();
+        for j in 0..nb {
+            for i in 0..na {
+                if prev[j * na + i].is_some() {
+                    continue;
+                }
+                let mut sum = (0.0, 0);
+                for (di, dj) in [(-1i64, 0i64), (1, 0), (0, -1), (0, 1)] {
+                    let (x, y) = (i as i64 + di, j as i64 + dj);
+                    if x >= 0 && y >= 0 && (x as usize) < na && (y as usize) < nb {
+                        if let Some(v) = prev[y as usize * na + x as usize] {
+                            sum = (sum.0 + v, sum.1 + 1);
+                        }
+                    }
+                }
+                if sum.1 > 0 {
+                    levels[j * na + i] = Some(sum.0 / f64::from(sum.1));
+                }
+            }
+        }
+    }
+    let levels: Vec<f64> = levels.into_iter().map(|v| v.unwrap_or(0.0)).collect();
+    model.grid = Some(super::LevelGrid { origin: lo, cell_m, na, nb, levels });
 }
 
 /// The least-squares plane through `pts` (normal oriented toward `up`), or `None` for fewer than

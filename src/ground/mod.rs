@@ -21,6 +21,7 @@ use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
 pub use fit::GroundPoint;
+
 pub use fit::fit_ground;
 pub use height::{MeasuredRock, exclusion_mask, height_map, measured_height, sample_points};
 
@@ -58,6 +59,9 @@ pub struct GroundParams {
     /// it (cheaper, and enough when the instance stage makes the candidates; a saliency-only
     /// detector needs the fill, README, Results).
     pub fill_excluded: bool,
+    /// Side of the cells on which the ground's local level is taken after the quadratic (m; 0:
+    /// none): undulation and ripples a quadratic cannot follow.
+    pub grid_cell_m: f64,
     /// Weight of the height channel beside the saliency map (0: saliency alone).
     pub height_weight: f32,
     /// Height at which the height channel saturates (m).
@@ -84,6 +88,7 @@ impl Default for GroundParams {
             max_tilt_deg: 70.0,
             exclude_beyond_m: 10.0,
             fill_excluded: true,
+            grid_cell_m: 1.0,
             height_weight: 0.0,
             height_full_m: 0.3,
             seed_height_m: 0.0,
@@ -105,6 +110,13 @@ impl GroundParams {
         non_neg("disparity_noise_px", self.disparity_noise_px)?;
         pos("max_fit_range_m", self.max_fit_range_m)?;
         non_neg("exclude_beyond_m", self.exclude_beyond_m)?;
+        non_neg("grid_cell_m", self.grid_cell_m)?;
+        if self.grid_cell_m > 0.0 && self.grid_cell_m < 0.1 {
+            return Err((
+                "grid_cell_m",
+                format!("grid_cell_m must be 0 (off) or at least 0.1 m, got {}", self.grid_cell_m),
+            ));
+        }
         pos("height_full_m", self.height_full_m)?;
         non_neg("seed_height_m", self.seed_height_m)?;
         non_neg("grow_height_m", self.grow_height_m)?;
@@ -165,9 +177,10 @@ pub enum GroundStatus {
     NoGround,
 }
 
-/// A ground surface in the camera frame: height(P) = n·P + h − s(a, b), with (a, b) the point's
-/// coordinates along the plane and s the quadratic correction (zero for a plane).
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// A ground surface in the camera frame: height(P) = n·P + h − s(a, b) − g(a, b), with (a, b)
+/// the point's coordinates along the plane, s the quadratic correction (zero for a plane) and g
+/// the grid of local levels (none unless `grid_cell_m` > 0).
+#[derive(Clone, Debug, PartialEq)]
 pub struct GroundModel {
     /// The plane's unit normal, pointing up (away from the ground, toward the camera side).
     pub normal: Vector3<f64>,
@@ -182,6 +195,40 @@ pub struct GroundModel {
     /// The range of a and b the correction was fitted over; outside it, it is held at its edge
     /// value rather than extrapolated.
     pub fitted_ab: [[f64; 2]; 2],
+    /// Local ground levels left after the quadratic, on a square grid in (a, b).
+    pub grid: Option<LevelGrid>,
+}
+
+/// The ground's local level (m) on square cells of the plane's (a, b) coordinates, interpolated
+/// bilinearly between cell centres and held at the edge cells.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LevelGrid {
+    /// (a, b) of the first cell's corner.
+    pub origin: [f64; 2],
+    /// Cell side (m).
+    pub cell_m: f64,
+    /// Cells along a.
+    pub na: usize,
+    /// Cells along b.
+    pub nb: usize,
+    /// Levels, row-major over b then a.
+    pub levels: Vec<f64>,
+}
+
+impl LevelGrid {
+    /// The level at (a, b).
+    #[must_use]
+    pub fn level(&self, a: f64, b: f64) -> f64 {
+        let fa = ((a - self.origin[0]) / self.cell_m - 0.5).clamp(0.0, (self.na - 1) as f64);
+        let fb = ((b - self.origin[1]) / self.cell_m - 0.5).clamp(0.0, (self.nb - 1) as f64);
+        let (ia, ib) = (fa.floor() as usize, fb.floor() as usize);
+        let (ja, jb) = ((ia + 1).min(self.na - 1), (ib + 1).min(self.nb - 1));
+        let (ta, tb) = (fa - ia as f64, fb - ib as f64);
+        let at = |i: usize, j: usize| self.levels[j * self.na + i];
+        let top = at(ia, ib) * (1.0 - ta) + at(ja, ib) * ta;
+        let bottom = at(ia, jb) * (1.0 - ta) + at(ja, jb) * ta;
+        top * (1.0 - tb) + bottom * tb
+    }
 }
 
 impl GroundModel {
@@ -192,7 +239,7 @@ impl GroundModel {
         let x = Vector3::x();
         let a = (x - n * n.dot(&x)).try_normalize(1e-9).unwrap_or_else(|| n.cross(&Vector3::z()).normalize());
         let b = n.cross(&a);
-        Self { normal: n, offset_m, axis_a: a, axis_b: b, quad: [0.0; 6], fitted_ab: [[0.0; 2]; 2] }
+        Self { normal: n, offset_m, axis_a: a, axis_b: b, quad: [0.0; 6], fitted_ab: [[0.0; 2]; 2], grid: None }
     }
 
     /// The plane the rig's mount implies: up is the rover's +z, the camera `height_m` above it.
@@ -215,7 +262,9 @@ impl GroundModel {
     #[must_use]
     pub fn height(&self, p: &Point3<f64>) -> f64 {
         let v = p.coords;
-        self.normal.dot(&v) + self.offset_m - self.correction(self.axis_a.dot(&v), self.axis_b.dot(&v))
+        let (a, b) = (self.axis_a.dot(&v), self.axis_b.dot(&v));
+        let level = self.grid.as_ref().map_or(0.0, |g| g.level(a, b));
+        self.normal.dot(&v) + self.offset_m - self.correction(a, b) - level
     }
 
     /// Height above the plane alone, without the correction.

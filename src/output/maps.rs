@@ -60,6 +60,25 @@ pub fn save_instances_png(path: &Path, result: &FrameResult) -> Result<bool> {
     Ok(true)
 }
 
+/// Writes the ground stage's height map: 16-bit grey, millimetres above the ground plus 32768
+/// (so 32768 is on the ground, 32868 10 cm above it), 0 where unknown or excluded. `false`: the
+/// frame has no height map, nothing is written.
+pub fn save_height_png(path: &Path, result: &FrameResult) -> Result<bool> {
+    let map = &result.height_above_ground;
+    if map.is_empty() {
+        return Ok(false);
+    }
+    let px: Vec<u16> = map
+        .data()
+        .iter()
+        .map(|&v| if v.is_finite() { (v * 1000.0 + 32768.0).round().clamp(1.0, 65535.0) as u16 } else { 0 })
+        .collect();
+    let img = ImageBuffer::<Luma<u16>, Vec<u16>>::from_raw(map.width() as u32, map.height() as u32, px)
+        .ok_or_else(|| Error::bad_input(path, "map size does not match its data"))?;
+    save_png(path, &img)?;
+    Ok(true)
+}
+
 /// 3x5 bitmaps of the digits 0-9, rows top to bottom, 3 bits each (MSB left).
 const DIGITS: [[u8; 5]; 10] = [
     [7, 5, 5, 5, 7],

@@ -4,4 +4,4 @@ pub mod jsonl;
 pub mod maps;
 
 pub use jsonl::{FrameRecord, JsonlWriter};
-pub use maps::{save_binary_png, save_instances_png, save_map_png, save_overlay_png};
+pub use maps::{save_binary_png, save_height_png, save_instances_png, save_map_png, save_overlay_png};
