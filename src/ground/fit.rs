@@ -219,10 +219,13 @@ fn fit_levels(points: &[GroundPoint], model: &mut GroundModel, cell_m: f64) {
                 let mut sum = (0.0, 0);
                 for (di, dj) in [(-1i64, 0i64), (1, 0), (0, -1), (0, 1)] {
                     let (x, y) = (i as i64 + di, j as i64 + dj);
-                    if x >= 0 && y >= 0 && (x as usize) < na && (y as usize) < nb {
-                        if let Some(v) = prev[y as usize * na + x as usize] {
-                            sum = (sum.0 + v, sum.1 + 1);
-                        }
+                    if x >= 0
+                        && y >= 0
+                        && (x as usize) < na
+                        && (y as usize) < nb
+                        && let Some(v) = prev[y as usize * na + x as usize]
+                    {
+                        sum = (sum.0 + v, sum.1 + 1);
                     }
                 }
                 if sum.1 > 0 {
@@ -370,12 +373,24 @@ mod tests {
         // Ground rising 0.15 m over 4 m ahead, curving: a plane leaves residuals of centimetres.
         let swell = |a: f64, b: f64| 0.003 * b * b + 0.02 * a;
         let pts = plane_points(2.0, 22.0, 0.0, swell);
-        let quad = fit_ground(&pts, None, &GroundParams::default(), &rig());
-        let plane =
-            fit_ground(&pts, None, &GroundParams { surface: Surface::Plane, ..GroundParams::default() }, &rig());
+        let no_grid = GroundParams { grid_cell_m: 0.0, ..GroundParams::default() };
+        let quad = fit_ground(&pts, None, &no_grid, &rig());
+        let plane = fit_ground(&pts, None, &GroundParams { surface: Surface::Plane, ..no_grid }, &rig());
         assert_eq!(quad.status, GroundStatus::Fitted);
         assert!(quad.residual_rms_m.unwrap() < 0.003, "{quad:?}");
         assert!(quad.inliers > plane.inliers || plane.residual_rms_m.unwrap() > 0.005, "{plane:?}");
+    }
+
+    #[test]
+    fn a_local_mound_the_quadratic_cannot_follow_is_followed_by_the_level_grid() {
+        // A mound 6 cm high, 1.5 m across, 4 m ahead, on flat ground.
+        let mound = |a: f64, b: f64| 0.06 * (-((a * a + (b - 4.0) * (b - 4.0)) / (2.0 * 0.75 * 0.75))).exp();
+        let pts = plane_points(2.0, 22.0, 0.0, mound);
+        let with = fit_ground(&pts, None, &GroundParams::default(), &rig());
+        let without = fit_ground(&pts, None, &GroundParams { grid_cell_m: 0.0, ..GroundParams::default() }, &rig());
+        let (rw, ro) = (with.residual_rms_m.unwrap_or(1.0), without.residual_rms_m.unwrap_or(0.0));
+        assert!(rw < 0.6 * ro, "with the grid {rw}, without {ro}");
+        assert!(with.model.as_ref().is_some_and(|m| m.grid.is_some()));
     }
 
     #[test]

@@ -242,7 +242,7 @@ mod tests {
         let pts = sample_points(&disp, 1, &rig, &truth.normal, &params);
         let fit = fit_ground(&pts, None, &params, &rig);
         assert_eq!(fit.status, GroundStatus::Fitted);
-        let model = fit.model.unwrap();
+        let model = fit.model.clone().unwrap();
         assert!((fit.camera_height_m.unwrap() - 1.2).abs() < 1e-3, "{fit:?}");
         assert!((fit.tilt_deg.unwrap() - 30.0).abs() < 0.05, "{fit:?}");
         // The box's pixels: where the disparity stands above the ground by more than 1 cm.
