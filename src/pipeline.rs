@@ -9,7 +9,9 @@ use std::time::Instant;
 
 use nalgebra::Isometry3;
 
-use crate::ground::{GroundFit, GroundModel, exclusion_mask, fit_ground, height_map, measured_height, sample_points};
+use crate::ground::{
+    GroundFit, GroundModel, exclusion_mask, fit_ground, height_map, measured_height, rock_extent, sample_points,
+};
 use crate::hazard::{Hazard, MonoCamera, localise, place_on_ground};
 use crate::image::resize::BilinearResizer;
 use crate::image::{Plane, RgbBytes, RgbPlanes, RgbSource};
@@ -772,10 +774,33 @@ impl Pipeline {
             {
                 let [x, y, bw, bh] = out.blobs[hz.blob].bbox.map(|v| v as usize);
                 let (ids, fw, own) = (&out.instance_ids, out.width, hz.blob as u32 + 1);
-                let pixels = (y..y + bh)
+                let pixels: Vec<(usize, usize)> = (y..y + bh)
                     .flat_map(move |v| (x..x + bw).map(move |u| (u, v)))
-                    .filter(|&(u, v)| ids.is_empty() || ids[v * fw + u] == own);
-                if let Some(rock) = measured_height(disp, rig, &model, pixels) {
+                    .filter(|&(u, v)| ids.is_empty() || ids[v * fw + u] == own)
+                    .collect();
+                if let Some(rock) = measured_height(disp, rig, &model, pixels.iter().copied()) {
+                    let gp = &self.preset.ground;
+                    // Higher than the smallest rock that counts, and than a rock of its width.
+                    let narrow = rock.height_m >= params.height_ratio * params.min_diameter_m
+                        && hz.diameter_m.is_some_and(|d| rock.height_m > params.height_ratio * d);
+                    if gp.extent_share > 0.0 && rock.height_m > 0.0 && narrow {
+                        // Higher than a rock of its width would be: the candidate is part of a
+                        // rock (its lit face, its shadowed side). The whole rock, from what
+                        // stands up around it.
+                        let min_h = (gp.extent_share * rock.height_m).max(gp.grow_height_m);
+                        let other = |u: usize, v: usize| ids.get(v * fw + u).is_some_and(|&id| id != 0 && id != own);
+                        // Matching fattens a foreground by about the census window's radius: the
+                        // extent gives that back on each side.
+                        let (rx, ry) = self.preset.stereo.census.radii();
+                        if let Some(b) = rock_extent(disp, rig, &model, &pixels, hz.bbox, min_h, other)
+                            .map(|[x, y, w, h]| shrink([x, y, w, h], rx as u32, ry as u32))
+                            && b[2] > hz.bbox[2]
+                        {
+                            let z = rock.top.z.max(1e-6);
+                            hz.bbox = b;
+                            hz.diameter_m = Some(f64::from(b[2]) * z / rig.fx);
+                        }
+                    }
                     // A rock higher than it is wide is a mismatch more often than a rock.
                     let cap = hz.diameter_m.unwrap_or(f64::INFINITY);
                     let centre = rock.centre(&model);
@@ -792,6 +817,12 @@ impl Pipeline {
             out.timings.set(stage::LOCALISE, t);
         }
     }
+}
+
+/// `b` shrunk by `rx` on the left and right and `ry` at the top and bottom, keeping a pixel.
+fn shrink([x, y, w, h]: [u32; 4], rx: u32, ry: u32) -> [u32; 4] {
+    let (dx, dy) = (rx.min(w.saturating_sub(1) / 2), ry.min(h.saturating_sub(1) / 2));
+    [x + dx, y + dy, w - 2 * dx, h - 2 * dy]
 }
 
 /// Places a hazard with no disparity on the fitted ground: the ray through the middle of its

@@ -131,6 +131,77 @@ pub fn exclusion_mask(model: &GroundModel, rig: &Rig, width: usize, height: usiz
     out
 }
 
+/// The extent of the rock standing at `seeds` (full-resolution pixels), from geometry: the pixels
+/// around `bbox` (within its size again on each side) whose full-resolution disparity puts them
+/// at least `min_height_m` above `model`, connected to a seed, never over a `blocked` pixel (another
+/// candidate's: neighbouring rocks stay apart). Under a low sun a rock's
+/// candidate may be its lit face alone, or its shadowed side; what stands up is the whole rock.
+/// `None` when no seed stands that high.
+#[must_use]
+pub fn rock_extent(
+    disp: &DisparityMap,
+    rig: &Rig,
+    model: &GroundModel,
+    seeds: &[(usize, usize)],
+    bbox: [u32; 4],
+    min_height_m: f64,
+    blocked: impl Fn(usize, usize) -> bool,
+) -> Option<[u32; 4]> {
+    let (w, h) = (disp.width(), disp.height());
+    let [x, y, bw, bh] = bbox.map(|v| v as usize);
+    let (mx, my) = (bw.max(4), bh.max(4));
+    let (x0, y0) = (x.saturating_sub(mx), y.saturating_sub(my));
+    let (x1, y1) = ((x + bw + mx).min(w), (y + bh + my).min(h));
+    let (ww, wh) = (x1.checked_sub(x0)?, y1.checked_sub(y0)?);
+    let stands: Vec<bool> = (0..ww * wh)
+        .map(|i| {
+            let (u, v) = (x0 + i % ww, y0 + i / ww);
+            disp.get(u, v)
+                .and_then(|d| rig.triangulate(u as f64, v as f64, f64::from(d)))
+                .is_some_and(|p| model.height(&p) >= min_height_m)
+                && !blocked(u, v)
+        })
+        .collect();
+    let mut seen = vec![false; ww * wh];
+    let mut stack: Vec<usize> = seeds
+        .iter()
+        .filter(|&&(u, v)| u >= x0 && u < x1 && v >= y0 && v < y1)
+        .map(|&(u, v)| (v - y0) * ww + (u - x0))
+        .filter(|&i| stands[i])
+        .collect();
+    if stack.is_empty() {
+        return None;
+    }
+    for &i in &stack {
+        seen[i] = true;
+    }
+    let (mut lo, mut hi) = ([usize::MAX; 2], [0usize; 2]);
+    while let Some(i) = stack.pop() {
+        let (cx, cy) = (i % ww, i / ww);
+        lo = [lo[0].min(cx), lo[1].min(cy)];
+        hi = [hi[0].max(cx), hi[1].max(cy)];
+        let mut push = |j: usize| {
+            if stands[j] && !seen[j] {
+                seen[j] = true;
+                stack.push(j);
+            }
+        };
+        if cx > 0 {
+            push(i - 1);
+        }
+        if cx + 1 < ww {
+            push(i + 1);
+        }
+        if cy > 0 {
+            push(i - ww);
+        }
+        if cy + 1 < wh {
+            push(i + ww);
+        }
+    }
+    Some([(x0 + lo[0]) as u32, (y0 + lo[1]) as u32, (hi[0] - lo[0] + 1) as u32, (hi[1] - lo[1] + 1) as u32])
+}
+
 /// A rock measured on the ground: its height and the point on its axis.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MeasuredRock {
@@ -266,6 +337,32 @@ mod tests {
         .unwrap();
         let fit2 = fit_ground(&sample_points(&half, 2, &rig, &truth.normal, &params), None, &params, &rig);
         assert!((fit2.camera_height_m.unwrap() - 1.2).abs() < 0.01, "{fit2:?}");
+    }
+
+    #[test]
+    fn a_rock_found_by_half_its_face_extends_to_all_of_it_but_not_over_its_neighbour() {
+        let (rig, disp, truth) = box_scene();
+        let on_box: Vec<(usize, usize)> = (0..640 * 480)
+            .map(|i| (i % 640, i / 640))
+            .filter(|&(u, v)| {
+                disp.get(u, v)
+                    .and_then(|d| rig.triangulate(u as f64, v as f64, f64::from(d)))
+                    .is_some_and(|p| truth.height(&p) > 0.01)
+            })
+            .collect();
+        let (u0, u1) = (on_box.iter().map(|p| p.0).min().unwrap_or(0), on_box.iter().map(|p| p.0).max().unwrap_or(0));
+        let (v0, v1) = (on_box.iter().map(|p| p.1).min().unwrap_or(0), on_box.iter().map(|p| p.1).max().unwrap_or(0));
+        let mid = (u0 + u1) / 2;
+        let left: Vec<(usize, usize)> = on_box.iter().copied().filter(|p| p.0 < mid).collect();
+        let half = [u0 as u32, v0 as u32, (mid - u0) as u32, (v1 - v0 + 1) as u32];
+        let full = rock_extent(&disp, &rig, &truth, &left, half, 0.05, |_, _| false).unwrap();
+        // Within a few pixels: the lowest 5 cm of its near face, the widest in the image, is left out.
+        assert!((full[2] as i64 - (u1 - u0 + 1) as i64).abs() <= 3, "{full:?} vs {u0}..{u1}");
+        // With the right half another candidate's, the extent stops at it.
+        let stopped = rock_extent(&disp, &rig, &truth, &left, half, 0.05, |u, _| u >= mid).unwrap();
+        assert!(stopped[0] as usize + stopped[2] as usize <= mid, "{stopped:?}");
+        // Seeds that do not stand up give nothing.
+        assert_eq!(rock_extent(&disp, &rig, &truth, &[(5, 470)], [0, 465, 10, 10], 0.05, |_, _| false), None);
     }
 
     #[test]

@@ -23,7 +23,7 @@ use serde::{Deserialize, Serialize};
 pub use fit::GroundPoint;
 
 pub use fit::fit_ground;
-pub use height::{MeasuredRock, exclusion_mask, height_map, measured_height, sample_points};
+pub use height::{MeasuredRock, exclusion_mask, height_map, measured_height, rock_extent, sample_points};
 
 /// The ground stage's parameters (preset section `ground`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -62,6 +62,9 @@ pub struct GroundParams {
     /// Side of the cells on which the ground's local level is taken after the quadratic (m; 0:
     /// none): undulation and ripples a quadratic cannot follow.
     pub grid_cell_m: f64,
+    /// A measured rock's box grows over the pixels around it that stand at least this share of
+    /// its height (and `grow_height_m`) above the ground, connected to it (0: boxes as found).
+    pub extent_share: f64,
     /// Weight of the height channel beside the saliency map (0: saliency alone).
     pub height_weight: f32,
     /// Height at which the height channel saturates (m).
@@ -89,6 +92,7 @@ impl Default for GroundParams {
             exclude_beyond_m: 10.0,
             fill_excluded: true,
             grid_cell_m: 1.0,
+            extent_share: 0.0,
             height_weight: 0.0,
             height_full_m: 0.3,
             seed_height_m: 0.0,
@@ -111,6 +115,9 @@ impl GroundParams {
         pos("max_fit_range_m", self.max_fit_range_m)?;
         non_neg("exclude_beyond_m", self.exclude_beyond_m)?;
         non_neg("grid_cell_m", self.grid_cell_m)?;
+        if !(self.extent_share.is_finite() && (0.0..=1.0).contains(&self.extent_share)) {
+            return Err(("extent_share", format!("extent_share must be in [0, 1], got {}", self.extent_share)));
+        }
         if self.grid_cell_m > 0.0 && self.grid_cell_m < 0.1 {
             return Err((
                 "grid_cell_m",

@@ -103,9 +103,16 @@ impl FrameRecord {
             .iter()
             .filter_map(|h| {
                 let b = result.blobs.get(h.blob)?;
+                // The hazard's box: the blob's, or the rock's extent from geometry.
+                let centre_px = if h.bbox == b.bbox {
+                    b.centre_px
+                } else {
+                    let [x, y, w, hh] = h.bbox.map(|v| v as f32);
+                    [x + (w - 1.0) / 2.0, y + (hh - 1.0) / 2.0]
+                };
                 Some(HazardRecord {
-                    bbox: b.bbox,
-                    centre_px: b.centre_px,
+                    bbox: h.bbox,
+                    centre_px,
                     area_px: b.area_px,
                     saliency: round4(b.saliency),
                     disparity_px: r3(h.disparity_px),
