@@ -202,6 +202,19 @@ fn the_hazard_camera_preset_boxes_rocks_one_each_with_outlines_and_an_instance_m
     assert!(hz["outline"].as_array().is_some_and(|o| o.len() >= 3), "{hz}");
     assert!(hz["score"].as_f64().is_some_and(|s| (0.0..=1.0).contains(&s)), "{hz}");
     assert!(rec["timings_ms"]["instances_split"].is_number(), "{rec}");
+    // The ground stage found the rig's ground (2 m below a camera tilted 22°) and measured the
+    // hazards on it.
+    let g = &rec["ground"];
+    assert_eq!(g["status"], "fitted", "{g}");
+    assert!(g["camera_height_m"].as_f64().is_some_and(|v| (v - 2.0).abs() < 0.1), "{g}");
+    assert!(g["tilt_deg"].as_f64().is_some_and(|v| (v - 22.0).abs() < 1.0), "{g}");
+    assert!(g["residual_rms_m"].as_f64().is_some_and(|v| v < 0.05), "{g}");
+    let placed: Vec<&serde_json::Value> = rec["hazards"]
+        .as_array()
+        .map(|a| a.iter().filter(|h| h["status"] == "kept" && h["depth_source"] != "ground_plane").collect())
+        .unwrap_or_default();
+    assert!(!placed.is_empty() && placed.iter().all(|h| h["height_source"] == "measured"), "{rec}");
+    assert!(maps.join("0000_height.png").is_file());
     // The id map names each hazard's pixels by its JSONL number + 1.
     let ids = cairn::eval::truth::IdImage::load(&maps.join("0000_instances.png")).unwrap();
     let [x, y, w, h] = [0, 1, 2, 3].map(|i| hz["bbox"][i].as_u64().unwrap() as usize);
@@ -226,6 +239,7 @@ fn the_hazard_camera_preset_boxes_rocks_one_each_with_outlines_and_an_instance_m
     // Before the instance stage: P 0.85, R 0.30 on this sequence.
     assert!(stat(last, "R") >= 0.6 && stat(last, "P") >= 0.65, "{stdout}");
     assert!(stdout.contains("boxes holding more than one rock:") && stdout.contains("median"), "{stdout}");
+    assert!(stdout.contains("% measured)"), "{stdout}");
 }
 
 #[test]
