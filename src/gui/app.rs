@@ -98,6 +98,7 @@ pub(super) struct Textures {
     pub contrast: Option<TextureHandle>,
     pub instances: Option<TextureHandle>,
     pub height: Option<TextureHandle>,
+    pub excluded: Option<TextureHandle>,
     pub disparity: Option<TextureHandle>,
     pub truth: Option<TextureHandle>,
     pub b_binary: Option<TextureHandle>,
@@ -510,6 +511,7 @@ impl Workbench {
         self.tex.contrast = s.contrast.as_ref().map(|d| load("contrast", d));
         self.tex.instances = s.instances.as_ref().map(|d| load("instances", d));
         self.tex.height = s.height.as_ref().map(|d| load("height", d));
+        self.tex.excluded = s.excluded.as_ref().map(|d| load("excluded", d));
         self.tex.b_binary = s.b.as_ref().map(|b| load("b_binary", &b.binary));
     }
 

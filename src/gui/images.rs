@@ -88,6 +88,13 @@ pub fn truth_image(t: &TruthMask) -> ColorImage {
     ColorImage::new([t.width, t.height], pixels)
 }
 
+/// The pixels the ground stage excluded this frame (sky, far terrain), tinted like a mask.
+pub fn excluded_image(excluded: &[bool], w: usize, h: usize) -> ColorImage {
+    let tint = Color32::from_rgba_unmultiplied(140, 20, 20, 90);
+    let pixels = excluded.iter().map(|&e| if e { tint } else { Color32::TRANSPARENT }).collect();
+    ColorImage::new([w, h], pixels)
+}
+
 /// A disparity map in a perceptual ramp (near = warm), invalid pixels black.
 pub fn disparity_image(d: &DisparityMap) -> ColorImage {
     let max = d.max().max(1.0);

@@ -284,6 +284,10 @@ impl Workbench {
                 painter.image(t.id(), place.rect, uv, Color32::WHITE);
             }
             if o.masks || drawing {
+                if let Some(t) = &self.tex.excluded {
+                    // What the ground stage left out this frame: above the horizon, too far.
+                    painter.image(t.id(), place.rect, uv, Color32::WHITE);
+                }
                 self.paint_masks(&painter, place, size);
             }
             self.paint_hazards(&painter, place, area, o);

@@ -9,7 +9,8 @@ use std::time::Instant;
 use eframe::egui::{self, ColorImage};
 
 use super::images::{
-    binary_image, contrast_image, disparity_image, height_image, instances_image, plane_image, rgb_image, truth_image,
+    binary_image, contrast_image, disparity_image, excluded_image, height_image, instances_image, plane_image,
+    rgb_image, truth_image,
 };
 use crate::eval::truth::{LiveScore, TruthMask, load_truth, truth_path};
 use crate::image::LoadLimits;
@@ -108,6 +109,8 @@ pub struct Shown {
     pub instances: Option<Image>,
     /// Height above the ground, with the ground stage on a stereo frame.
     pub height: Option<Image>,
+    /// The pixels the ground stage excluded (sky, far terrain), as a tinted overlay.
+    pub excluded: Option<Image>,
     /// The frame's truth, when the source has it (and a message when it could not be read).
     pub truth: Option<Result<TruthMask, String>>,
     /// The live score against the truth.
@@ -369,6 +372,8 @@ impl State {
                     self.ra.blobs.iter().map(|b| b.status == crate::segment::BlobStatus::Kept).collect();
                 Arc::new(instances_image(&self.ra.instance_ids, self.ra.width, self.ra.height, &kept))
             }),
+            excluded: (!self.ra.excluded.is_empty() && self.ra.excluded.len() == self.ra.width * self.ra.height)
+                .then(|| Arc::new(excluded_image(&self.ra.excluded, self.ra.width, self.ra.height))),
             height: (!self.ra.height_above_ground.is_empty())
                 .then(|| Arc::new(height_image(&self.ra.height_above_ground, req.preset.ground.height_full_m as f32))),
             score: score_of(&self.ra),
