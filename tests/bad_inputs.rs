@@ -338,6 +338,16 @@ fn cases() -> Vec<(&'static str, Setup, Expect)> {
             refused("the itti weights w_i, w_c, w_o are all zero"),
         ),
         (
+            "preset whose height candidates could grow nothing",
+            |d| with_preset(d, "(ground: (enabled: true, seed_height_m: 0.05, grow_height_m: 0.1))"),
+            refused("p.ron:1:47: grow_height_m (0.1) is above seed_height_m (0.05): regions could not grow"),
+        ),
+        (
+            "preset with a negative clearance",
+            |d| with_preset(d, "(hazard: (min_height_m: -0.1))"),
+            refused("min_height_m must be a finite number >= 0, got -0.1"),
+        ),
+        (
             "preset whose instance stage could grow nothing",
             |d| with_preset(d, "(instances: (enabled: true, grow_z: 5.0))"),
             refused("p.ron:1:29: grow_z (5) is above seed_z (3): no pixel could grow a region"),

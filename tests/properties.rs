@@ -218,3 +218,60 @@ proptest! {
         prop_assert_eq!(&out.hazards, &fresh.hazards);
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 24, ..ProptestConfig::default() })]
+
+    /// The ground stage never panics on any disparity map (noise, holes, a wall, nothing valid):
+    /// it reports a state, its height map and exclusion fit the frame, and a fitted ground has a
+    /// unit normal and a finite residual; every hazard is judged.
+    #[test]
+    fn the_ground_stage_reports_a_state_for_any_disparity(
+        seed in any::<u64>(),
+        valid_share in 0.0f64..1.0,
+        base in 0.5f32..40.0,
+        slope in -0.2f32..0.2,
+        mount in any::<bool>(),
+    ) {
+        let (w, h) = (96usize, 72usize);
+        let mut state = seed | 1;
+        let mut rnd = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let data: Vec<f32> = (0..w * h)
+            .map(|i| {
+                let (x, y) = ((i % w) as f32, (i / w) as f32);
+                if rnd() < valid_share { (base + slope * y + 0.3 * x * slope + (rnd() as f32 - 0.5)).max(0.0) } else { 0.0 }
+            })
+            .collect();
+        let disp = cairn::stereo::DisparityMap::from_vec(w, h, data).unwrap();
+        let mut rig = cairn::stereo::Rig::pinhole(w as u32, h as u32, 80.0, 47.5, 35.5, 0.12);
+        if mount {
+            rig = rig.with_mount(cairn::stereo::Mount { height_m: 1.0, tilt_deg: 20.0, forward_m: 0.0, left_m: 0.0 });
+        }
+        let img = rocks(w, h, seed);
+        let mut preset = Preset { equalise: false, ..Preset::default() };
+        preset.ground.enabled = true;
+        preset.hazard.min_height_m = 0.05;
+        let input = cairn::pipeline::StereoInput { right: &img, rig: &rig, world_from_rover: None, precomputed: Some(&disp) };
+        let mut out = FrameResult::default();
+        prop_assert!(Pipeline::new(preset).run_stereo(&img, false, &input, &mut out).is_ok());
+        prop_assert!(out.ground.status != cairn::ground::GroundStatus::Off);
+        if let Some(m) = &out.ground.model {
+            prop_assert!((m.normal.norm() - 1.0).abs() < 1e-9);
+            prop_assert_eq!((out.height_above_ground.width(), out.height_above_ground.height()), (w, h));
+        } else {
+            prop_assert!(out.ground.message.is_some());
+        }
+        if out.ground.status == cairn::ground::GroundStatus::Fitted {
+            prop_assert!(out.ground.residual_rms_m.is_some_and(f64::is_finite));
+        }
+        prop_assert!(out.excluded.is_empty() || out.excluded.len() == w * h);
+        for hz in &out.hazards {
+            prop_assert!(hz.height_m.is_none_or(|v| v.is_finite() && v >= 0.0));
+        }
+    }
+}
