@@ -449,7 +449,7 @@ impl Pipeline {
         let t = Instant::now();
         let scale = if precomputed {
             1
-        } else if gp.half_resolution {
+        } else if gp.half_resolution && self.preset.stereo.mode != DisparityMode::Full {
             half_grey(&self.grey_left, &mut self.half_left);
             half_grey(&self.grey_right, &mut self.half_right);
             let mut p = self.preset.stereo.clone();
@@ -458,7 +458,8 @@ impl Pipeline {
             self.ground_sgm.full(&self.half_left, &self.half_right, &p, &mut self.ground_disp);
             2
         } else {
-            // The full frame at full resolution: the map the depth stage would make in full mode.
+            // The full frame at full resolution: the map the depth stage makes in full mode (made
+            // once here and reused there), or asked for by `half_resolution: false`.
             let p = self.preset.stereo.clone();
             let stats = self.sgm.full(&self.grey_left, &self.grey_right, &p, &mut out.disparity);
             out.matched_px = stats.matched_px;

@@ -34,7 +34,8 @@ pub struct GroundParams {
     /// The surface fitted: a plane, or a plane with a smooth quadratic correction.
     pub surface: Surface,
     /// Match at half resolution for the ground and the height map (4× fewer pixels, half the
-    /// disparities); off: match the full frame at full resolution.
+    /// disparities); off: match the full frame at full resolution. A preset that matches the
+    /// full frame anyway (`stereo.mode: Full`) uses that map.
     pub half_resolution: bool,
     /// A point within this of the surface (plus its disparity noise) is ground (m).
     pub inlier_m: f64,
