@@ -10,9 +10,10 @@ use std::time::Instant;
 use nalgebra::Isometry3;
 
 use crate::ground::{
-    GroundFit, GroundModel, exclusion_mask, fit_ground, height_map, measured_height, rock_extent, sample_points,
+    GroundFit, GroundModel, MeasuredRock, exclusion_mask, fit_ground, height_map, keep_matched_within, measured_height,
+    rock_extent, sample_points,
 };
-use crate::hazard::{Hazard, MonoCamera, localise, place_on_ground};
+use crate::hazard::{Hazard, MonoCamera, in_world, localise, place_on_fitted_ground, place_on_ground};
 use crate::image::resize::BilinearResizer;
 use crate::image::{Plane, RgbBytes, RgbPlanes, RgbSource};
 use crate::preprocess::mask::fill_masked;
@@ -236,9 +237,9 @@ pub struct FrameResult {
     /// With the ground stage: each pixel's height above the ground (m; NaN where unknown or
     /// excluded), from the ground stage's matching.
     pub height_above_ground: Plane,
-    /// With the ground stage: the pixels excluded this frame (the preset's masks, and the sky
-    /// and far terrain beyond the ground's range), row-major, `true` = excluded.
-    pub excluded: Vec<bool>,
+    /// With the ground stage: this frame's mask, the preset's masks and the sky and far terrain
+    /// beyond the ground's range (`None` without the stage, or when the ground was not found).
+    pub excluded: Option<Arc<Mask>>,
     /// The left disparity (empty without stereo; outside the regions of interest invalid in
     /// ROI mode).
     pub disparity: DisparityMap,
@@ -283,8 +284,6 @@ pub struct Pipeline {
     half_left: Grey8,
     half_right: Grey8,
     ground_disp: DisparityMap,
-    /// This frame's mask when the ground stage excludes pixels (the preset's masks included).
-    frame_mask: Option<Arc<Mask>>,
     stereo: Option<StereoState>,
     mono: Option<MonoCamera>,
 }
@@ -310,7 +309,6 @@ impl Pipeline {
             half_left: Grey8::default(),
             half_right: Grey8::default(),
             ground_disp: DisparityMap::default(),
-            frame_mask: None,
             stereo: None,
             mono: None,
         };
@@ -335,8 +333,9 @@ impl Pipeline {
         self.preset = preset;
     }
 
-    fn mask_for(&mut self, w: usize, h: usize) -> Option<Arc<Mask>> {
-        if let Some(m) = self.frame_mask.as_ref().filter(|m| m.size() == (w, h)) {
+    /// The frame's mask: the ground stage's for this frame when it made one, else the preset's.
+    fn mask_for(&mut self, frame: Option<&Arc<Mask>>, w: usize, h: usize) -> Option<Arc<Mask>> {
+        if let Some(m) = frame.filter(|m| m.size() == (w, h)) {
             return Some(Arc::clone(m));
         }
         self.fixed_mask_for(w, h)
@@ -358,10 +357,7 @@ impl Pipeline {
     pub fn run(&mut self, img: &dyn RgbSource, is_grey: bool, out: &mut FrameResult) -> Result<(), String> {
         self.stereo = None;
         self.mono = None;
-        self.frame_mask = None;
-        out.ground = GroundFit::default();
-        out.height_above_ground.reshape(0, 0);
-        out.excluded.clear();
+        clear_ground(out);
         out.timings.0.clear();
         out.disparity.reset(0, 0);
         out.disparity_source = None;
@@ -430,10 +426,7 @@ impl Pipeline {
             precomputed,
             full_done: None,
         });
-        self.frame_mask = None;
-        out.ground = GroundFit::default();
-        out.height_above_ground.reshape(0, 0);
-        out.excluded.clear();
+        clear_ground(out);
         if self.preset.ground.enabled {
             self.ground_stage(stereo.rig, precomputed, out);
         }
@@ -446,12 +439,13 @@ impl Pipeline {
     fn ground_stage(&mut self, rig: &Rig, precomputed: bool, out: &mut FrameResult) {
         let gp = self.preset.ground.clone();
         let (w, h) = (rig.width as usize, rig.height as usize);
+        let fixed = self.fixed_mask_for(w, h);
         let t = Instant::now();
         let scale = if precomputed {
             1
         } else if gp.half_resolution && self.preset.stereo.mode != DisparityMode::Full {
-            half_grey(&self.grey_left, &mut self.half_left);
-            half_grey(&self.grey_right, &mut self.half_right);
+            self.half_left.set_half_of(&self.grey_left);
+            self.half_right.set_half_of(&self.grey_right);
             let mut p = self.preset.stereo.clone();
             p.num_disparities = (p.num_disparities / 2).next_multiple_of(16).max(16);
             p.lr_max_diff_px = p.lr_max_diff_px.min(p.num_disparities);
@@ -484,11 +478,8 @@ impl Pipeline {
             height_map(disp, scale, rig, &model, w, h, &mut out.height_above_ground);
             if gp.exclude_beyond_m > 0.0 {
                 let mut ex = exclusion_mask(&model, rig, w, h, gp.exclude_beyond_m);
-                // A rock taller than the camera stands above the horizon: what the matching
-                // places within range stays in, whatever the ground plane says.
-                keep_near(&mut ex, disp, scale, rig, gp.exclude_beyond_m);
-                if !self.preset.masks.is_empty() {
-                    let fixed = Mask::rasterise(&self.preset.masks, w, h);
+                keep_matched_within(&mut ex, disp, scale, rig, gp.exclude_beyond_m);
+                if let Some(fixed) = &fixed {
                     for (e, &f) in ex.iter_mut().zip(fixed.excluded()) {
                         *e |= f;
                     }
@@ -498,8 +489,7 @@ impl Pipeline {
                         *v = f32::NAN;
                     }
                 }
-                out.excluded.clone_from(&ex);
-                self.frame_mask = Mask::from_excluded(w, h, ex).map(Arc::new);
+                out.excluded = Mask::from_excluded(w, h, ex).map(Arc::new);
             }
         }
         out.timings.set(stage::GROUND_HEIGHT, t);
@@ -515,7 +505,7 @@ impl Pipeline {
         out.is_grey = is_grey;
 
         let t = Instant::now();
-        let mask = self.mask_for(w, h);
+        let mask = self.mask_for(out.excluded.as_ref(), w, h);
         if self.preset.equalise {
             equalise_rgb_into(img, mask.as_deref(), &mut out.equalised);
             out.timings.set(stage::EQUALISE, t);
@@ -526,7 +516,7 @@ impl Pipeline {
         // The sky and far terrain the ground stage excludes are filled like a fixed mask, or
         // with `fill_excluded: false` only zeroed after saliency: filling a third of the frame
         // costs more than the rest of detection (README, Results).
-        let fill = if self.frame_mask.is_some() && !self.preset.ground.fill_excluded {
+        let fill = if out.excluded.is_some() && !self.preset.ground.fill_excluded {
             self.fixed_mask_for(w, h)
         } else {
             mask.clone()
@@ -591,7 +581,7 @@ impl Pipeline {
                 *s = (*s + wg * g) / (1.0 + wg);
             }
         }
-        match self.mask_for(w, h) {
+        match self.mask_for(out.excluded.as_ref(), w, h) {
             Some(mask) => normalise_outside_mask(&mut out.saliency, &mask),
             None if gp.enabled && gp.height_weight > 0.0 => {
                 let (lo, hi) = out
@@ -612,7 +602,7 @@ impl Pipeline {
         let t = Instant::now();
         let (w, h) = (out.width, out.height);
         let mode = self.preset.threshold;
-        let mask = self.mask_for(w, h);
+        let mask = self.mask_for(out.excluded.as_ref(), w, h);
         out.threshold = threshold_into(&out.saliency, mode, mask.as_deref(), &mut out.binary);
         out.timings.set(stage::THRESHOLD, t);
 
@@ -761,55 +751,26 @@ impl Pipeline {
                 None => localise(i, b, stereo, params, wfc.as_ref()),
             })
             .collect();
-        if let (Some((_, rig)), Some(model)) = (stereo, out.ground.model.clone()) {
-            // No disparity on it (the strip at the left edge the right camera does not see, a
-            // textureless face): the fitted ground places it, as one camera's ground plane does.
-            for hz in hazards.iter_mut().filter(|hz| hz.depth_source == crate::hazard::DepthSource::Invalid) {
-                place_on_fitted_ground(hz, rig, &model, wfc.as_ref(), params);
-            }
-        }
-        if let (Some((disp, rig)), Some(model)) = (stereo, out.ground.model.clone()) {
-            for hz in hazards
-                .iter_mut()
-                .filter(|hz| hz.depth_source != crate::hazard::DepthSource::GroundPlane && hz.position_cam_m.is_some())
-            {
-                let [x, y, bw, bh] = out.blobs[hz.blob].bbox.map(|v| v as usize);
-                let (ids, fw, own) = (&out.instance_ids, out.width, hz.blob as u32 + 1);
-                let pixels: Vec<(usize, usize)> = (y..y + bh)
-                    .flat_map(move |v| (x..x + bw).map(move |u| (u, v)))
-                    .filter(|&(u, v)| ids.is_empty() || ids[v * fw + u] == own)
-                    .collect();
-                if let Some(rock) = measured_height(disp, rig, &model, pixels.iter().copied()) {
-                    let gp = &self.preset.ground;
-                    // Higher than the smallest rock that counts, and than a rock of its width.
-                    let narrow = rock.height_m >= params.height_ratio * params.min_diameter_m
-                        && hz.diameter_m.is_some_and(|d| rock.height_m > params.height_ratio * d);
-                    if gp.extent_share > 0.0 && rock.height_m > 0.0 && narrow {
-                        // Higher than a rock of its width would be: the candidate is part of a
-                        // rock (its lit face, its shadowed side). The whole rock, from what
-                        // stands up around it.
-                        let min_h = (gp.extent_share * rock.height_m).max(gp.grow_height_m);
-                        let other = |u: usize, v: usize| ids.get(v * fw + u).is_some_and(|&id| id != 0 && id != own);
-                        // Matching fattens a foreground by about the census window's radius: the
-                        // extent gives that back on each side.
-                        let (rx, ry) = self.preset.stereo.census.radii();
-                        if let Some(b) = rock_extent(disp, rig, &model, &pixels, hz.bbox, min_h, other)
-                            .map(|[x, y, w, h]| shrink([x, y, w, h], rx as u32, ry as u32))
-                            && b[2] > hz.bbox[2]
-                        {
-                            let z = rock.top.z.max(1e-6);
-                            hz.bbox = b;
-                            hz.diameter_m = Some(f64::from(b[2]) * z / rig.fx);
-                        }
-                    }
-                    // A rock higher than it is wide is a mismatch more often than a rock.
-                    let cap = hz.diameter_m.unwrap_or(f64::INFINITY);
-                    let centre = rock.centre(&model);
-                    let world = wfc.map(|t| {
-                        let p = t * centre;
-                        [p.x, p.y, p.z]
-                    });
-                    hz.set_measured(rock.height_m.min(cap), [centre.x, centre.y, centre.z], world, params);
+        if let (Some((disp, rig)), Some(model)) = (stereo, out.ground.model.as_ref()) {
+            for hz in &mut hazards {
+                if hz.depth_source == crate::hazard::DepthSource::Invalid {
+                    // No disparity on it (the strip at the left edge the right camera does not
+                    // see, a textureless face): the fitted ground places it, as one camera's
+                    // ground plane does.
+                    place_on_fitted_ground(hz, rig, model, wfc.as_ref(), params);
+                } else if hz.position_cam_m.is_some() {
+                    let blob = out.blobs[hz.blob].bbox;
+                    measure_on_ground(
+                        hz,
+                        blob,
+                        &out.instance_ids,
+                        out.width,
+                        disp,
+                        rig,
+                        model,
+                        wfc.as_ref(),
+                        &self.preset,
+                    );
                 }
             }
         }
@@ -820,74 +781,80 @@ impl Pipeline {
     }
 }
 
+/// Measures a placed hazard on the ground model: its height and centre from the full-resolution
+/// points on its own pixels (its candidate's with the instance stage, else its `blob` box), and
+/// with `ground.extent_share` the whole rock's box when it is narrower than its height says.
+#[allow(clippy::too_many_arguments)]
+fn measure_on_ground(
+    hz: &mut Hazard,
+    blob: [u32; 4],
+    ids: &[u32],
+    frame_w: usize,
+    disp: &DisparityMap,
+    rig: &Rig,
+    model: &GroundModel,
+    world_from_camera: Option<&Isometry3<f64>>,
+    preset: &Preset,
+) {
+    let [x, y, bw, bh] = blob.map(|v| v as usize);
+    let own = hz.blob as u32 + 1;
+    let pixels: Vec<(usize, usize)> = (y..y + bh)
+        .flat_map(move |v| (x..x + bw).map(move |u| (u, v)))
+        .filter(|&(u, v)| ids.is_empty() || ids[v * frame_w + u] == own)
+        .collect();
+    let Some(rock) = measured_height(disp, rig, model, pixels.iter().copied()) else { return };
+    let other = |u: usize, v: usize| ids.get(v * frame_w + u).is_some_and(|&id| id != 0 && id != own);
+    if let Some(b) = grown_extent(hz, &rock, &pixels, other, disp, rig, model, preset) {
+        hz.bbox = b;
+        hz.diameter_m = Some(f64::from(b[2]) * rock.top.z.max(1e-6) / rig.fx);
+    }
+    // A rock higher than it is wide is a mismatch more often than a rock.
+    let cap = hz.diameter_m.unwrap_or(f64::INFINITY);
+    let centre = rock.centre(model);
+    let world = in_world(world_from_camera, &centre);
+    hz.set_measured(rock.height_m.min(cap), [centre.x, centre.y, centre.z], world, &preset.hazard);
+}
+
+/// The whole rock's box, when `ground.extent_share` is on and the hazard is higher than the
+/// smallest rock that counts and than a rock of its width would be (its candidate is part of a
+/// rock: its lit face, its shadowed side): what stands that share of its height up around it,
+/// never over another candidate (`other`), less the census radius on each side (matching fattens
+/// a foreground by about that). `None` unless that is wider than the box it has.
+#[allow(clippy::too_many_arguments)]
+fn grown_extent(
+    hz: &Hazard,
+    rock: &MeasuredRock,
+    pixels: &[(usize, usize)],
+    other: impl Fn(usize, usize) -> bool,
+    disp: &DisparityMap,
+    rig: &Rig,
+    model: &GroundModel,
+    preset: &Preset,
+) -> Option<[u32; 4]> {
+    let (gp, params) = (&preset.ground, &preset.hazard);
+    let narrow = rock.height_m >= params.height_ratio * params.min_diameter_m
+        && hz.diameter_m.is_some_and(|d| rock.height_m > params.height_ratio * d);
+    if !(gp.extent_share > 0.0 && rock.height_m > 0.0 && narrow) {
+        return None;
+    }
+    let min_h = (gp.extent_share * rock.height_m).max(gp.grow_height_m);
+    let (rx, ry) = preset.stereo.census.radii();
+    rock_extent(disp, rig, model, pixels, hz.bbox, min_h, other)
+        .map(|b| shrink(b, rx as u32, ry as u32))
+        .filter(|b| b[2] > hz.bbox[2])
+}
+
 /// `b` shrunk by `rx` on the left and right and `ry` at the top and bottom, keeping a pixel.
 fn shrink([x, y, w, h]: [u32; 4], rx: u32, ry: u32) -> [u32; 4] {
     let (dx, dy) = (rx.min(w.saturating_sub(1) / 2), ry.min(h.saturating_sub(1) / 2));
     [x + dx, y + dy, w - 2 * dx, h - 2 * dy]
 }
 
-/// Places a hazard with no disparity on the fitted ground: the ray through the middle of its
-/// box's bottom row meets the ground plane there; the box width at that depth is its diameter,
-/// its height the Golombek one, and its centre half a diameter beyond the contact point, half its
-/// height up. Left unplaced when the ray does not meet the ground.
-fn place_on_fitted_ground(
-    hz: &mut Hazard,
-    rig: &Rig,
-    model: &GroundModel,
-    world_from_camera: Option<&Isometry3<f64>>,
-    params: &crate::hazard::HazardParams,
-) {
-    let [x, y, w, h] = hz.bbox.map(f64::from);
-    let ray = rig.ray(x + (w - 1.0) / 2.0, y + h - 1.0);
-    let Some(t) = model.ray_distance(&ray) else { return };
-    let contact = nalgebra::Point3::from(ray * t);
-    let diameter = w * contact.z / rig.fx;
-    let height = diameter * params.height_ratio;
-    let along = (ray - model.normal * model.normal.dot(&ray)).try_normalize(1e-12).unwrap_or(model.axis_b);
-    let centre = contact + along * (diameter / 2.0) + model.normal * (height / 2.0);
-    let world = world_from_camera.map(|t| {
-        let p = t * centre;
-        [p.x, p.y, p.z]
-    });
-    hz.depth_source = crate::hazard::DepthSource::GroundPlane;
-    hz.place(diameter, [centre.x, centre.y, centre.z], world, centre.coords.norm(), params);
-}
-
-/// Clears the exclusion of each pixel whose disparity (in `disp`, made at `1/scale` resolution)
-/// places it within `range_m` of the camera.
-fn keep_near(excluded: &mut [bool], disp: &DisparityMap, scale: usize, rig: &Rig, range_m: f64) {
-    let (dw, dh) = (disp.width(), disp.height());
-    if dw == 0 || dh == 0 {
-        return;
-    }
-    let w = rig.width as usize;
-    // Z ≤ range is necessary for range ≤ range_m: d ≥ f·B / range (full-resolution pixels).
-    let d_min = (rig.fx * rig.baseline_m / range_m) as f32 / scale as f32;
-    for (i, e) in excluded.iter_mut().enumerate() {
-        if !*e {
-            continue;
-        }
-        let (x, y) = (i % w, i / w);
-        let (sx, sy) = ((x / scale).min(dw - 1), (y / scale).min(dh - 1));
-        let d = disp.row(sy)[sx];
-        if crate::stereo::is_valid(d) && d >= d_min {
-            let u = x as f64;
-            let v = y as f64;
-            if rig.triangulate(u, v, f64::from(d) * scale as f64).is_some_and(|p| p.coords.norm() <= range_m) {
-                *e = false;
-            }
-        }
-    }
-}
-
-/// `dst` at half the size of `src`, each pixel the mean of a 2×2 block.
-fn half_grey(src: &Grey8, dst: &mut Grey8) {
-    let (w, h) = (src.width() / 2, src.height() / 2);
-    *dst = Grey8::from_fn(w, h, |x, y| {
-        let (a, b) = (src.row(2 * y), src.row(2 * y + 1));
-        let s = u16::from(a[2 * x]) + u16::from(a[2 * x + 1]) + u16::from(b[2 * x]) + u16::from(b[2 * x + 1]);
-        ((s + 2) / 4) as u8
-    });
+/// Forgets the previous frame's ground: status off, no height map, no frame mask.
+fn clear_ground(out: &mut FrameResult) {
+    out.ground = GroundFit::default();
+    out.height_above_ground.reshape(0, 0);
+    out.excluded = None;
 }
 
 /// Rescales the map to [0, 1] over the pixels outside the mask and zeroes the masked ones, so
@@ -1129,7 +1096,8 @@ mod tests {
             }
         }
         // The rows whose ground lies beyond 10 m are excluded; the near ground is not.
-        assert!(out.excluded[0] && !out.excluded[479 * 640 + 320]);
+        let excluded = out.excluded.as_ref().map(|m| m.excluded()).unwrap_or_default();
+        assert!(excluded[0] && !excluded[479 * 640 + 320]);
         assert!(out.height_above_ground.get(320, 470).is_some_and(|v| v.abs() < 0.01));
         for id in [stage::GROUND_DISPARITY, stage::GROUND_FIT, stage::GROUND_HEIGHT] {
             assert!(out.timings.0.iter().any(|(s, _)| *s == id), "{id}");

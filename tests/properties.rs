@@ -269,7 +269,7 @@ proptest! {
         if out.ground.status == cairn::ground::GroundStatus::Fitted {
             prop_assert!(out.ground.residual_rms_m.is_some_and(f64::is_finite));
         }
-        prop_assert!(out.excluded.is_empty() || out.excluded.len() == w * h);
+        prop_assert!(out.excluded.as_ref().is_none_or(|m| m.size() == (w, h)));
         for hz in &out.hazards {
             prop_assert!(hz.height_m.is_none_or(|v| v.is_finite() && v >= 0.0));
         }

@@ -27,6 +27,11 @@ fn full_res(x: usize, y: usize, d: f32, scale: usize) -> (f64, f64, f64) {
     (x as f64 * s + off, y as f64 * s + off, f64::from(d) * s)
 }
 
+/// The 3D point (camera frame) of full-resolution pixel (u, v) of a full-resolution map.
+fn point_at(disp: &DisparityMap, rig: &Rig, u: usize, v: usize) -> Option<Point3<f64>> {
+    disp.get(u, v).and_then(|d| rig.triangulate(u as f64, v as f64, f64::from(d)))
+}
+
 /// The points a fit is offered from `disp` (made at `1/scale` resolution): an even grid of valid
 /// disparities within `max_fit_range_m`, off the excluded pixels, each with its height tolerance
 /// (`inlier_m` plus the height the disparity noise moves it by, which grows as range squared).
@@ -156,10 +161,7 @@ pub fn rock_extent(
     let stands: Vec<bool> = (0..ww * wh)
         .map(|i| {
             let (u, v) = (x0 + i % ww, y0 + i / ww);
-            disp.get(u, v)
-                .and_then(|d| rig.triangulate(u as f64, v as f64, f64::from(d)))
-                .is_some_and(|p| model.height(&p) >= min_height_m)
-                && !blocked(u, v)
+            point_at(disp, rig, u, v).is_some_and(|p| model.height(&p) >= min_height_m) && !blocked(u, v)
         })
         .collect();
     let mut seen = vec![false; ww * wh];
@@ -223,6 +225,32 @@ impl MeasuredRock {
     }
 }
 
+/// Clears the exclusion of each pixel whose disparity (in `disp`, made at `1/scale` resolution)
+/// places it within `range_m` of the camera: a rock taller than the camera stands above the
+/// horizon, and what matching places within range stays in, whatever the ground plane says.
+pub fn keep_matched_within(excluded: &mut [bool], disp: &DisparityMap, scale: usize, rig: &Rig, range_m: f64) {
+    let (dw, dh) = (disp.width(), disp.height());
+    if dw == 0 || dh == 0 {
+        return;
+    }
+    let w = rig.width as usize;
+    // Z ≤ range is necessary for range ≤ range_m: d ≥ f·B / range (full-resolution pixels).
+    let d_min = (rig.fx * rig.baseline_m / range_m) as f32 / scale as f32;
+    for (i, e) in excluded.iter_mut().enumerate() {
+        if !*e {
+            continue;
+        }
+        let (x, y) = (i % w, i / w);
+        let d = disp.row((y / scale).min(dh - 1))[(x / scale).min(dw - 1)];
+        if crate::stereo::is_valid(d) && d >= d_min {
+            let (u, v, d) = (x as f64, y as f64, f64::from(d) * scale as f64);
+            if rig.triangulate(u, v, d).is_some_and(|p| p.coords.norm() <= range_m) {
+                *e = false;
+            }
+        }
+    }
+}
+
 /// A rock's measured height and top from the 3D points at `pixels` (full-resolution (u, v) of a
 /// full-resolution disparity map); `None` with fewer than [`MIN_HEIGHT_POINTS`].
 #[must_use]
@@ -239,8 +267,7 @@ pub fn measured_height(
         .into_iter()
         .step_by(stride)
         .filter_map(|(u, v)| {
-            let d = disp.get(u, v)?;
-            let p: Point3<f64> = rig.triangulate(u as f64, v as f64, f64::from(d))?;
+            let p = point_at(disp, rig, u, v)?;
             let h = model.height(&p);
             h.is_finite().then_some((h, p))
         })

@@ -23,7 +23,9 @@ use serde::{Deserialize, Serialize};
 pub use fit::GroundPoint;
 
 pub use fit::fit_ground;
-pub use height::{MeasuredRock, exclusion_mask, height_map, measured_height, rock_extent, sample_points};
+pub use height::{
+    MeasuredRock, exclusion_mask, height_map, keep_matched_within, measured_height, rock_extent, sample_points,
+};
 
 /// The ground stage's parameters (preset section `ground`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

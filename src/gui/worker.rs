@@ -372,8 +372,11 @@ impl State {
                     self.ra.blobs.iter().map(|b| b.status == crate::segment::BlobStatus::Kept).collect();
                 Arc::new(instances_image(&self.ra.instance_ids, self.ra.width, self.ra.height, &kept))
             }),
-            excluded: (!self.ra.excluded.is_empty() && self.ra.excluded.len() == self.ra.width * self.ra.height)
-                .then(|| Arc::new(excluded_image(&self.ra.excluded, self.ra.width, self.ra.height))),
+            excluded: self
+                .ra
+                .excluded
+                .as_ref()
+                .map(|m| Arc::new(excluded_image(m.excluded(), self.ra.width, self.ra.height))),
             height: (!self.ra.height_above_ground.is_empty())
                 .then(|| Arc::new(height_image(&self.ra.height_above_ground, req.preset.ground.height_full_m as f32))),
             score: score_of(&self.ra),

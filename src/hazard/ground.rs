@@ -1,14 +1,33 @@
-//! Hazards from one camera: each blob's ground contact (the bottom centre of its box) placed by
-//! intersecting its viewing ray with the ground plane under the rover, through the camera model
-//! and the camera's mount. No stereo is needed, so mono image sets (the Navcam drives) get
-//! positions, sizes and tracks; flat ground is assumed.
+//! Hazards placed on a ground plane: each blob's ground contact (the bottom centre of its box)
+//! found by intersecting its viewing ray with the ground. With one camera ([`place_on_ground`])
+//! the plane is the one under the rover, through the camera model and the camera's mount, so
+//! mono image sets (the Navcam drives) get positions, sizes and tracks; on a stereo frame
+//! ([`place_on_fitted_ground`]) it is the ground stage's fitted plane, for a blob with no
+//! disparity.
 
 use nalgebra::{Isometry3, Point3, Vector3};
 
-use super::localise::{DepthSource, Hazard};
+use super::localise::{DepthSource, Hazard, in_world};
 use super::rock::HazardParams;
+use crate::ground::GroundModel;
 use crate::segment::Blob;
+use crate::stereo::Rig;
 use crate::stereo::cahvor::Cahvor;
+
+/// A rock's centre from its ground contact: seen along `ray`, its axis stands half a diameter
+/// beyond the contact point along the ground (`fallback` for a ray straight down), its centroid
+/// half its height up (`up`, unit).
+fn centre_from_contact(
+    contact: &Vector3<f64>,
+    ray: &Vector3<f64>,
+    up: &Vector3<f64>,
+    fallback: Vector3<f64>,
+    diameter: f64,
+    height: f64,
+) -> Vector3<f64> {
+    let along = (ray - up * up.dot(ray)).try_normalize(1e-12).unwrap_or(fallback);
+    contact + along * (diameter / 2.0) + up * (height / 2.0)
+}
 
 /// One camera's geometry for a frame.
 #[derive(Clone, Debug, PartialEq)]
@@ -40,10 +59,7 @@ pub fn place_on_ground(index: usize, blob: &Blob, cam: &MonoCamera, params: &Haz
     let z_axis = t * d.dot(&m.a.normalize());
     let diameter = w * z_axis / fx;
     let height = diameter * params.height_ratio;
-    // The rock's axis stands half a diameter beyond the contact point, seen horizontally; its
-    // centroid half its height up.
-    let horiz = Vector3::new(d.x, d.y, 0.0).try_normalize(1e-12).unwrap_or_else(Vector3::x);
-    let centre = contact + horiz * (diameter / 2.0) + Vector3::z() * (height / 2.0);
+    let centre = centre_from_contact(&contact, &d, &Vector3::z(), Vector3::x(), diameter, height);
     let rot = m.rotation();
     let cam_p = rot.inverse() * (centre - m.c);
     let world = cam.world_from_rover.map(|wr| {
@@ -53,6 +69,28 @@ pub fn place_on_ground(index: usize, blob: &Blob, cam: &MonoCamera, params: &Haz
     h.depth_source = DepthSource::GroundPlane;
     h.place(diameter, [cam_p.x, cam_p.y, cam_p.z], world, (centre - m.c).norm(), params);
     h
+}
+
+/// Places a hazard with no disparity on the ground stage's fitted plane: the ray through the
+/// middle of its box's bottom row meets the plane there; the box width at that depth is its
+/// diameter, its height the Golombek one. Left unplaced when the ray does not meet the ground.
+pub fn place_on_fitted_ground(
+    hz: &mut Hazard,
+    rig: &Rig,
+    model: &GroundModel,
+    world_from_camera: Option<&Isometry3<f64>>,
+    params: &HazardParams,
+) {
+    let [x, y, w, h] = hz.bbox.map(f64::from);
+    let ray = rig.ray(x + (w - 1.0) / 2.0, y + h - 1.0);
+    let Some(t) = model.ray_distance(&ray) else { return };
+    let contact = ray * t;
+    let diameter = w * contact.z / rig.fx;
+    let height = diameter * params.height_ratio;
+    let centre = Point3::from(centre_from_contact(&contact, &ray, &model.normal, model.axis_b, diameter, height));
+    hz.depth_source = DepthSource::GroundPlane;
+    let world = in_world(world_from_camera, &centre);
+    hz.place(diameter, [centre.x, centre.y, centre.z], world, centre.coords.norm(), params);
 }
 
 #[cfg(test)]

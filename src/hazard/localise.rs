@@ -174,6 +174,15 @@ pub fn sample_disparity(bbox: [u32; 4], centre_px: [f32; 2], disp: &DisparityMap
     (Some(med), DepthSource::BoxMedian)
 }
 
+/// A camera-frame point in the world frame, when the camera's pose is known.
+#[must_use]
+pub fn in_world(world_from_camera: Option<&Isometry3<f64>>, p: &Point3<f64>) -> Option<[f64; 3]> {
+    world_from_camera.map(|t| {
+        let w = t * p;
+        [w.x, w.y, w.z]
+    })
+}
+
 /// Places blob number `index` using the disparity map (or `None` for a frame without stereo).
 #[must_use]
 pub fn localise(
@@ -196,10 +205,7 @@ pub fn localise(
     // Box width in pixels spans the rock's width at the depth of its face.
     let diameter = f64::from(blob.bbox[2]) * front.z / rig.fx;
     let centre: Point3<f64> = front + rig.ray(u, v) * centre_depth_behind_face(diameter);
-    let world = world_from_camera.map(|t| {
-        let p = t * centre;
-        [p.x, p.y, p.z]
-    });
+    let world = in_world(world_from_camera, &centre);
     h.place(diameter, [centre.x, centre.y, centre.z], world, centre.coords.norm(), params);
     h
 }

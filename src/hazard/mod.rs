@@ -3,12 +3,13 @@
 //! filters that decide which are hazards to the rover (size, range, and height: `min_height_m`).
 //! With the ground stage (`crate::ground`) the pipeline replaces the Golombek height and the
 //! face-plus-dome position with the measured ones, and places rocks without disparity on the
-//! fitted ground. `ground.rs` here is the one-camera case: a CAHVOR ray onto a flat ground.
+//! fitted ground. `ground.rs` here places a blob by its ground contact: one camera's CAHVOR ray onto
+//! the flat ground under the rover, or a stereo blob without disparity onto the fitted plane.
 
 pub mod ground;
 pub mod localise;
 pub mod rock;
 
-pub use ground::{MonoCamera, place_on_ground};
-pub use localise::{DepthSource, Hazard, HazardStatus, HeightSource, localise, sample_disparity};
+pub use ground::{MonoCamera, place_on_fitted_ground, place_on_ground};
+pub use localise::{DepthSource, Hazard, HazardStatus, HeightSource, in_world, localise, sample_disparity};
 pub use rock::HazardParams;

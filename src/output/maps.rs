@@ -3,7 +3,7 @@
 use std::io::Cursor;
 use std::path::Path;
 
-use ::image::{EncodableLayout, GrayImage, ImageBuffer, ImageFormat, Luma, PixelWithColorType, RgbImage};
+use ::image::{EncodableLayout, ImageBuffer, ImageFormat, Luma, PixelWithColorType, RgbImage};
 
 use crate::error::{Error, Result};
 use crate::hazard::HazardStatus;
@@ -23,20 +23,28 @@ where
     write_atomic(path, bytes.get_ref(), Overwrite::Yes)
 }
 
+/// Writes `px` (row-major, `w`×`h`) as an 8- or 16-bit grey PNG.
+fn save_grey<T>(path: &Path, w: usize, h: usize, px: Vec<T>) -> Result<()>
+where
+    T: ::image::Primitive,
+    Luma<T>: PixelWithColorType<Subpixel = T>,
+    [T]: EncodableLayout,
+{
+    let img = ImageBuffer::<Luma<T>, Vec<T>>::from_raw(w as u32, h as u32, px)
+        .ok_or_else(|| Error::bad_input(path, "map size does not match its data"))?;
+    save_png(path, &img)
+}
+
 /// Writes a [0, 1] map as 8-bit grey (0..255).
 pub fn save_map_png(path: &Path, map: &Plane) -> Result<()> {
     let px: Vec<u8> = map.data().iter().map(|&v| (v.clamp(0.0, 1.0) * 255.0 + 0.5) as u8).collect();
-    let img = GrayImage::from_raw(map.width() as u32, map.height() as u32, px)
-        .ok_or_else(|| Error::bad_input(path, "map size does not match its data"))?;
-    save_png(path, &img)
+    save_grey(path, map.width(), map.height(), px)
 }
 
 /// Writes a binary map as 0 / 255.
 pub fn save_binary_png(path: &Path, map: &BinaryMap) -> Result<()> {
     let px: Vec<u8> = map.data().iter().map(|&v| if v != 0 { 255 } else { 0 }).collect();
-    let img = GrayImage::from_raw(map.width() as u32, map.height() as u32, px)
-        .ok_or_else(|| Error::bad_input(path, "map size does not match its data"))?;
-    save_png(path, &img)
+    save_grey(path, map.width(), map.height(), px)
 }
 
 /// Writes the instance-id map of a frame whose instance stage ran: 16-bit grey, each pixel the
@@ -54,9 +62,7 @@ pub fn save_instances_png(path: &Path, result: &FrameResult) -> Result<bool> {
         }
     }
     let px: Vec<u16> = result.instance_ids.iter().map(|&id| number.get(id as usize).copied().unwrap_or(0)).collect();
-    let img = ImageBuffer::<Luma<u16>, Vec<u16>>::from_raw(result.width as u32, result.height as u32, px)
-        .ok_or_else(|| Error::bad_input(path, "map size does not match its data"))?;
-    save_png(path, &img)?;
+    save_grey(path, result.width, result.height, px)?;
     Ok(true)
 }
 
@@ -73,9 +79,7 @@ pub fn save_height_png(path: &Path, result: &FrameResult) -> Result<bool> {
         .iter()
         .map(|&v| if v.is_finite() { (v * 1000.0 + 32768.0).round().clamp(1.0, 65535.0) as u16 } else { 0 })
         .collect();
-    let img = ImageBuffer::<Luma<u16>, Vec<u16>>::from_raw(map.width() as u32, map.height() as u32, px)
-        .ok_or_else(|| Error::bad_input(path, "map size does not match its data"))?;
-    save_png(path, &img)?;
+    save_grey(path, map.width(), map.height(), px)?;
     Ok(true)
 }
 

@@ -314,13 +314,13 @@ impl InstanceFinder {
         let has_salient = salient.width() == w && salient.height() == h;
         let salient_fg = || -> Vec<bool> { salient.data().iter().map(|&v| v != 0).collect() };
         let height = height.filter(|hr| hr.map.width() == w && hr.map.height() == h);
-        let height_fg = height.filter(|hr| hr.seed_m > 0.0).map(|hr| {
+        let mut height_fg = height.filter(|hr| hr.seed_m > 0.0).map(|hr| {
             let hz: Vec<f32> = hr.map.data().iter().map(|&v| if v.is_finite() { v } else { 0.0 }).collect();
             let fg = hysteresis(&hz, w, h, hr.seed_m, hr.grow_m);
             fill_holes(&fg, w, h, (w * h) / 400)
         });
         let mut fg = if params.regions == RegionSource::Height {
-            height_fg.clone().unwrap_or_else(|| vec![false; w * h])
+            height_fg.take().unwrap_or_else(|| vec![false; w * h])
         } else if params.regions == RegionSource::Saliency && has_salient {
             salient_fg()
         } else {
@@ -331,20 +331,14 @@ impl InstanceFinder {
         if params.search == SearchRegion::Salient && has_salient {
             keep_touching(&mut fg, salient.data(), w, h, &mut self.labels);
         }
-        let dist = chamfer_distance(&fg, w, h);
-        let mut basins = watershed_split(&dist, &fg, w, h, params.split_depth);
+        let split = |fg: &[bool]| watershed_split(&chamfer_distance(fg, w, h), fg, w, h, params.split_depth);
+        let mut basins = split(&fg);
         if params.regions == RegionSource::Both && has_salient {
-            let sfg = salient_fg();
-            let sdist = chamfer_distance(&sfg, w, h);
-            let sbasins = watershed_split(&sdist, &sfg, w, h, params.split_depth);
-            add_uncovered(&mut basins, &sbasins, w * h);
+            add_uncovered(&mut basins, &split(&salient_fg()), w * h);
         }
-        if params.regions != RegionSource::Height
-            && let Some(hfg) = &height_fg
-        {
-            let hdist = chamfer_distance(hfg, w, h);
-            let hbasins = watershed_split(&hdist, hfg, w, h, params.split_depth);
-            add_uncovered(&mut basins, &hbasins, 2 * w * h);
+        // (Taken above when the height regions are the only ones.)
+        if let Some(hfg) = &height_fg {
+            add_uncovered(&mut basins, &split(hfg), 2 * w * h);
         }
         let max_area = (params.max_area_frac * (w * h) as f32) as u64;
         gather(&basins, maps, saliency, height.map(|hr| hr.map), w, h, params.min_area_px, max_area, ids)

@@ -62,6 +62,22 @@ impl Grey8 {
         &self.data[y * self.width..(y + 1) * self.width]
     }
 
+    /// `src` at half its size into `self`, each pixel the rounded mean of a 2×2 block (an odd
+    /// last row or column is dropped), reusing the buffer.
+    pub fn set_half_of(&mut self, src: &Grey8) {
+        let (w, h) = (src.width / 2, src.height / 2);
+        self.width = w;
+        self.height = h;
+        self.data.clear();
+        for y in 0..h {
+            let (a, b) = (src.row(2 * y), src.row(2 * y + 1));
+            self.data.extend((0..w).map(|x| {
+                let s = u16::from(a[2 * x]) + u16::from(a[2 * x + 1]) + u16::from(b[2 * x]) + u16::from(b[2 * x + 1]);
+                ((s + 2) / 4) as u8
+            }));
+        }
+    }
+
     /// The intensity (r + g + b) / 3 of `img`, rounded to 8 bits, into `self`.
     pub fn set_from(&mut self, img: &dyn RgbSource) {
         let (w, h) = img.size();
