@@ -56,7 +56,7 @@ fn main() {
         }
         Ok(())
     };
-    let sum = run_source(&source, &preset, None, &mut on_frame, &mut |n| eprintln!("cairn: {n}"));
+    let sum = run_source(&source, &preset, &cairn::batch::RunOptions::default(), &mut on_frame, &mut |n| eprintln!("cairn: {n}"));
     writer.finish().unwrap();
     println!(
         "{{\"bench\":\"memory_summary\",\"frames\":{},\"failed\":{},\"hazards\":{},\"seconds\":{:.1}}}",

@@ -1,13 +1,17 @@
 //! A preset over a whole source, frame after frame with tracking: the loop that `cairn run`, the
 //! workbench's batch run and its "Send to Rerun" share. A bad frame is reported and skipped; the
-//! others go on.
+//! others go on. A failed write stops the run (the next write would fail too), as does a cancel
+//! between frames; a stopped run can be continued ([`RunOptions::resume`]) from the records it
+//! wrote, the tracker rebuilt by replaying their hazards. The tracker sees every position,
+//! range and diameter rounded to the millimetre, as the JSONL records them, so a replay gives it
+//! exactly what the uninterrupted run gave it.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use crate::error::{Error, Result};
-use crate::hazard::HazardStatus;
-use crate::image::LoadLimits;
+use crate::hazard::{Hazard, HazardStatus};
+use crate::image::{Damage, LoadLimits};
 use crate::input::frames::{Frame, FrameKind, FrameSource};
 use crate::saliency::ModelKind;
 use crate::track::{TrackStats, Tracker};
@@ -44,6 +48,15 @@ pub enum Notice {
         /// The rig file.
         rig: std::path::PathBuf,
     },
+    /// A damaged image was accepted: the rows from `damage.rows_from` on are masked out.
+    Damaged {
+        /// Its index.
+        index: usize,
+        /// The damaged file.
+        path: std::path::PathBuf,
+        /// Where and why.
+        damage: Damage,
+    },
 }
 
 impl std::fmt::Display for Notice {
@@ -67,6 +80,13 @@ impl std::fmt::Display for Notice {
                 f,
                 "{}: the rig gives no mount or rover_from_camera, so poses cannot place hazards in the world",
                 rig.display()
+            ),
+            Notice::Damaged { index, path, damage } => write!(
+                f,
+                "frame {index}: {} is damaged ({}): rows {} and below are masked out",
+                path.display(),
+                damage.reason,
+                damage.rows_from
             ),
         }
     }
@@ -93,15 +113,71 @@ pub struct Summary {
     pub seconds: f64,
     /// The tracker's figures.
     pub tracks: TrackStats,
+    /// The write that failed and stopped the run: the frame it was for, and the error's line.
+    pub stopped: Option<(usize, String)>,
+    /// True when a cancel stopped the run before its last frame.
+    pub cancelled: bool,
+    /// The frames taken from an earlier run's records (`RunOptions::resume`).
+    pub replayed: usize,
+    /// The last frame done (recorded, replayed or skipped), if any.
+    pub last_frame: Option<usize>,
+}
+
+/// One frame of an earlier run, as its record gives it: enough to rebuild the tracker.
+#[derive(Clone, Debug)]
+pub struct RecordedFrame {
+    /// The frame's index.
+    pub index: usize,
+    /// Its hazards: status, positions, range and diameter (the rest is not needed).
+    pub hazards: Vec<Hazard>,
+}
+
+/// How to run a source.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct RunOptions<'a> {
+    /// Stops the run between frames when set.
+    pub cancel: Option<&'a AtomicBool>,
+    /// Decoding limits, and whether damaged images are accepted.
+    pub limits: LoadLimits,
+    /// The frames an earlier run recorded, in order: replayed into the tracker (not detected
+    /// again), and the run continues after the last of them.
+    pub resume: Option<&'a [RecordedFrame]>,
+}
+
+/// True when the error is a failed write of the run's output: the run stops there.
+fn is_write_failure(e: &Error) -> bool {
+    matches!(e, Error::Io { action: "cannot write", .. })
+}
+
+/// Rounds what the tracker reads to the millimetre, as the frame record does.
+fn to_millimetres(hazards: &mut [Hazard]) {
+    let mm = |x: f64| (x * 1e3).round() / 1e3;
+    for h in hazards {
+        h.position_cam_m = h.position_cam_m.map(|p| p.map(mm));
+        h.position_world_m = h.position_world_m.map(|p| p.map(mm));
+        h.range_m = h.range_m.map(mm);
+        h.diameter_m = h.diameter_m.map(mm);
+    }
+}
+
+fn count_hazards(sum: &mut Summary, hazards: &[Hazard]) {
+    for h in hazards {
+        if h.status == HazardStatus::Kept {
+            sum.hazards += 1;
+            sum.placed += usize::from(h.position_cam_m.is_some());
+        } else {
+            sum.filtered += 1;
+        }
+    }
 }
 
 /// Runs `preset` over every frame of `source`, tracking hazards from frame to frame. `on_frame`
 /// sees each frame once its hazards carry track ids; an error from it skips the frame like a
-/// bad image would. `cancel`, when set, stops the run between frames.
+/// bad image would, except a failed write, which stops the run (`Summary::stopped`).
 pub fn run_source(
     source: &FrameSource,
     preset: &Preset,
-    cancel: Option<&AtomicBool>,
+    opts: &RunOptions<'_>,
     on_frame: &mut dyn FnMut(&Frame, &FrameResult, &Tracker) -> Result<()>,
     on_notice: &mut dyn FnMut(Notice),
 ) -> Summary {
@@ -115,15 +191,28 @@ pub fn run_source(
     {
         on_notice(Notice::NoMount { rig: seq.root.join("rig.ron") });
     }
+    let mut first = 0;
+    for rec in opts.resume.unwrap_or_default() {
+        let mut hazards = rec.hazards.clone();
+        to_millimetres(&mut hazards);
+        tracker.update(&mut hazards);
+        count_hazards(&mut sum, &hazards);
+        sum.depth |= hazards.iter().any(|h| h.position_cam_m.is_some());
+        sum.failed += rec.index.saturating_sub(first);
+        sum.replayed += 1;
+        sum.done += (rec.index + 1).saturating_sub(first);
+        sum.last_frame = Some(rec.index);
+        first = rec.index + 1;
+    }
     let mut told_grey = false;
     let start = Instant::now();
-    for i in 0..source.len() {
-        if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
+    for i in first..source.len() {
+        if opts.cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
+            sum.cancelled = true;
             break;
         }
-        sum.done += 1;
         let mut step = || -> Result<()> {
-            let frame = source.load(i, LoadLimits::default())?;
+            let frame = source.load(i, opts.limits)?;
             if frame.pose_missing
                 && let Some(seq) = source.stereo()
             {
@@ -133,28 +222,34 @@ pub fn run_source(
                     poses: seq.root.join("poses.csv"),
                 });
             }
+            if let Some((path, damage)) = frame.damage() {
+                on_notice(Notice::Damaged { index: i, path, damage });
+            }
             frame.run(&mut pipeline, &mut result)?;
             if frame.image.is_grey && !told_grey && preset.model != ModelKind::SpectralResidual {
                 told_grey = true;
                 on_notice(Notice::Grey { path: frame.path.clone(), model: preset.model });
             }
             sum.depth |= !matches!(frame.kind, FrameKind::Image);
+            to_millimetres(&mut result.hazards);
             tracker.update(&mut result.hazards);
             on_frame(&frame, &result, &tracker)?;
-            for h in &result.hazards {
-                if h.status == HazardStatus::Kept {
-                    sum.hazards += 1;
-                    sum.placed += usize::from(h.position_cam_m.is_some());
-                } else {
-                    sum.filtered += 1;
-                }
-            }
+            count_hazards(&mut sum, &result.hazards);
             Ok(())
         };
-        if let Err(error) = step() {
-            sum.failed += 1;
-            on_notice(Notice::Skipped { index: i, error });
+        match step() {
+            Ok(()) => {}
+            Err(error) if is_write_failure(&error) => {
+                sum.stopped = Some((i, error.to_string()));
+                break;
+            }
+            Err(error) => {
+                sum.failed += 1;
+                on_notice(Notice::Skipped { index: i, error });
+            }
         }
+        sum.done += 1;
+        sum.last_frame = Some(i);
     }
     sum.seconds = start.elapsed().as_secs_f64();
     sum.tracks = tracker.finish();

@@ -25,6 +25,14 @@ pub enum Error {
         /// The decoder's explanation.
         reason: String,
     },
+    /// The image's data ends early or is corrupt (refused unless damaged frames are accepted).
+    #[error("{}: damaged image: {reason}", path.display())]
+    Damaged {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong and from which row.
+        reason: String,
+    },
     /// The image header claims more pixels than the decoding limits allow.
     #[error(
         "{}: image header claims {width}x{height} pixels, over the limit of {max_side} px a side / {max_megapixels} megapixels; refused before decoding",

@@ -271,6 +271,10 @@ pub struct Pipeline {
     itti: IttiModel,
     /// The rasterised masks for the current frame size, shared so stages can hold it cheaply.
     mask: Arc<Mask>,
+    /// The rows lost to a damaged file in the current frame (masked from there down), and the
+    /// value `mask` was made for.
+    lost_from: Option<usize>,
+    mask_lost_from: Option<usize>,
     upsample: BilinearResizer,
     blob_finder: BlobFinder,
     instance_finder: InstanceFinder,
@@ -298,6 +302,8 @@ impl Pipeline {
             rudinac: RudinacModel::default(),
             itti: IttiModel::default(),
             mask: Arc::default(),
+            lost_from: None,
+            mask_lost_from: None,
             upsample: BilinearResizer::default(),
             blob_finder: BlobFinder::default(),
             instance_finder: InstanceFinder::default(),
@@ -341,13 +347,28 @@ impl Pipeline {
         self.fixed_mask_for(w, h)
     }
 
-    /// The preset's own masks, without what the ground stage excludes.
+    /// Masks the rows from `row` down in the frames that follow (a damaged file's lost rows), or
+    /// nothing with `None`. They join the preset's masks as a fixed region.
+    pub fn set_lost_rows(&mut self, row: Option<usize>) {
+        self.lost_from = row;
+    }
+
+    /// The preset's own masks and a damaged file's lost rows, without what the ground stage
+    /// excludes.
     fn fixed_mask_for(&mut self, w: usize, h: usize) -> Option<Arc<Mask>> {
-        if self.preset.masks.is_empty() {
+        let lost = self.lost_from.filter(|&r| r < h);
+        if self.preset.masks.is_empty() && lost.is_none() {
             return None;
         }
-        if self.mask.size() != (w, h) {
-            self.mask = Arc::new(Mask::rasterise(&self.preset.masks, w, h));
+        if self.mask.size() != (w, h) || self.mask_lost_from != lost {
+            let mut m = Mask::rasterise(&self.preset.masks, w, h);
+            if let Some(r) = lost {
+                let mut ex = m.excluded().to_vec();
+                ex[r * w..].fill(true);
+                m = Mask::from_excluded(w, h, ex).unwrap_or(m);
+            }
+            self.mask = Arc::new(m);
+            self.mask_lost_from = lost;
         }
         Some(Arc::clone(&self.mask))
     }

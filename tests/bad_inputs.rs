@@ -101,7 +101,7 @@ fn cases() -> Vec<(&'static str, Setup, Expect)> {
                 std::fs::write(d.join("t.png"), &b[..b.len() / 2]).unwrap();
                 run_input(d, &d.join("t.png"))
             },
-            Expect { ok: false, says: "t.png: not a readable image", lines: Some(0) },
+            Expect { ok: false, says: "t.png: damaged image: damaged PNG data", lines: Some(0) },
         ),
         (
             "truncated JPEG",
@@ -112,7 +112,7 @@ fn cases() -> Vec<(&'static str, Setup, Expect)> {
                 std::fs::write(d.join("t.jpg"), &b[..b.len() / 3]).unwrap();
                 run_input(d, &d.join("t.jpg"))
             },
-            Expect { ok: false, says: "t.jpg: not a readable image", lines: Some(0) },
+            Expect { ok: false, says: "t.jpg: damaged image: damaged JPEG file: Format error decoding Jpeg: I/O errors Not enough bytes", lines: Some(0) },
         ),
         (
             "text named .png",

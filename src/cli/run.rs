@@ -3,9 +3,13 @@
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use anyhow::Context;
-use cairn::batch::{Notice, Summary, run_source};
+use cairn::batch::{Notice, RecordedFrame, RunOptions, Summary, run_source};
+use cairn::hazard::{DepthSource, Hazard, HazardStatus};
+use cairn::image::LoadLimits;
 use cairn::input::frames::{Frame, FrameSource};
 use cairn::input::sequence::is_stereo_sequence;
 use cairn::output::{
@@ -57,6 +61,54 @@ pub struct RunArgs {
     /// with stereo, `<stem>_disparity.png` (16-bit, 1/256 px) for every frame into this folder.
     #[arg(long)]
     pub save_maps: Option<PathBuf>,
+    /// Process a damaged image (its data ends early or is corrupt) instead of skipping it: the
+    /// rows that decoded are used, the lost rows are masked out, and the record says
+    /// `"damaged": {"rows_from": …}`.
+    #[arg(long)]
+    pub accept_damaged: bool,
+    /// Continue a run that was stopped (Ctrl-C, SIGTERM, a full disk): keep the complete lines
+    /// of `--out`'s `.partial` file and go on from the frame after the last of them. Give the
+    /// same input and preset; the tracker is rebuilt from the recorded hazards, so the output
+    /// ends as an uninterrupted run's would.
+    #[arg(long, requires = "out")]
+    pub resume: bool,
+}
+
+/// Where a run's output goes and how it runs.
+#[derive(Clone, Copy, Debug, Default)]
+struct Output<'a> {
+    out: Option<&'a Path>,
+    maps: Option<&'a Path>,
+    resume: bool,
+    limits: LoadLimits,
+    cancel: Option<&'a AtomicBool>,
+}
+
+/// What became of a run.
+struct Outcome {
+    summary: Summary,
+    /// The `.partial` file kept when the run stopped early.
+    kept_partial: Option<PathBuf>,
+}
+
+/// SIGINT and SIGTERM set `stop` (the run finishes the frame in hand) and record the signal; a
+/// second signal ends the process at once.
+fn catch_stop_signals(stop: &Arc<AtomicBool>, which: &Arc<AtomicUsize>) -> anyhow::Result<()> {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    for sig in [SIGINT, SIGTERM] {
+        signal_hook::flag::register_conditional_shutdown(sig, 128 + sig, Arc::clone(stop))?;
+        signal_hook::flag::register_usize(sig, Arc::clone(which), sig as usize)?;
+        signal_hook::flag::register(sig, Arc::clone(stop))?;
+    }
+    Ok(())
+}
+
+fn signal_name(sig: usize) -> &'static str {
+    match sig {
+        2 => "SIGINT",
+        15 => "SIGTERM",
+        _ => "a signal",
+    }
 }
 
 /// Opens what the arguments name.
@@ -93,8 +145,18 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         let _ = (frame, r, t);
         Ok(())
     };
-    let s = detect_observed(&preset, &frames, args.out.as_deref(), args.save_maps.as_deref(), &mut observer)?;
-    print_summary(&s, args.out.as_deref(), args.save_maps.as_deref());
+    let stop = Arc::new(AtomicBool::new(false));
+    let which = Arc::new(AtomicUsize::new(0));
+    catch_stop_signals(&stop, &which)?;
+    let output = Output {
+        out: args.out.as_deref(),
+        maps: args.save_maps.as_deref(),
+        resume: args.resume,
+        limits: LoadLimits { accept_damaged: args.accept_damaged, ..LoadLimits::default() },
+        cancel: Some(&stop),
+    };
+    let outcome = detect_observed(&preset, &frames, &output, &mut observer)?;
+    let s = &outcome.summary;
     #[cfg(feature = "rerun")]
     if let Some(rec) = recording {
         let n = rec.finish()?;
@@ -107,6 +169,24 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
             _ => eprintln!("cairn: {n} frames sent to the Rerun viewer"),
         }
     }
+    let kept = |what: &str| match &outcome.kept_partial {
+        Some(p) => format!("{what} in {}; run the same command with --resume to continue", p.display()),
+        None => String::new(),
+    };
+    if let Some((i, e)) = &s.stopped {
+        print_summary(s, None, None);
+        eprintln!("cairn: {e}; the run stopped at frame {i}: {}", kept("the frames before it are"));
+        return Ok(ExitCode::FAILURE);
+    }
+    if s.cancelled {
+        let sig = which.load(Ordering::Relaxed);
+        print_summary(s, None, None);
+        let done = s.last_frame.map_or_else(|| "before the first frame".to_string(), |f| format!("after frame {f}"));
+        let tail = if outcome.kept_partial.is_some() { format!(": {}", kept("the finished frames are")) } else { String::new() };
+        eprintln!("cairn: stopped by {} {done} ({} of {} frames done){tail}", signal_name(sig), s.done, s.frames);
+        return Ok(ExitCode::from(u8::try_from(128 + sig).unwrap_or(130)));
+    }
+    print_summary(s, args.out.as_deref(), args.save_maps.as_deref());
     Ok(if s.failed > 0 { ExitCode::FAILURE } else { ExitCode::SUCCESS })
 }
 
@@ -187,7 +267,59 @@ fn print_summary(s: &Summary, out: Option<&Path>, maps: Option<&Path>) {
 }
 
 fn detect(preset: &Preset, frames: &FrameSource, out: Option<&Path>, maps: Option<&Path>) -> anyhow::Result<Summary> {
-    detect_observed(preset, frames, out, maps, &mut |_, _, _| Ok(()))
+    let output = Output { out, maps, ..Output::default() };
+    let outcome = detect_observed(preset, frames, &output, &mut |_, _, _| Ok(()))?;
+    if let Some((i, e)) = outcome.summary.stopped {
+        anyhow::bail!("{e} (at frame {i})");
+    }
+    Ok(outcome.summary)
+}
+
+/// The frames an earlier run recorded in `lines` (of `partial`), checked against the source.
+fn recorded_frames(lines: &[String], partial: &Path, frames: &FrameSource) -> anyhow::Result<Vec<RecordedFrame>> {
+    let mut out: Vec<RecordedFrame> = Vec::with_capacity(lines.len());
+    for (n, line) in lines.iter().enumerate() {
+        let bad = |what: String| anyhow::anyhow!("{}:{}: cannot resume: {what}", partial.display(), n + 1);
+        let v: serde_json::Value =
+            serde_json::from_str(line).map_err(|e| bad(format!("the line is not a frame record ({e})")))?;
+        let index = v["frame"].as_u64().ok_or_else(|| bad("the line has no frame number".into()))? as usize;
+        let image = v["image"].as_str().unwrap_or_default();
+        if index >= frames.len() {
+            return Err(bad(format!("frame {index} is beyond the input's {} frames: the file is from another run", frames.len())));
+        }
+        if out.last().is_some_and(|l| l.index >= index) {
+            return Err(bad(format!("frame {index} comes after a later frame: the file is not one run's")));
+        }
+        if frames.name(index) != image {
+            return Err(bad(format!(
+                "frame {index} is {image} there but {} in the input: the file is from another run",
+                frames.name(index)
+            )));
+        }
+        let f3 = |x: &serde_json::Value| -> Option<[f64; 3]> {
+            let a = x.as_array()?;
+            Some([a.first()?.as_f64()?, a.get(1)?.as_f64()?, a.get(2)?.as_f64()?])
+        };
+        let hazards = v["hazards"]
+            .as_array()
+            .map(|hs| {
+                hs.iter()
+                    .enumerate()
+                    .map(|(k, h)| {
+                        let mut z = Hazard::unplaced(k, [0; 4], DepthSource::None);
+                        z.status = if h["status"] == "kept" { HazardStatus::Kept } else { HazardStatus::TooSmall };
+                        z.position_cam_m = f3(&h["position_cam_m"]);
+                        z.position_world_m = f3(&h["position_world_m"]);
+                        z.range_m = h["range_m"].as_f64();
+                        z.diameter_m = h["diameter_m"].as_f64();
+                        z
+                    })
+                    .collect()
+            })
+            .unwrap_or_default();
+        out.push(RecordedFrame { index, hazards });
+    }
+    Ok(out)
 }
 
 type Observer<'a> = dyn FnMut(&Frame, &FrameResult, &cairn::track::Tracker) -> cairn::Result<()> + 'a;
@@ -195,10 +327,10 @@ type Observer<'a> = dyn FnMut(&Frame, &FrameResult, &cairn::track::Tracker) -> c
 fn detect_observed(
     preset: &Preset,
     frames: &FrameSource,
-    out: Option<&Path>,
-    maps: Option<&Path>,
+    output: &Output<'_>,
     observer: &mut Observer<'_>,
-) -> anyhow::Result<Summary> {
+) -> anyhow::Result<Outcome> {
+    let (out, maps) = (output.out, output.maps);
     if let Some(dir) = maps {
         std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create the maps folder", dir.display()))?;
     }
@@ -211,7 +343,22 @@ fn detect_observed(
         std::fs::create_dir_all(parent)
             .with_context(|| format!("{}: cannot create the output folder", parent.display()))?;
     }
-    let mut writer = out.map(JsonlWriter::create).transpose()?;
+    let (mut writer, recorded) = match out {
+        Some(o) if output.resume => {
+            let (w, lines) = JsonlWriter::resume(o)?;
+            let rec = recorded_frames(&lines, w.partial(), frames)?;
+            let next = rec.last().map_or(0, |r| r.index + 1);
+            eprintln!(
+                "cairn: resuming {}: {} frames recorded, continuing at frame {next} of {}",
+                w.partial().display(),
+                rec.len(),
+                frames.len()
+            );
+            (Some(w), rec)
+        }
+        Some(o) => (Some(JsonlWriter::create(o)?), Vec::new()),
+        None => (None, Vec::new()),
+    };
     let n_frames = frames.len();
 
     let bar = if std::io::stderr().is_terminal() && n_frames > 1 {
@@ -219,6 +366,7 @@ fn detect_observed(
         if let Ok(style) = indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} frames {per_sec} eta {eta}") {
             b.set_style(style);
         }
+        b.set_position(recorded.last().map_or(0, |r| r.index as u64 + 1));
         Some(b)
     } else {
         None
@@ -228,11 +376,10 @@ fn detect_observed(
         None => eprintln!("{msg}"),
     };
 
+    // The record is written last: a frame is done once its line is in the file, so a failed map
+    // write stops the run before the frame counts.
     let mut on_frame = |frame: &Frame, result: &FrameResult, tracker: &cairn::track::Tracker| -> cairn::Result<()> {
         observer(frame, result, tracker)?;
-        if let Some(w) = writer.as_mut() {
-            w.write(&FrameRecord::new(frame.index, &frame.name, result))?;
-        }
         if let Some(dir) = maps {
             let stem = frame.path.file_stem().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
             save_map_png(&dir.join(format!("{stem}_saliency.png")), &result.saliency)?;
@@ -243,6 +390,10 @@ fn detect_observed(
             if !result.disparity.is_empty() {
                 result.disparity.save_png16(&dir.join(format!("{stem}_disparity.png")))?;
             }
+        }
+        if let Some(w) = writer.as_mut() {
+            let damage = frame.damage().map(|(_, d)| d);
+            w.write(&FrameRecord::new(frame.index, &frame.name, result).with_damage(damage))?;
         }
         if let Some(b) = &bar {
             b.inc(1);
@@ -257,12 +408,18 @@ fn detect_observed(
         }
         report(format!("cairn: {n}"));
     };
-    let sum = run_source(frames, preset, None, &mut on_frame, &mut on_notice);
+    let opts = RunOptions { cancel: output.cancel, limits: output.limits, resume: Some(&recorded) };
+    let sum = run_source(frames, preset, &opts, &mut on_frame, &mut on_notice);
     if let Some(b) = bar {
         b.finish_and_clear();
     }
-    if let Some(w) = writer {
-        w.finish()?;
-    }
-    Ok(sum)
+    let kept_partial = match writer {
+        Some(w) if sum.stopped.is_some() || sum.cancelled => Some(w.keep_partial()),
+        Some(w) => {
+            w.finish()?;
+            None
+        }
+        None => None,
+    };
+    Ok(Outcome { summary: sum, kept_partial })
 }

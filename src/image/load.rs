@@ -1,10 +1,16 @@
 //! Decoding PNG, JPEG and TIFF (8/16-bit; grey, grey+alpha, RGB, RGBA) into planar `f32`.
+//!
+//! A file whose data ends early or is corrupt is refused ([`Error::Damaged`]) unless the limits
+//! accept damaged frames: then the rows that decoded are kept, the rest is zero, and
+//! [`LoadedImage::damaged`] says from which row (`damage.rs` finds it for JPEG; PNG and TIFF are
+//! read row by row and strip by strip up to the first failure).
 
 use std::io::Cursor;
 use std::path::Path;
 
 use ::image::{DynamicImage, ImageFormat, ImageReader, Limits};
 
+use super::damage::{JpegScan, jpeg_scan_end};
 use super::{Pixels, Plane, RgbBytes, RgbPlanes};
 use crate::error::{Error, Result};
 
@@ -17,13 +23,16 @@ pub struct LoadLimits {
     pub max_pixels: u64,
     /// Largest allocation the decoder may make, in bytes.
     pub max_alloc_bytes: u64,
+    /// Keep the rows of a damaged image that decoded (flagged in [`LoadedImage::damaged`])
+    /// instead of refusing the file.
+    pub accept_damaged: bool,
 }
 
 impl Default for LoadLimits {
     fn default() -> Self {
         // 16k x 16k covers every rover and orbital camera product cairn is meant for; 64 MP keeps
         // one frame's planar f32 buffers (~1 GiB) within a rover computer's memory.
-        Self { max_side_px: 16_384, max_pixels: 64_000_000, max_alloc_bytes: 1 << 30 }
+        Self { max_side_px: 16_384, max_pixels: 64_000_000, max_alloc_bytes: 1 << 30, accept_damaged: false }
     }
 }
 
@@ -35,6 +44,18 @@ pub struct LoadedImage {
     pub rgb: Pixels,
     /// True when the file has no colour (grey, or RGB with R = G = B everywhere).
     pub is_grey: bool,
+    /// Set when the file is damaged and damaged frames are accepted: the rows from
+    /// `rows_from` on are not from the file (zero, or the decoder's fill).
+    pub damaged: Option<Damage>,
+}
+
+/// Where a damaged image stops being the file's.
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize)]
+pub struct Damage {
+    /// The first row that did not decode (the image's height when only its end is missing).
+    pub rows_from: usize,
+    /// What is wrong with the file.
+    pub reason: String,
 }
 
 /// Loads an image file into planar `f32` in [0, 1].
@@ -63,7 +84,24 @@ pub fn decode_rgb(path: &Path, bytes: &[u8], limits: LoadLimits) -> Result<Loade
         Ok(r)
     };
 
-    let (width, height) = reader()?.into_dimensions().map_err(|e| decode_err(e.to_string()))?;
+    let guessed = ImageReader::new(Cursor::new(bytes)).with_guessed_format().ok().and_then(|r| r.format());
+    let (width, height) = reader()?.into_dimensions().map_err(|e| match guessed {
+        // The bytes begin as a PNG, JPEG or TIFF does, but the header or directory does not
+        // read: the file is cut short or corrupt.
+        Some(f @ (ImageFormat::Png | ImageFormat::Jpeg | ImageFormat::Tiff)) => Error::Damaged {
+            path: path.to_path_buf(),
+            reason: format!(
+                "damaged {} file: {}; its header or directory does not read (nothing to keep)",
+                match f {
+                    ImageFormat::Png => "PNG",
+                    ImageFormat::Jpeg => "JPEG",
+                    _ => "TIFF",
+                },
+                e.to_string().split_whitespace().collect::<Vec<_>>().join(" ").trim_end_matches('.')
+            ),
+        },
+        _ => decode_err(e.to_string()),
+    })?;
     let too_large = width > limits.max_side_px
         || height > limits.max_side_px
         || u64::from(width) * u64::from(height) > limits.max_pixels;
@@ -80,14 +118,211 @@ pub fn decode_rgb(path: &Path, bytes: &[u8], limits: LoadLimits) -> Result<Loade
         return Err(decode_err(format!("image is {width}x{height}: it has no pixels")));
     }
 
-    let mut r = reader()?;
-    let mut lim = Limits::default();
-    lim.max_image_width = Some(limits.max_side_px);
-    lim.max_image_height = Some(limits.max_side_px);
-    lim.max_alloc = Some(limits.max_alloc_bytes);
-    r.limits(lim);
-    let img = r.decode().map_err(|e| decode_err(e.to_string()))?;
-    Ok(to_planes(&img))
+    let format = reader()?.format();
+    let decode = || -> Result<DynamicImage> {
+        let mut r = reader()?;
+        let mut lim = Limits::default();
+        lim.max_image_width = Some(limits.max_side_px);
+        lim.max_image_height = Some(limits.max_side_px);
+        lim.max_alloc = Some(limits.max_alloc_bytes);
+        r.limits(lim);
+        r.decode().map_err(|e| decode_err(e.to_string()))
+    };
+    let damaged = |d: &Damage| {
+        let tail = if d.rows_from == 0 {
+            " (no row decoded, nothing to keep)"
+        } else if limits.accept_damaged {
+            ""
+        } else {
+            "; --accept-damaged processes the rows above it"
+        };
+        Error::Damaged { path: path.to_path_buf(), reason: format!("{}, from row {} of {height}{tail}", d.reason, d.rows_from) }
+    };
+    match format {
+        Some(ImageFormat::Jpeg) => {
+            let mut good = bytes.len();
+            let damage = match jpeg_scan_end(bytes) {
+                JpegScan::Whole => None,
+                JpegScan::Damaged { rows_from, reason, good_bytes } => {
+                    good = good_bytes;
+                    Some(Damage { rows_from, reason })
+                }
+                JpegScan::NotBaseline => match progressive_jpeg_check(bytes) {
+                    Ok(()) => None,
+                    Err(reason) => {
+                        return Err(Error::Damaged {
+                            path: path.to_path_buf(),
+                            reason: format!("{reason} (a progressive JPEG: the damage cannot be placed in rows, so the file is refused even with --accept-damaged)"),
+                        });
+                    }
+                },
+            };
+            match damage {
+                None => Ok(to_planes(&decode()?)),
+                Some(d) if !limits.accept_damaged || d.rows_from == 0 => Err(damaged(&d)),
+                Some(d) => {
+                    // Decode the good part alone: what follows the damage may not even parse.
+                    let mut cut = bytes[..good.min(bytes.len())].to_vec();
+                    cut.extend_from_slice(&[0xFF, 0xD9]);
+                    let img = ::image::load_from_memory_with_format(&cut, ImageFormat::Jpeg)
+                        .map_err(|e| damaged(&Damage { reason: format!("{} ({e})", d.reason), ..d.clone() }))?;
+                    let mut loaded = to_planes(&img);
+                    zero_rows_from(&mut loaded.rgb, d.rows_from);
+                    loaded.damaged = Some(d);
+                    Ok(loaded)
+                }
+            }
+        }
+        Some(f @ (ImageFormat::Png | ImageFormat::Tiff)) => match decode() {
+            Ok(img) => Ok(to_planes(&img)),
+            Err(Error::Decode { reason, .. }) => {
+                let what = if f == ImageFormat::Png { "PNG" } else { "TIFF" };
+                let partial = if f == ImageFormat::Png { png_rows(bytes) } else { tiff_strips(bytes) };
+                let reason = format!("damaged {what} data: {}", reason.trim_end_matches('.'));
+                // (`reason` is already on one line: `Error::decode` made it.)
+                let d = Damage { rows_from: partial.as_ref().map_or(0, |p| p.1), reason };
+                match partial {
+                    Some((img, rows)) if limits.accept_damaged && rows > 0 => {
+                        let mut loaded = to_planes(&img);
+                        zero_rows_from(&mut loaded.rgb, rows);
+                        loaded.damaged = Some(d);
+                        Ok(loaded)
+                    }
+                    _ => Err(damaged(&d)),
+                }
+            }
+            Err(e) => Err(e),
+        },
+        _ => Ok(to_planes(&decode()?)),
+    }
+}
+
+/// The decoder in strict mode, for JPEGs the scan walk does not cover.
+fn progressive_jpeg_check(bytes: &[u8]) -> std::result::Result<(), String> {
+    use zune_core::{bytestream::ZCursor, options::DecoderOptions};
+    let opts = DecoderOptions::default().set_strict_mode(true);
+    let mut d = zune_jpeg::JpegDecoder::new_with_options(ZCursor::new(bytes), opts);
+    d.decode().map(|_| ()).map_err(|e| format!("damaged JPEG data: {e}"))
+}
+
+/// Zeroes the rows from `row` on (what a damaged file did not give).
+fn zero_rows_from(px: &mut Pixels, row: usize) {
+    match px {
+        Pixels::Bytes(b) => {
+            let (w, h) = (b.width(), b.height());
+            for plane in &mut b.planes {
+                if let Some(tail) = plane.get_mut(row.min(h) * w..) {
+                    tail.fill(0);
+                }
+            }
+        }
+        Pixels::Float(f) => {
+            let w = f.r.width();
+            for plane in f.planes_mut() {
+                let n = plane.data().len();
+                plane.data_mut()[(row * w).min(n)..].fill(0.0);
+            }
+        }
+    }
+}
+
+/// A PNG read row by row up to the first failure: the image (rows after the failure zero) and
+/// the rows read. `None` when not even the header reads, or the file is interlaced (its rows
+/// arrive in passes over the whole image).
+fn png_rows(bytes: &[u8]) -> Option<(DynamicImage, usize)> {
+    let mut dec = png::Decoder::new(Cursor::new(bytes));
+    dec.set_transformations(png::Transformations::EXPAND);
+    let mut reader = dec.read_info().ok()?;
+    if reader.info().interlaced {
+        return None;
+    }
+    let (w, h) = (reader.info().width, reader.info().height);
+    let (ct, depth) = reader.output_color_type();
+    let line = reader.output_line_size(w)?;
+    let mut buf = vec![0u8; line.checked_mul(h as usize)?];
+    let mut rows = 0usize;
+    while let Ok(Some(row)) = reader.next_row() {
+        let data = row.data();
+        let Some(dst) = buf.get_mut(rows * line..(rows + 1) * line) else { break };
+        dst.copy_from_slice(data.get(..line)?);
+        rows += 1;
+    }
+    let img = raw_to_image(w, h, buf, channels_of(ct)?, depth == png::BitDepth::Sixteen, true)?;
+    Some((img, rows))
+}
+
+fn channels_of(ct: png::ColorType) -> Option<usize> {
+    Some(match ct {
+        png::ColorType::Grayscale => 1,
+        png::ColorType::GrayscaleAlpha => 2,
+        png::ColorType::Rgb => 3,
+        png::ColorType::Rgba => 4,
+        png::ColorType::Indexed => return None,
+    })
+}
+
+/// Raw interleaved 8- or 16-bit samples (16-bit big- or little-endian) as an image.
+fn raw_to_image(w: u32, h: u32, buf: Vec<u8>, channels: usize, sixteen: bool, big_endian: bool) -> Option<DynamicImage> {
+    use ::image::{ImageBuffer, Luma, LumaA, Rgb, Rgba};
+    if !sixteen {
+        return Some(match channels {
+            1 => DynamicImage::ImageLuma8(ImageBuffer::<Luma<u8>, _>::from_raw(w, h, buf)?),
+            2 => DynamicImage::ImageLumaA8(ImageBuffer::<LumaA<u8>, _>::from_raw(w, h, buf)?),
+            3 => DynamicImage::ImageRgb8(ImageBuffer::<Rgb<u8>, _>::from_raw(w, h, buf)?),
+            4 => DynamicImage::ImageRgba8(ImageBuffer::<Rgba<u8>, _>::from_raw(w, h, buf)?),
+            _ => return None,
+        });
+    }
+    let v: Vec<u16> = buf
+        .chunks_exact(2)
+        .map(|b| if big_endian { u16::from_be_bytes([b[0], b[1]]) } else { u16::from_le_bytes([b[0], b[1]]) })
+        .collect();
+    Some(match channels {
+        1 => DynamicImage::ImageLuma16(ImageBuffer::<Luma<u16>, _>::from_raw(w, h, v)?),
+        2 => DynamicImage::ImageLumaA16(ImageBuffer::<LumaA<u16>, _>::from_raw(w, h, v)?),
+        3 => DynamicImage::ImageRgb16(ImageBuffer::<Rgb<u16>, _>::from_raw(w, h, v)?),
+        4 => DynamicImage::ImageRgba16(ImageBuffer::<Rgba<u16>, _>::from_raw(w, h, v)?),
+        _ => return None,
+    })
+}
+
+/// A stripped 8- or 16-bit TIFF read strip by strip up to the first failure: the image and the
+/// rows read. `None` for tiled or other sample types.
+fn tiff_strips(bytes: &[u8]) -> Option<(DynamicImage, usize)> {
+    use tiff::ColorType as C;
+    use tiff::decoder::{Decoder, DecodingResult};
+    let mut dec = Decoder::new(Cursor::new(bytes)).ok()?;
+    let (w, h) = dec.dimensions().ok()?;
+    let (channels, sixteen) = match dec.colortype().ok()? {
+        C::Gray(8) => (1, false),
+        C::Gray(16) => (1, true),
+        C::GrayA(8) => (2, false),
+        C::GrayA(16) => (2, true),
+        C::RGB(8) => (3, false),
+        C::RGB(16) => (3, true),
+        C::RGBA(8) => (4, false),
+        C::RGBA(16) => (4, true),
+        _ => return None,
+    };
+    let strips = dec.strip_count().ok()?;
+    let rows_per_strip = dec.chunk_dimensions().1 as usize;
+    let line = w as usize * channels * if sixteen { 2 } else { 1 };
+    let mut buf = vec![0u8; line.checked_mul(h as usize)?];
+    let mut rows = 0usize;
+    for s in 0..strips {
+        let Ok(chunk) = dec.read_chunk(s) else { break };
+        let data: Vec<u8> = match chunk {
+            DecodingResult::U8(v) => v,
+            DecodingResult::U16(v) => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+            _ => return None,
+        };
+        let start = s as usize * rows_per_strip * line;
+        let n = data.len().min(buf.len().saturating_sub(start));
+        buf[start..start + n].copy_from_slice(&data[..n]);
+        rows = (s as usize * rows_per_strip + n / line).min(h as usize);
+    }
+    let img = raw_to_image(w, h, buf, channels, sixteen, false)?;
+    Some((img, rows))
 }
 
 fn to_planes(img: &DynamicImage) -> LoadedImage {
@@ -115,12 +350,12 @@ fn to_planes(img: &DynamicImage) -> LoadedImage {
         };
         let is_grey = bytes[0] == bytes[1] && bytes[1] == bytes[2];
         let rgb = RgbBytes::from_planes(w, h, bytes).unwrap_or_default();
-        return LoadedImage { rgb: Pixels::Bytes(rgb), is_grey };
+        return LoadedImage { rgb: Pixels::Bytes(rgb), is_grey, damaged: None };
     }
     if !img.color().has_color() {
         let luma = img.to_luma32f();
         let grey = Plane::from_vec(w, h, luma.into_raw()).unwrap_or_else(|| Plane::new(w, h));
-        return LoadedImage { rgb: Pixels::Float(RgbPlanes::from_grey(grey)), is_grey: true };
+        return LoadedImage { rgb: Pixels::Float(RgbPlanes::from_grey(grey)), is_grey: true, damaged: None };
     }
     let rgb = img.to_rgb32f();
     let mut planes = RgbPlanes::new(w, h);
@@ -132,7 +367,7 @@ fn to_planes(img: &DynamicImage) -> LoadedImage {
         b.data_mut()[i] = px[2];
     }
     let is_grey = planes.r == planes.g && planes.g == planes.b;
-    LoadedImage { rgb: Pixels::Float(planes), is_grey }
+    LoadedImage { rgb: Pixels::Float(planes), is_grey, damaged: None }
 }
 
 #[cfg(test)]

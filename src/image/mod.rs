@@ -1,15 +1,16 @@
-//! Planar `f32` image buffers, loading through the `image` crate with decoding limits, and the
-//! resampling the saliency models need.
+//! Planar `f32` image buffers, loading through the `image` crate with decoding limits and the
+//! check for damaged files (`damage.rs`), and the resampling the saliency models need.
 
 mod blur;
 mod bytes;
+pub mod damage;
 mod load;
 mod plane;
 pub mod resize;
 
 pub use blur::GaussianBlur;
 pub use bytes::{Pixels, RgbBytes, RgbSource, RowScratch};
-pub use load::{LoadLimits, LoadedImage, decode_rgb, load_rgb};
+pub use load::{Damage, LoadLimits, LoadedImage, decode_rgb, load_rgb};
 pub use plane::{Plane, RgbPlanes, min_max, normalise_with as plane_normalise_with};
 
 /// File extensions cairn reads as images (lower case).

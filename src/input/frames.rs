@@ -10,7 +10,7 @@ use super::pds::{LabelGeometry, label_for};
 use super::sequence::{StereoSequence, is_stereo_sequence};
 use crate::error::{Error, Result};
 use crate::hazard::MonoCamera;
-use crate::image::{LoadLimits, LoadedImage, load_rgb};
+use crate::image::{Damage, LoadLimits, LoadedImage, load_rgb};
 use crate::pipeline::StereoInput;
 use crate::stereo::{DisparityMap, Rig};
 use crate::{FrameResult, Pipeline};
@@ -54,6 +54,8 @@ pub enum FrameKind {
     Stereo {
         /// The right image.
         right: LoadedImage,
+        /// Where it was read from.
+        right_path: PathBuf,
         /// The sequence's map for this frame.
         disparity: Option<DisparityMap>,
         /// Where that map was read from.
@@ -250,7 +252,13 @@ impl FrameSource {
                     name,
                     path,
                     image,
-                    kind: FrameKind::Stereo { right, disparity, disparity_path: f.disparity.clone(), rig: rig.clone() },
+                    kind: FrameKind::Stereo {
+                        right,
+                        right_path: f.right.clone(),
+                        disparity,
+                        disparity_path: f.disparity.clone(),
+                        rig: rig.clone(),
+                    },
                     camera: Some(camera),
                     world_from_rover: f.world_from_rover,
                     pose_missing: seq.has_poses && f.world_from_rover.is_none(),
@@ -261,15 +269,31 @@ impl FrameSource {
 }
 
 impl Frame {
+    /// With damaged images accepted: the damaged file and where its damage starts (of the pair,
+    /// the one whose damage starts higher). Its rows from there on are masked out when it runs.
+    #[must_use]
+    pub fn damage(&self) -> Option<(PathBuf, Damage)> {
+        let left = self.image.damaged.clone().map(|d| (self.path.clone(), d));
+        let right = match &self.kind {
+            FrameKind::Stereo { right, right_path, .. } => right.damaged.clone().map(|d| (right_path.clone(), d)),
+            _ => None,
+        };
+        match (left, right) {
+            (Some(l), Some(r)) => Some(if r.1.rows_from < l.1.rows_from { r } else { l }),
+            (l, r) => l.or(r),
+        }
+    }
+
     /// Runs every stage of `pipeline` on the frame: detection, then depth as far as the frame
     /// allows (stereo with its rig, ground plane from a label). The error names the file at fault.
     pub fn run(&self, pipeline: &mut Pipeline, out: &mut FrameResult) -> Result<()> {
         let frame_err = |message: String| Error::Frame { path: self.path.clone(), message };
         let img = &self.image;
+        pipeline.set_lost_rows(self.damage().map(|(_, d)| d.rows_from));
         match &self.kind {
             FrameKind::Image => pipeline.run(&img.rgb, img.is_grey, out).map_err(frame_err),
             FrameKind::Mono(cam) => pipeline.run_mono(&img.rgb, img.is_grey, cam, out).map_err(frame_err),
-            FrameKind::Stereo { right, disparity, disparity_path, rig } => {
+            FrameKind::Stereo { right, disparity, disparity_path, rig, .. } => {
                 let input = StereoInput {
                     right: &right.rgb,
                     rig,

@@ -9,17 +9,21 @@
 //! "ground": {"status": "fitted" | "prior" | "too_few_points" | "no_ground", "points", "inliers",
 //! "residual_rms_m", "residual_median_m", "camera_height_m", "tilt_deg", "roll_deg",
 //! "horizon_row", "message"?}, "timings_ms": {"<stage>": ms}}`.
-//! `ground` appears only with the ground stage on a stereo frame.
+//! `ground` appears only with the ground stage on a stereo frame; `"damaged": {"rows_from": n,
+//! "reason": "…"}` only for a damaged image accepted with `--accept-damaged` (its rows from
+//! `rows_from` down were masked out).
 //! Every blob that passed the pixel-area limits is listed; `status` says whether it is a hazard.
 //! `score` and `outline` appear only with the instance stage (the learnt score, when the preset
 //! has one; the rock's outline as the convex hull of its pixels); candidates under the score cut
 //! are not listed.
 //!
-//! Lines go to `<out>.partial` as each frame finishes (flushed, so a crash keeps every finished
-//! frame) and the file is renamed to `<out>` when the run ends.
+//! Lines go to `<out>.partial` as each frame finishes, each written whole in one call; a write
+//! that fails is cut back to the last complete line, so the file never ends in a torn record. A
+//! crash or a stop keeps every finished frame; the file is renamed to `<out>` when the run ends.
+//! [`JsonlWriter::resume`] reopens a `.partial` to continue it.
 
 use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
 use serde::Serialize;
@@ -86,6 +90,9 @@ pub struct FrameRecord {
     /// The ground found (with the ground stage on a stereo frame).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ground: Option<crate::ground::GroundFit>,
+    /// Set when the image was damaged and accepted: where its lost rows start, and why.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub damaged: Option<crate::image::Damage>,
     /// The kept blobs, placed and judged.
     pub hazards: Vec<HazardRecord>,
     /// Per-stage timings in milliseconds.
@@ -154,9 +161,17 @@ impl FrameRecord {
                 g.horizon_row = r(g.horizon_row);
                 g
             }),
+            damaged: None,
             hazards,
             timings_ms,
         }
+    }
+
+    /// The record with the frame's damage noted.
+    #[must_use]
+    pub fn with_damage(mut self, damage: Option<crate::image::Damage>) -> Self {
+        self.damaged = damage;
+        self
     }
 }
 
@@ -169,34 +184,133 @@ fn round4(v: f32) -> f32 {
 pub struct JsonlWriter {
     target: PathBuf,
     partial: PathBuf,
-    out: BufWriter<File>,
+    out: File,
+    /// Bytes of complete lines in the file.
+    committed: u64,
+}
+
+/// `<path>.partial`.
+#[must_use]
+pub fn partial_path(path: &Path) -> PathBuf {
+    let mut partial = path.as_os_str().to_owned();
+    partial.push(".partial");
+    PathBuf::from(partial)
 }
 
 impl JsonlWriter {
-    /// Starts `path.partial`.
+    /// Starts `path.partial` (empty).
     pub fn create(path: &Path) -> Result<Self> {
-        let mut partial = path.as_os_str().to_owned();
-        partial.push(".partial");
-        let partial = PathBuf::from(partial);
-        let file = File::create(&partial).map_err(|e| Error::io(&partial, "cannot write", e))?;
-        Ok(Self { target: path.to_path_buf(), partial, out: BufWriter::new(file) })
+        let partial = partial_path(path);
+        let out = File::create(&partial).map_err(|e| Error::io(&partial, "cannot write", e))?;
+        Ok(Self { target: path.to_path_buf(), partial, out, committed: 0 })
     }
 
-    /// Appends one record and flushes it to the OS.
+    /// Reopens `path.partial` to continue it: its complete lines are returned and kept, a torn
+    /// last line (a crash mid-write) is cut off.
+    pub fn resume(path: &Path) -> Result<(Self, Vec<String>)> {
+        let partial = partial_path(path);
+        let mut out = std::fs::OpenOptions::new().read(true).write(true).open(&partial).map_err(|e| {
+            if e.kind() == std::io::ErrorKind::NotFound {
+                let what = if path.exists() { "the run it names is complete" } else { "no stopped run to continue" };
+                Error::bad_input(&partial, format!("cannot resume: the file does not exist ({what})"))
+            } else {
+                Error::io(&partial, "cannot read", e)
+            }
+        })?;
+        let mut text = Vec::new();
+        out.read_to_end(&mut text).map_err(|e| Error::io(&partial, "cannot read", e))?;
+        let complete = text.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+        let lines = std::str::from_utf8(&text[..complete])
+            .map_err(|_| Error::bad_input(&partial, "cannot resume: the file is not UTF-8 text"))?
+            .lines()
+            .map(str::to_string)
+            .collect();
+        let committed = complete as u64;
+        out.set_len(committed).map_err(|e| Error::io(&partial, "cannot write", e))?;
+        out.seek(SeekFrom::Start(committed)).map_err(|e| Error::io(&partial, "cannot write", e))?;
+        Ok((Self { target: path.to_path_buf(), partial, out, committed }, lines))
+    }
+
+    /// The file being written.
+    #[must_use]
+    pub fn partial(&self) -> &Path {
+        &self.partial
+    }
+
+    /// Appends one record, whole: on a failed write the file is cut back to its last complete
+    /// line and the error names it.
     pub fn write(&mut self, record: &FrameRecord) -> Result<()> {
-        let line = serde_json::to_string(record).map_err(|e| Error::bad_input(&self.target, e.to_string()))?;
-        let io = |e| Error::io(&self.partial, "cannot write", e);
-        self.out.write_all(line.as_bytes()).map_err(io)?;
-        self.out.write_all(b"\n").map_err(io)?;
-        self.out.flush().map_err(io)
+        let mut line = serde_json::to_vec(record).map_err(|e| Error::bad_input(&self.target, e.to_string()))?;
+        line.push(b'\n');
+        if let Err(e) = self.out.write_all(&line) {
+            // Cut the torn tail off; if even that fails the next resume cuts it.
+            let _ = self.out.set_len(self.committed);
+            let _ = self.out.seek(SeekFrom::Start(self.committed));
+            return Err(Error::io(&self.partial, "cannot write", e));
+        }
+        self.committed += line.len() as u64;
+        Ok(())
     }
 
     /// Syncs and renames the file into place.
     pub fn finish(self) -> Result<PathBuf> {
-        let Self { target, partial, out } = self;
-        let file = out.into_inner().map_err(|e| Error::io(&partial, "cannot write", e.into_error()))?;
-        file.sync_all().map_err(|e| Error::io(&partial, "cannot write", e))?;
+        let Self { target, partial, out, .. } = self;
+        out.sync_all().map_err(|e| Error::io(&partial, "cannot write", e))?;
         std::fs::rename(&partial, &target).map_err(|e| Error::io(&target, "cannot write", e))?;
         Ok(target)
+    }
+
+    /// Syncs the complete lines and leaves the file as `.partial` (a stopped run).
+    pub fn keep_partial(self) -> PathBuf {
+        let _ = self.out.sync_all();
+        self.partial
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn resume_cuts_a_torn_line_and_appends_after_the_complete_ones() {
+        let Ok(dir) = tempfile::tempdir() else { panic!("tempdir") };
+        let out = dir.path().join("run.jsonl");
+        let partial = partial_path(&out);
+        std::fs::write(&partial, b"{\"frame\":0}\n{\"frame\":1}\n{\"fra").unwrap_or_default();
+        let Ok((mut w, lines)) = JsonlWriter::resume(&out) else { panic!("resume") };
+        assert_eq!(lines, ["{\"frame\":0}", "{\"frame\":1}"]);
+        let r = FrameRecord::new(2, "c.png", &crate::FrameResult::default());
+        assert!(w.write(&r).is_ok());
+        assert!(w.finish().is_ok());
+        let text = std::fs::read_to_string(&out).unwrap_or_default();
+        assert_eq!(text.lines().count(), 3);
+        assert!(text.lines().nth(2).unwrap_or_default().starts_with("{\"frame\":2,"));
+        assert!(!partial.exists());
+    }
+
+    #[test]
+    fn resume_without_a_partial_file_says_so() {
+        let Ok(dir) = tempfile::tempdir() else { panic!("tempdir") };
+        let e = JsonlWriter::resume(&dir.path().join("x.jsonl")).map(|_| ()).map_err(|e| e.to_string());
+        let msg = e.err().unwrap_or_default();
+        assert!(msg.ends_with("cannot resume: the file does not exist (no stopped run to continue)"), "{msg}");
+    }
+
+    #[test]
+    #[cfg(target_os = "linux")]
+    fn a_failed_write_names_the_file_and_leaves_no_torn_line() {
+        // /dev/full accepts the open and fails every write with "no space left on device".
+        let mut w = JsonlWriter {
+            target: PathBuf::from("run.jsonl"),
+            partial: PathBuf::from("/dev/full"),
+            out: match std::fs::OpenOptions::new().write(true).open("/dev/full") {
+                Ok(f) => f,
+                Err(e) => panic!("/dev/full: {e}"),
+            },
+            committed: 0,
+        };
+        let e = w.write(&FrameRecord::new(0, "a.png", &crate::FrameResult::default())).map_err(|e| e.to_string());
+        let msg = e.err().unwrap_or_default();
+        assert!(msg.starts_with("/dev/full: cannot write: No space left on device"), "{msg}");
     }
 }
