@@ -238,7 +238,10 @@ pub fn demo() -> anyhow::Result<ExitCode> {
 }
 
 fn print_summary(s: &Summary, out: Option<&Path>, maps: Option<&Path>) {
-    let fps = if s.seconds > 0.0 { s.frames as f64 / s.seconds } else { 0.0 };
+    let fresh = s.done.saturating_sub(s.replayed);
+    let fps = if s.seconds > 0.0 { fresh as f64 / s.seconds } else { 0.0 };
+    // A run that stopped early says how far it got.
+    let frames = if s.done < s.frames { format!("{} of {} frames done", s.done, s.frames) } else { format!("{} frames", s.frames) };
     if let Some(o) = out {
         eprintln!("cairn: hazards written to {}", o.display());
     }
@@ -247,8 +250,8 @@ fn print_summary(s: &Summary, out: Option<&Path>, maps: Option<&Path>) {
     }
     if s.depth {
         eprintln!(
-            "cairn: {} frames, {} failed, {} hazards ({} placed in 3D), {} rocks filtered by size or range, {fps:.1} frames/s",
-            s.frames, s.failed, s.hazards, s.placed, s.filtered
+            "cairn: {frames}, {} failed, {} hazards ({} placed in 3D), {} rocks filtered by size or range, {fps:.1} frames/s",
+            s.failed, s.hazards, s.placed, s.filtered
         );
         if let Some(t) = Some(&s.tracks).filter(|t| t.frames > 1) {
             let (mean, max) = t.length_mean_max();
@@ -262,7 +265,7 @@ fn print_summary(s: &Summary, out: Option<&Path>, maps: Option<&Path>) {
             );
         }
     } else {
-        eprintln!("cairn: {} frames, {} failed, {} hazards, {fps:.1} frames/s", s.frames, s.failed, s.hazards);
+        eprintln!("cairn: {frames}, {} failed, {} hazards, {fps:.1} frames/s", s.failed, s.hazards);
     }
 }
 
