@@ -103,7 +103,7 @@ fn gui(args: GuiArgs) -> anyhow::Result<ExitCode> {
     });
     let launch = cairn::gui::Launch {
         path: args.path,
-        demo: cli::assets_dir().join("demo/sequence"),
+        demo: cli::assets_dir()?.join("demo/sequence"),
         preset: args.preset,
         compare: args.compare,
         view,

@@ -193,3 +193,39 @@ fn study_scores_every_model_on_the_bundled_images() {
         assert!((0.0..=1.0).contains(&f1), "{r}");
     }
 }
+
+#[test]
+fn the_bundled_demo_and_presets_work_from_any_folder_without_the_build_tree() {
+    // CAIRN_DATA_DIR makes the binary unpack its built-in copy, as an installed one does.
+    let data = tempfile::tempdir().unwrap();
+    let cwd = tempfile::tempdir().unwrap();
+    let dir = data.path().join("bundle");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_cairn"))
+        .arg("demo")
+        .current_dir(cwd.path())
+        .env("CAIRN_DATA_DIR", &dir)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains(&format!("{}", dir.join("assets/demo/sequence").display())), "{err}");
+    assert!(dir.join("presets/faster_hazcam.ron").is_file() && dir.join(".cairn-bundle").is_file());
+    assert!(cwd.path().join("cairn-demo/sequence.jsonl").is_file());
+    // A bundled preset by name, from a folder that has no presets/.
+    let img = dir.join("assets/demo/marsdata/images");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_cairn"))
+        .args(["run", "--preset", "mars_mastcam", "--input"])
+        .arg(&img)
+        .current_dir(cwd.path())
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_cairn"))
+        .args(["run", "--preset", "no_such_preset", "--input"])
+        .arg(&img)
+        .current_dir(cwd.path())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("no_such_preset: cannot read") && err.contains("(bundled presets: bumblebee_xb3_1280, default,"), "{err}");
+}

@@ -1,6 +1,7 @@
 //! The subcommands. `anyhow` lives here and in `main` only; the engine returns `cairn::Error`.
 
 pub mod bench;
+pub mod bundled;
 pub mod disparity;
 pub mod eval;
 pub mod run;
@@ -12,9 +13,14 @@ use std::process::ExitCode;
 
 use cairn::Preset;
 
-/// Loads `--preset`, or the built-in default.
+/// Loads `--preset`: a file, or the name of a bundled preset (`faster_hazcam`), or the built-in
+/// default when none is given.
 pub fn load_preset(path: Option<&Path>) -> anyhow::Result<Preset> {
     Ok(match path {
+        Some(p) if !p.exists() => match bundled::preset_text(p) {
+            Some((name, text)) => Preset::from_ron(text, Path::new(&name))?,
+            None => Preset::load(p).map_err(|e| anyhow::anyhow!("{e} (bundled presets: {})", bundled::preset_names().join(", ")))?,
+        },
         Some(p) => Preset::load(p)?,
         None => Preset::default(),
     })
@@ -28,9 +34,8 @@ pub fn check_preset(file: &Path) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// The folder holding the bundled demo data: `assets/` beside the crate, or in the current
-/// folder.
-pub fn assets_dir() -> PathBuf {
-    let built = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets");
-    if built.is_dir() { built } else { PathBuf::from("assets") }
+/// The folder holding the bundled demo data: `assets/` of the build tree while it exists, else
+/// the copy that [`bundled::data_dir`] unpacks from the binary.
+pub fn assets_dir() -> anyhow::Result<PathBuf> {
+    bundled::data_dir().map(|d| d.join("assets"))
 }

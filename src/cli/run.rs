@@ -194,8 +194,8 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
 /// detector on the bundled demo (the synthetic stereo sequence, scored against its truth, then
 /// the Mastcam images) and say where the results went.
 pub fn demo() -> anyhow::Result<ExitCode> {
-    let assets = super::assets_dir();
-    let presets = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets");
+    let assets = super::assets_dir()?;
+    let presets = assets.parent().map_or_else(|| PathBuf::from("presets"), |d| d.join("presets"));
     let load = |name: &str| -> anyhow::Result<Preset> {
         let p = presets.join(name);
         Ok(if p.is_file() { Preset::load(&p)? } else { Preset::default() })
