@@ -2,6 +2,9 @@
 //! `cairn run` (matching, tracking, JSONL written frame by frame), with the resident and peak
 //! memory of the process sampled along the way. Memory must stay flat: the peak after the last
 //! frame should equal the peak after the first few. Linux only (/proc/self/status).
+//! Then an archive-sized folder: 100 000 images (hard links to one small frame,
+//! CAIRN_ARCHIVE_IMAGES=N for another count) listed and started, with the time to list it,
+//! the time to the first frame and memory along the run.
 //! `cargo bench --bench memory` (CAIRN_MEMORY_FRAMES=N for another length).
 #![allow(missing_docs, clippy::unwrap_used, clippy::expect_used)]
 
@@ -28,6 +31,56 @@ fn memory_mib() -> (f64, f64) {
 }
 
 fn main() {
+    sequence();
+    archive();
+}
+
+/// A folder of `n` images, listed and run: listing and first-frame times, memory on the way.
+fn archive() {
+    let n: usize = std::env::var("CAIRN_ARCHIVE_IMAGES").ok().and_then(|v| v.parse().ok()).unwrap_or(100_000);
+    let dir = std::env::temp_dir().join(format!("cairn-archive-{n}"));
+    let one = dir.join("frame_0000000.png");
+    if !dir.join(format!("frame_{:07}.png", n - 1)).is_file() {
+        eprintln!("making a folder of {n} images in {} …", dir.display());
+        std::fs::create_dir_all(&dir).unwrap();
+        image::RgbImage::from_fn(64, 48, |x, y| image::Rgb([(x * 4) as u8, (y * 5) as u8, ((x * y) % 251) as u8]))
+            .save(&one)
+            .unwrap();
+        for i in 1..n {
+            let p = dir.join(format!("frame_{i:07}.png"));
+            if !p.exists() {
+                std::fs::hard_link(&one, &p).unwrap();
+            }
+        }
+    }
+    let _ = std::fs::write("/proc/self/clear_refs", "5");
+    let t = std::time::Instant::now();
+    let source = FrameSource::open(&dir).unwrap();
+    let listed = t.elapsed().as_secs_f64();
+    let preset = Preset::default();
+    let out = std::env::temp_dir().join(format!("cairn-archive-{n}.jsonl"));
+    let mut writer = JsonlWriter::create(&out).unwrap();
+    let marks = [1, 1000, n / 4, n / 2, 3 * n / 4, n];
+    let mut on_frame = |f: &cairn::input::frames::Frame, r: &cairn::FrameResult, _: &cairn::track::Tracker| {
+        writer.write(&FrameRecord::new(f.index, &f.name, r))?;
+        if f.index == 0 {
+            println!("{{\"bench\":\"archive_start\",\"images\":{n},\"list_s\":{listed:.3},\"first_frame_s\":{:.3}}}", t.elapsed().as_secs_f64());
+        }
+        if marks.contains(&(f.index + 1)) {
+            let (rss, peak) = memory_mib();
+            println!("{{\"bench\":\"archive_memory\",\"frames_done\":{},\"rss_mib\":{rss:.1},\"peak_mib\":{peak:.1}}}", f.index + 1);
+        }
+        Ok(())
+    };
+    let sum = run_source(&source, &preset, &cairn::batch::RunOptions::default(), &mut on_frame, &mut |n| eprintln!("cairn: {n}"));
+    writer.finish().unwrap();
+    println!(
+        "{{\"bench\":\"archive_summary\",\"frames\":{},\"failed\":{},\"seconds\":{:.1}}}",
+        sum.done, sum.failed, sum.seconds
+    );
+}
+
+fn sequence() {
     let frames: usize = std::env::var("CAIRN_MEMORY_FRAMES").ok().and_then(|v| v.parse().ok()).unwrap_or(1000);
     let dir = std::env::temp_dir().join(format!("cairn-memory-{frames}"));
     if !dir.join("rig.ron").is_file() {

@@ -10,7 +10,9 @@
 //! height above it, the horizon, measured rock heights), placement and hazard rules ([`hazard`])
 //! and tracking ([`track`]).
 //! [`Pipeline::run`] takes one frame through all of it into a [`FrameResult`]; a [`Preset`]
-//! holds every parameter. Nothing here depends on a GUI.
+//! holds every parameter. [`batch`] runs a preset over a whole source (stops on a failed write or
+//! a cancel, resumes from an earlier run's records); [`image`] decodes with limits and tells a
+//! damaged file from a whole one. Nothing here depends on a GUI.
 
 pub mod batch;
 pub mod error;

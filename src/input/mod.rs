@@ -19,8 +19,14 @@ pub fn list_images(path: &Path) -> Result<Vec<PathBuf>> {
         return Ok(vec![path.to_path_buf()]);
     }
     let rd = std::fs::read_dir(path).map_err(|e| Error::io(path, "cannot read folder", e))?;
-    let mut files: Vec<PathBuf> =
-        rd.filter_map(std::result::Result::ok).map(|e| e.path()).filter(|p| p.is_file() && is_image_path(p)).collect();
+    // The entry's own type (no extra stat per file, which counts in a folder of 100 000
+    // images); a link is followed to see what it names.
+    let mut files: Vec<PathBuf> = rd
+        .filter_map(std::result::Result::ok)
+        .filter(|e| is_image_path(&e.path()))
+        .filter(|e| e.file_type().is_ok_and(|t| t.is_file() || (t.is_symlink() && e.path().is_file())))
+        .map(|e| e.path())
+        .collect();
     files.sort_by(|a, b| a.file_name().cmp(&b.file_name()));
     if files.is_empty() {
         return Err(Error::bad_input(path, "no images (.png, .jpg, .jpeg, .tif, .tiff) in this folder"));
