@@ -46,10 +46,18 @@ fn archive() {
         image::RgbImage::from_fn(64, 48, |x, y| image::Rgb([(x * 4) as u8, (y * 5) as u8, ((x * y) % 251) as u8]))
             .save(&one)
             .unwrap();
+        // A file system allows some tens of thousands of links to one file: a fresh original
+        // every 50 000.
         for i in 1..n {
             let p = dir.join(format!("frame_{i:07}.png"));
-            if !p.exists() {
-                std::fs::hard_link(&one, &p).unwrap();
+            let original = dir.join(format!("frame_{:07}.png", i / 50_000 * 50_000));
+            if p.exists() {
+                continue;
+            }
+            if original == p {
+                std::fs::copy(&one, &p).unwrap();
+            } else {
+                std::fs::hard_link(&original, &p).unwrap();
             }
         }
     }
@@ -60,19 +68,32 @@ fn archive() {
     let preset = Preset::default();
     let out = std::env::temp_dir().join(format!("cairn-archive-{n}.jsonl"));
     let mut writer = JsonlWriter::create(&out).unwrap();
-    let marks = [1, 1000, n / 4, n / 2, 3 * n / 4, n];
+    // CAIRN_ARCHIVE_FRAMES: stop after that many frames (all by default).
+    let stop_after: usize = std::env::var("CAIRN_ARCHIVE_FRAMES").ok().and_then(|v| v.parse().ok()).unwrap_or(n);
+    let marks = [1, 1000, stop_after / 4, stop_after / 2, 3 * stop_after / 4, stop_after];
+    let stop = std::sync::atomic::AtomicBool::new(false);
     let mut on_frame = |f: &cairn::input::frames::Frame, r: &cairn::FrameResult, _: &cairn::track::Tracker| {
         writer.write(&FrameRecord::new(f.index, &f.name, r))?;
         if f.index == 0 {
-            println!("{{\"bench\":\"archive_start\",\"images\":{n},\"list_s\":{listed:.3},\"first_frame_s\":{:.3}}}", t.elapsed().as_secs_f64());
+            println!(
+                "{{\"bench\":\"archive_start\",\"images\":{n},\"list_s\":{listed:.3},\"first_frame_s\":{:.3}}}",
+                t.elapsed().as_secs_f64()
+            );
         }
         if marks.contains(&(f.index + 1)) {
             let (rss, peak) = memory_mib();
-            println!("{{\"bench\":\"archive_memory\",\"frames_done\":{},\"rss_mib\":{rss:.1},\"peak_mib\":{peak:.1}}}", f.index + 1);
+            println!(
+                "{{\"bench\":\"archive_memory\",\"frames_done\":{},\"rss_mib\":{rss:.1},\"peak_mib\":{peak:.1}}}",
+                f.index + 1
+            );
+        }
+        if f.index + 1 >= stop_after {
+            stop.store(true, std::sync::atomic::Ordering::Relaxed);
         }
         Ok(())
     };
-    let sum = run_source(&source, &preset, &cairn::batch::RunOptions::default(), &mut on_frame, &mut |n| eprintln!("cairn: {n}"));
+    let opts = cairn::batch::RunOptions { cancel: Some(&stop), ..cairn::batch::RunOptions::default() };
+    let sum = run_source(&source, &preset, &opts, &mut on_frame, &mut |n| eprintln!("cairn: {n}"));
     writer.finish().unwrap();
     println!(
         "{{\"bench\":\"archive_summary\",\"frames\":{},\"failed\":{},\"seconds\":{:.1}}}",
@@ -109,7 +130,9 @@ fn sequence() {
         }
         Ok(())
     };
-    let sum = run_source(&source, &preset, &cairn::batch::RunOptions::default(), &mut on_frame, &mut |n| eprintln!("cairn: {n}"));
+    let sum = run_source(&source, &preset, &cairn::batch::RunOptions::default(), &mut on_frame, &mut |n| {
+        eprintln!("cairn: {n}")
+    });
     writer.finish().unwrap();
     println!(
         "{{\"bench\":\"memory_summary\",\"frames\":{},\"failed\":{},\"hazards\":{},\"seconds\":{:.1}}}",

@@ -112,7 +112,11 @@ fn cases() -> Vec<(&'static str, Setup, Expect)> {
                 std::fs::write(d.join("t.jpg"), &b[..b.len() / 3]).unwrap();
                 run_input(d, &d.join("t.jpg"))
             },
-            Expect { ok: false, says: "t.jpg: damaged image: damaged JPEG file: Format error decoding Jpeg: I/O errors Not enough bytes", lines: Some(0) },
+            Expect {
+                ok: false,
+                says: "t.jpg: damaged image: damaged JPEG file: Format error decoding Jpeg: I/O errors Not enough bytes",
+                lines: Some(0),
+            },
         ),
         (
             "text named .png",

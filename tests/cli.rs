@@ -227,5 +227,8 @@ fn the_bundled_demo_and_presets_work_from_any_folder_without_the_build_tree() {
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("no_such_preset: cannot read") && err.contains("(bundled presets: bumblebee_xb3_1280, default,"), "{err}");
+    assert!(
+        err.contains("no_such_preset: cannot read") && err.contains("(bundled presets: bumblebee_xb3_1280, default,"),
+        "{err}"
+    );
 }

@@ -112,7 +112,10 @@ fn cases() -> Vec<Case> {
     let t8 = encoded(&colour, image::ImageFormat::Tiff);
     let t16 = encoded(&grey16, image::ImageFormat::Tiff);
     let ifd_first = tiff_directory_first(&grey.to_luma8().into_raw(), 8);
-    let ifd_first16 = tiff_directory_first(&grey16.to_luma16().into_raw().iter().flat_map(|v| v.to_le_bytes()).collect::<Vec<_>>(), 16);
+    let ifd_first16 = tiff_directory_first(
+        &grey16.to_luma16().into_raw().iter().flat_map(|v| v.to_le_bytes()).collect::<Vec<_>>(),
+        16,
+    );
 
     let mut premature_eoi = j[..mid(0.4)].to_vec();
     premature_eoi.extend_from_slice(&[0xFF, 0xD9]);
@@ -138,8 +141,20 @@ fn cases() -> Vec<Case> {
     bad_crc[idat + 4 + len] ^= 0xFF;
 
     vec![
-        Case { name: "JPEG cut to a third", file: "third.jpg", bytes: cut(&j, 0.33), says: "cut short", rows: Some((1, 120)) },
-        Case { name: "JPEG cut at two thirds", file: "two_thirds.jpg", bytes: cut(&j, 0.67), says: "cut short", rows: Some((80, 200)) },
+        Case {
+            name: "JPEG cut to a third",
+            file: "third.jpg",
+            bytes: cut(&j, 0.33),
+            says: "cut short",
+            rows: Some((1, 120)),
+        },
+        Case {
+            name: "JPEG cut at two thirds",
+            file: "two_thirds.jpg",
+            bytes: cut(&j, 0.67),
+            says: "cut short",
+            rows: Some((80, 200)),
+        },
         Case {
             name: "JPEG missing its last kilobyte",
             file: "tail.jpg",
@@ -154,7 +169,13 @@ fn cases() -> Vec<Case> {
             says: "an end-of-image marker inside the scan",
             rows: Some((40, 140)),
         },
-        Case { name: "JPEG with line noise in its scan", file: "noise.jpg", bytes: corrupt, says: "damaged image", rows: Some((60, 200)) },
+        Case {
+            name: "JPEG with line noise in its scan",
+            file: "noise.jpg",
+            bytes: corrupt,
+            says: "damaged image",
+            rows: Some((60, 200)),
+        },
         Case {
             name: "JPEG with a marker in its scan",
             file: "marker.jpg",
@@ -162,7 +183,13 @@ fn cases() -> Vec<Case> {
             says: "a marker inside the scan",
             rows: Some((100, 200)),
         },
-        Case { name: "grey JPEG cut in half", file: "grey.jpg", bytes: cut(&jg, 0.5), says: "cut short", rows: Some((60, 180)) },
+        Case {
+            name: "grey JPEG cut in half",
+            file: "grey.jpg",
+            bytes: cut(&jg, 0.5),
+            says: "cut short",
+            rows: Some((60, 180)),
+        },
         Case {
             name: "JPEG cut right after its scan header",
             file: "header.jpg",
@@ -170,16 +197,64 @@ fn cases() -> Vec<Case> {
             says: "from row 0 of 240 (no row decoded, nothing to keep)",
             rows: None,
         },
-        Case { name: "PNG cut in half", file: "half.png", bytes: cut(&p8, 0.5), says: "damaged PNG data", rows: Some((60, 180)) },
-        Case { name: "PNG with a corrupt byte in its data", file: "byte.png", bytes: crc, says: "damaged PNG data", rows: Some((60, 200)) },
-        Case { name: "PNG whose data fails its CRC", file: "crc.png", bytes: bad_crc, says: "CRC error", rows: Some((1, 240)) },
-        Case { name: "16-bit grey PNG cut at a third", file: "g16.png", bytes: cut(&p16, 0.33), says: "damaged PNG data", rows: Some((20, 140)) },
-        Case { name: "16-bit RGB PNG cut at two thirds", file: "rgb16.png", bytes: cut(&prgb16, 0.67), says: "damaged PNG data", rows: Some((100, 220)) },
+        Case {
+            name: "PNG cut in half",
+            file: "half.png",
+            bytes: cut(&p8, 0.5),
+            says: "damaged PNG data",
+            rows: Some((60, 180)),
+        },
+        Case {
+            name: "PNG with a corrupt byte in its data",
+            file: "byte.png",
+            bytes: crc,
+            says: "damaged PNG data",
+            rows: Some((60, 200)),
+        },
+        Case {
+            name: "PNG whose data fails its CRC",
+            file: "crc.png",
+            bytes: bad_crc,
+            says: "CRC error",
+            rows: Some((1, 240)),
+        },
+        Case {
+            name: "16-bit grey PNG cut at a third",
+            file: "g16.png",
+            bytes: cut(&p16, 0.33),
+            says: "damaged PNG data",
+            rows: Some((20, 140)),
+        },
+        Case {
+            name: "16-bit RGB PNG cut at two thirds",
+            file: "rgb16.png",
+            bytes: cut(&prgb16, 0.67),
+            says: "damaged PNG data",
+            rows: Some((100, 220)),
+        },
         Case { name: "PNG cut inside its header", file: "head.png", bytes: p8[..40].to_vec(), says: "t", rows: None },
         // `image` writes the directory after the data: cut, the file has none.
-        Case { name: "TIFF cut in half (directory last)", file: "half.tif", bytes: cut(&t8, 0.5), says: "damaged TIFF file", rows: None },
-        Case { name: "16-bit TIFF cut at a third (directory last)", file: "g16.tif", bytes: cut(&t16, 0.33), says: "damaged TIFF file", rows: None },
-        Case { name: "TIFF (directory first) cut in half", file: "strips.tif", bytes: cut(&ifd_first, 0.5), says: "damaged TIFF data", rows: Some((96, 128)) },
+        Case {
+            name: "TIFF cut in half (directory last)",
+            file: "half.tif",
+            bytes: cut(&t8, 0.5),
+            says: "damaged TIFF file",
+            rows: None,
+        },
+        Case {
+            name: "16-bit TIFF cut at a third (directory last)",
+            file: "g16.tif",
+            bytes: cut(&t16, 0.33),
+            says: "damaged TIFF file",
+            rows: None,
+        },
+        Case {
+            name: "TIFF (directory first) cut in half",
+            file: "strips.tif",
+            bytes: cut(&ifd_first, 0.5),
+            says: "damaged TIFF data",
+            rows: Some((96, 128)),
+        },
         Case {
             name: "16-bit TIFF (directory first) cut at two thirds",
             file: "strips16.tif",
@@ -211,13 +286,24 @@ fn damaged_files_are_refused_with_a_reason_and_accepted_with_their_lost_rows_mas
         assert!(!err.contains("panicked"), "{}: {err}", c.name);
         assert_eq!(records(&out).len(), 0, "{}: a refused frame has no record", c.name);
 
-        let run =
-            cairn().arg("run").arg("--input").arg(&path).arg("--out").arg(&out).arg("--accept-damaged").output().unwrap();
+        let run = cairn()
+            .arg("run")
+            .arg("--input")
+            .arg(&path)
+            .arg("--out")
+            .arg(&out)
+            .arg("--accept-damaged")
+            .output()
+            .unwrap();
         let err2 = String::from_utf8_lossy(&run.stderr).into_owned();
         match c.rows {
             None => {
                 assert!(!run.status.success(), "{}: nothing to keep, yet accepted\n{err2}", c.name);
-                table.push(format!("{} | refused | refused: {}", c.name, line.trim_start_matches("cairn: skipped frame 0: ")));
+                table.push(format!(
+                    "{} | refused | refused: {}",
+                    c.name,
+                    line.trim_start_matches("cairn: skipped frame 0: ")
+                ));
             }
             Some((lo, hi)) => {
                 assert!(run.status.success(), "{}: --accept-damaged refused it\n{err2}", c.name);
@@ -229,10 +315,18 @@ fn damaged_files_are_refused_with_a_reason_and_accepted_with_their_lost_rows_mas
                 // Nothing is found in the lost rows.
                 for h in recs[0]["hazards"].as_array().unwrap() {
                     let b: Vec<u64> = h["bbox"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap()).collect();
-                    assert!((b[1] + b[3]) as usize <= from, "{}: a box {b:?} reaches the lost rows from {from}", c.name);
+                    assert!(
+                        (b[1] + b[3]) as usize <= from,
+                        "{}: a box {b:?} reaches the lost rows from {from}",
+                        c.name
+                    );
                 }
                 assert!(err2.contains("is damaged") && err2.contains("are masked out"), "{}: {err2}", c.name);
-                let kept = if from >= 240 { "flagged, every row decoded".to_string() } else { format!("rows {from}-239 masked") };
+                let kept = if from >= 240 {
+                    "flagged, every row decoded".to_string()
+                } else {
+                    format!("rows {from}-239 masked")
+                };
                 table.push(format!("{} | refused | {kept}", c.name));
             }
         }
@@ -259,8 +353,11 @@ fn a_damaged_right_image_masks_the_pair_from_its_lost_rows() {
     for side in ["left", "right"] {
         std::fs::create_dir_all(seq.join(side)).unwrap();
     }
-    std::fs::write(seq.join("rig.ron"), "(width: 320, height: 240, fx: 300.0, fy: 300.0, cx: 159.5, cy: 119.5, baseline_m: 0.1)")
-        .unwrap();
+    std::fs::write(
+        seq.join("rig.ron"),
+        "(width: 320, height: 240, fx: 300.0, fy: 300.0, cx: 159.5, cy: 119.5, baseline_m: 0.1)",
+    )
+    .unwrap();
     let j = jpeg(&image::DynamicImage::ImageRgb8(scene()));
     for n in ["a.jpg", "b.jpg"] {
         std::fs::write(seq.join("left").join(n), &j).unwrap();
@@ -272,11 +369,49 @@ fn a_damaged_right_image_masks_the_pair_from_its_lost_rows() {
     let err = String::from_utf8_lossy(&run.stderr);
     assert!(err.contains("skipped frame 1") && err.contains("right") && err.contains("b.jpg: damaged image"), "{err}");
     assert_eq!(records(&out).len(), 1);
-    let run = cairn().arg("run").arg("--input").arg(&seq).arg("--out").arg(&out).arg("--accept-damaged").output().unwrap();
+    let run =
+        cairn().arg("run").arg("--input").arg(&seq).arg("--out").arg(&out).arg("--accept-damaged").output().unwrap();
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
     let recs = records(&out);
     assert_eq!(recs.len(), 2);
     assert!(recs[0].get("damaged").is_none());
     let from = recs[1]["damaged"]["rows_from"].as_u64().unwrap();
     assert!((40..200).contains(&from), "{from}");
+}
+
+#[test]
+fn a_damaged_disparity_file_is_refused_with_or_without_the_flag() {
+    let dir = tempfile::tempdir().unwrap();
+    let j = jpeg(&image::DynamicImage::ImageRgb8(scene()));
+    // A 16-bit PNG and a PFM disparity map (what a sequence's disparity/ holds), each cut short.
+    let disp = image::ImageBuffer::<image::Luma<u16>, _>::from_fn(320, 240, |x, _| image::Luma([(2560 + x) as u16]));
+    let png16 = encoded(&image::DynamicImage::ImageLuma16(disp), image::ImageFormat::Png);
+    let mut pfm = b"Pf\n320 240\n-1\n".to_vec();
+    for i in 0..320 * 240 {
+        pfm.extend_from_slice(&(10.0 + (i % 320) as f32 / 100.0).to_le_bytes());
+    }
+    for (name, bytes, says) in [("a.png", cut(&png16, 0.5), "a.png: "), ("a.pfm", cut(&pfm, 0.5), "a.pfm: ")] {
+        let seq = dir.path().join(format!("seq-{name}"));
+        for side in ["left", "right", "disparity"] {
+            std::fs::create_dir_all(seq.join(side)).unwrap();
+        }
+        std::fs::write(
+            seq.join("rig.ron"),
+            "(width: 320, height: 240, fx: 300.0, fy: 300.0, cx: 159.5, cy: 119.5, baseline_m: 0.1)",
+        )
+        .unwrap();
+        std::fs::write(seq.join("left/a.jpg"), &j).unwrap();
+        std::fs::write(seq.join("right/a.jpg"), &j).unwrap();
+        std::fs::write(seq.join("disparity").join(name), &bytes).unwrap();
+        for flag in [None, Some("--accept-damaged")] {
+            let mut cmd = cairn();
+            cmd.arg("run").arg("--input").arg(&seq);
+            cmd.args(flag);
+            let run = cmd.output().unwrap();
+            let err = String::from_utf8_lossy(&run.stderr);
+            assert!(!run.status.success(), "{name} {flag:?}: {err}");
+            let line = err.lines().find(|l| l.contains(says)).unwrap_or_default();
+            assert!(line.starts_with("cairn: skipped frame 0: ") && !err.contains("panicked"), "{name}: {err}");
+        }
+    }
 }

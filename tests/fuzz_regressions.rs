@@ -19,7 +19,8 @@ fn disparity_files_that_crashed_the_tiff_decoder_are_refused_with_an_error() {
     let files = regressions("disparity");
     assert!(!files.is_empty(), "the regression inputs are in the repository");
     let Ok(dir) = tempfile::tempdir() else { panic!("tempdir") };
-    let limits = LoadLimits { max_side_px: 1024, max_pixels: 1 << 18, max_alloc_bytes: 16 << 20 };
+    let limits =
+        LoadLimits { max_side_px: 1024, max_pixels: 1 << 18, max_alloc_bytes: 16 << 20, ..LoadLimits::default() };
     for f in files {
         let Ok(bytes) = std::fs::read(&f) else { panic!("{} reads", f.display()) };
         let _ = cairn::stereo::disparity::read_pfm(&bytes, limits);

@@ -30,7 +30,9 @@ fn with_small_disk(mnt: &Path, kib: u32, script: &str) -> Output {
 fn whole_lines(path: &Path) -> Vec<serde_json::Value> {
     let text = std::fs::read_to_string(path).unwrap();
     assert!(text.is_empty() || text.ends_with('\n'), "{}: ends in a torn line", path.display());
-    text.lines().map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{}: a torn line ({e})", path.display()))).collect()
+    text.lines()
+        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{}: a torn line ({e})", path.display())))
+        .collect()
 }
 
 /// The records without their timings (which differ from run to run).
@@ -62,7 +64,10 @@ fn a_full_disk_stops_the_run_with_one_line_and_keeps_every_complete_record() {
     assert_eq!(std::fs::read_to_string(keep.join("rc")).unwrap().trim(), "1", "{err}");
     let lines = whole_lines(&keep.join("x.jsonl.partial"));
     assert!(!lines.is_empty() && lines.len() < 4, "{} records kept\n{err}", lines.len());
-    let stop = format!("x.jsonl.partial: cannot write: No space left on device (os error 28); the run stopped at frame {}", lines.len());
+    let stop = format!(
+        "x.jsonl.partial: cannot write: No space left on device (os error 28); the run stopped at frame {}",
+        lines.len()
+    );
     let line = err.lines().find(|l| l.contains("cannot write")).unwrap_or_default();
     assert!(line.contains(&stop) && line.contains("--resume"), "{err}");
     assert_eq!(err.lines().filter(|l| l.contains("cannot write")).count(), 1, "one line, not one per frame: {err}");
@@ -108,9 +113,8 @@ fn full_disk_preset_child() {
     let block = vec![0u8; 4096];
     while std::io::Write::write_all(&mut f, &block).is_ok() {}
     let mut b = a.clone();
-    b.masks = (0..200)
-        .map(|i| cairn::preprocess::Region::Rect { x0: 0.0, y0: i as f32 / 400.0, x1: 0.5, y1: 0.5 })
-        .collect();
+    b.masks =
+        (0..200).map(|i| cairn::preprocess::Region::Rect { x0: 0.0, y0: i as f32 / 400.0, x1: 0.5, y1: 0.5 }).collect();
     let e = b.save(&path, cairn::Overwrite::Yes).unwrap_err().to_string();
     assert!(e.contains("tuned.ron: cannot write: No space left on device"), "{e}");
     assert_eq!(cairn::Preset::load(&path).unwrap(), a, "the old preset is whole");
@@ -131,7 +135,11 @@ fn a_preset_saved_on_a_full_disk_leaves_the_old_file_whole() {
     );
     let out = with_small_disk(&mnt, 16, &script);
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success() && text.contains("full-disk preset child: ok"), "{text}\n{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success() && text.contains("full-disk preset child: ok"),
+        "{text}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
 
 /// Starts a run and sends `signal` once `lines` records are in its `.partial`.
@@ -149,8 +157,8 @@ fn stopped_run(seq: &Path, out: &Path, signal: &str, lines: usize) -> (Output, u
         .unwrap();
     let start = Instant::now();
     loop {
-        let n = std::fs::read_to_string(&partial).map(|t| t.lines().count()).unwrap_or(0);
-        if n >= lines || start.elapsed() > Duration::from_secs(120) {
+        let n = std::fs::read_to_string(&partial).map_or(0, |t| t.lines().count());
+        if n >= lines || start.elapsed() > Duration::from_mins(2) {
             break;
         }
         std::thread::sleep(Duration::from_millis(5));
@@ -168,7 +176,15 @@ fn a_stopped_run_resumed_at_five_points_ends_as_an_uninterrupted_run() {
     let seq = root().join("assets/demo/sequence");
     let preset = root().join("presets/faster_hazcam.ron");
     let whole = dir.path().join("whole.jsonl");
-    let run = cairn().args(["run", "--match", "--preset"]).arg(&preset).arg("--input").arg(&seq).arg("--out").arg(&whole).output().unwrap();
+    let run = cairn()
+        .args(["run", "--match", "--preset"])
+        .arg(&preset)
+        .arg("--input")
+        .arg(&seq)
+        .arg("--out")
+        .arg(&whole)
+        .output()
+        .unwrap();
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
     let expected = without_timings(&whole);
     let frames = expected.len();
@@ -206,7 +222,9 @@ fn a_stopped_run_resumed_at_five_points_ends_as_an_uninterrupted_run() {
         assert_eq!(without_timings(&out), expected, "resumed after {n} frames: the output differs");
         // The summary counts the whole run, replayed frames included.
         let whole_summary = String::from_utf8_lossy(&run.stderr);
-        let pick = |s: &str| s.lines().find(|l| l.contains("frames,")).map(|l| l.split(", ").take(4).collect::<Vec<_>>().join(", "));
+        let pick = |s: &str| {
+            s.lines().find(|l| l.contains("frames,")).map(|l| l.split(", ").take(4).collect::<Vec<_>>().join(", "))
+        };
         assert_eq!(pick(&err), pick(&whole_summary));
         let tracks = |s: &str| s.lines().find(|l| l.starts_with("cairn: tracks:")).map(str::to_string);
         assert_eq!(tracks(&err), tracks(&whole_summary), "the rebuilt tracker counts as the whole run's");
@@ -217,11 +235,8 @@ fn a_stopped_run_resumed_at_five_points_ends_as_an_uninterrupted_run() {
 fn resume_refuses_a_partial_file_from_another_input() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("o.jsonl");
-    std::fs::write(
-        dir.path().join("o.jsonl.partial"),
-        "{\"frame\":0,\"image\":\"elsewhere.png\",\"hazards\":[]}\n",
-    )
-    .unwrap();
+    std::fs::write(dir.path().join("o.jsonl.partial"), "{\"frame\":0,\"image\":\"elsewhere.png\",\"hazards\":[]}\n")
+        .unwrap();
     let r = cairn()
         .args(["run", "--resume", "--input"])
         .arg(root().join("assets/demo/marsdata/images"))

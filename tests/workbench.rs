@@ -297,7 +297,7 @@ fn every_bad_input_opened_in_the_workbench_shows_its_error_in_the_window() {
                 assert!(std::fs::write(d.join("t.jpg"), &b[..b.len() / 3]).is_ok());
                 d.join("t.jpg")
             },
-            "t.jpg: not a readable image",
+            "t.jpg: damaged image: damaged JPEG file",
         ),
         ("missing path", |d| d.join("nowhere"), "nowhere: cannot open input"),
         (

@@ -7,7 +7,7 @@ use cairn::stereo::disparity::read_pfm;
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
-    let limits = LoadLimits { max_side_px: 1024, max_pixels: 1 << 18, max_alloc_bytes: 16 << 20 };
+    let limits = LoadLimits { max_side_px: 1024, max_pixels: 1 << 18, max_alloc_bytes: 16 << 20, ..LoadLimits::default() };
     if let Ok(d) = read_pfm(data, limits) {
         assert!(d.data().iter().all(|v| v.is_finite() && *v >= 0.0), "invalid values are read as 0");
     }

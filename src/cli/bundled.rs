@@ -56,7 +56,7 @@ fn unpacked(dir: &Path) -> anyhow::Result<PathBuf> {
     }
     if dir.exists() && !stamp.is_file() {
         // A folder without the stamp (a user's, or an unpack cut short): never delete it.
-        if std::fs::read_dir(dir).map(|mut d| d.next().is_none()).unwrap_or(false) {
+        if std::fs::read_dir(dir).is_ok_and(|mut d| d.next().is_none()) {
             let _ = std::fs::remove_dir(dir);
         } else {
             let _ = std::fs::remove_dir_all(&tmp);
@@ -99,10 +99,8 @@ pub fn preset_text(p: &Path) -> Option<(String, &'static str)> {
 
 /// The bundled presets' names.
 pub fn preset_names() -> Vec<String> {
-    let mut v: Vec<String> = PRESETS
-        .files()
-        .filter_map(|f| f.path().file_stem().map(|s| s.to_string_lossy().into_owned()))
-        .collect();
+    let mut v: Vec<String> =
+        PRESETS.files().filter_map(|f| f.path().file_stem().map(|s| s.to_string_lossy().into_owned())).collect();
     v.sort();
     v
 }

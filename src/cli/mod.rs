@@ -19,7 +19,8 @@ pub fn load_preset(path: Option<&Path>) -> anyhow::Result<Preset> {
     Ok(match path {
         Some(p) if !p.exists() => match bundled::preset_text(p) {
             Some((name, text)) => Preset::from_ron(text, Path::new(&name))?,
-            None => Preset::load(p).map_err(|e| anyhow::anyhow!("{e} (bundled presets: {})", bundled::preset_names().join(", ")))?,
+            None => Preset::load(p)
+                .map_err(|e| anyhow::anyhow!("{e} (bundled presets: {})", bundled::preset_names().join(", ")))?,
         },
         Some(p) => Preset::load(p)?,
         None => Preset::default(),

@@ -20,6 +20,7 @@ use clap::Args;
 
 /// Arguments of `cairn run`.
 #[derive(Args, Debug)]
+#[allow(clippy::struct_excessive_bools)] // command-line switches
 pub struct RunArgs {
     /// Preset file (RON); the built-in default when omitted.
     #[arg(long)]
@@ -182,7 +183,11 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         let sig = which.load(Ordering::Relaxed);
         print_summary(s, None, None);
         let done = s.last_frame.map_or_else(|| "before the first frame".to_string(), |f| format!("after frame {f}"));
-        let tail = if outcome.kept_partial.is_some() { format!(": {}", kept("the finished frames are")) } else { String::new() };
+        let tail = if outcome.kept_partial.is_some() {
+            format!(": {}", kept("the finished frames are"))
+        } else {
+            String::new()
+        };
         eprintln!("cairn: stopped by {} {done} ({} of {} frames done){tail}", signal_name(sig), s.done, s.frames);
         return Ok(ExitCode::from(u8::try_from(128 + sig).unwrap_or(130)));
     }
@@ -241,7 +246,11 @@ fn print_summary(s: &Summary, out: Option<&Path>, maps: Option<&Path>) {
     let fresh = s.done.saturating_sub(s.replayed);
     let fps = if s.seconds > 0.0 { fresh as f64 / s.seconds } else { 0.0 };
     // A run that stopped early says how far it got.
-    let frames = if s.done < s.frames { format!("{} of {} frames done", s.done, s.frames) } else { format!("{} frames", s.frames) };
+    let frames = if s.done < s.frames {
+        format!("{} of {} frames done", s.done, s.frames)
+    } else {
+        format!("{} frames", s.frames)
+    };
     if let Some(o) = out {
         eprintln!("cairn: hazards written to {}", o.display());
     }
@@ -288,7 +297,10 @@ fn recorded_frames(lines: &[String], partial: &Path, frames: &FrameSource) -> an
         let index = v["frame"].as_u64().ok_or_else(|| bad("the line has no frame number".into()))? as usize;
         let image = v["image"].as_str().unwrap_or_default();
         if index >= frames.len() {
-            return Err(bad(format!("frame {index} is beyond the input's {} frames: the file is from another run", frames.len())));
+            return Err(bad(format!(
+                "frame {index} is beyond the input's {} frames: the file is from another run",
+                frames.len()
+            )));
         }
         if out.last().is_some_and(|l| l.index >= index) {
             return Err(bad(format!("frame {index} comes after a later frame: the file is not one run's")));

@@ -68,7 +68,7 @@ pub fn truth_path(source: &FrameSource, i: usize) -> Option<PathBuf> {
         FrameSource::Stereo(seq) => {
             Some(seq.root.join("truth").join(format!("{stem}_ids.png"))).filter(|p| p.is_file())
         }
-        FrameSource::Mono(_) => {
+        FrameSource::Mono(..) => {
             let dir = image.parent()?;
             let candidates = [dir.join("masks"), dir.parent().map(|p| p.join("masks")).unwrap_or_default()];
             candidates.into_iter().map(|d| d.join(format!("{stem}.png"))).find(|p| p.is_file())

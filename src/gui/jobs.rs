@@ -134,7 +134,13 @@ pub fn start_batch(source: Arc<FrameSource>, preset: Preset, ctx: egui::Context)
             }
             notices.push(format!("cairn: {n}"));
         };
-        let summary = run_source(&source, &preset, &RunOptions { cancel: Some(cancel), ..RunOptions::default() }, &mut on_frame, &mut on_notice);
+        let summary = run_source(
+            &source,
+            &preset,
+            &RunOptions { cancel: Some(cancel), ..RunOptions::default() },
+            &mut on_frame,
+            &mut on_notice,
+        );
         BatchOutcome { rows, summary, notices, preset }
     })
 }
@@ -165,7 +171,13 @@ pub fn start_rerun(source: Arc<FrameSource>, preset: Preset, url: String, ctx: e
             ctx.request_repaint();
             Ok(())
         };
-        let summary = run_source(&source, &preset, &RunOptions { cancel: Some(cancel), ..RunOptions::default() }, &mut on_frame, &mut |_| {});
+        let summary = run_source(
+            &source,
+            &preset,
+            &RunOptions { cancel: Some(cancel), ..RunOptions::default() },
+            &mut on_frame,
+            &mut |_| {},
+        );
         let n = rec.finish().map_err(|e| format!("cairn: {e}"))?;
         let to = if to_file { format!("to {url}") } else { "to the Rerun viewer".into() };
         Ok(format!("sent {n} frames {to} ({} skipped, {} hazards kept)", summary.failed, summary.hazards))

@@ -163,8 +163,11 @@ fn be16(d: &[u8], p: usize) -> Option<usize> {
 /// Walks a JPEG's markers and baseline scans and says whether every MCU is in the file.
 #[must_use]
 pub fn jpeg_scan_end(d: &[u8]) -> JpegScan {
-    let damaged =
-        |rows_from: usize, reason: &str, good_bytes: usize| JpegScan::Damaged { rows_from, reason: reason.to_string(), good_bytes };
+    let damaged = |rows_from: usize, reason: &str, good_bytes: usize| JpegScan::Damaged {
+        rows_from,
+        reason: reason.to_string(),
+        good_bytes,
+    };
     if d.len() < 4 || d[0] != 0xFF || d[1] != 0xD8 {
         return damaged(0, "no JPEG start-of-image marker", 0);
     }
@@ -184,11 +187,7 @@ pub fn jpeg_scan_end(d: &[u8]) -> JpegScan {
             p += 1;
         }
         let Some(&m) = d.get(p) else {
-            return if scans == 0 {
-                damaged(0, "the file ends before the image data", 0)
-            } else {
-                JpegScan::Whole
-            };
+            return if scans == 0 { damaged(0, "the file ends before the image data", 0) } else { JpegScan::Whole };
         };
         p += 1;
         match m {
@@ -278,21 +277,25 @@ pub fn jpeg_scan_end(d: &[u8]) -> JpegScan {
                     let ch = (height * c.v).div_ceil(vmax);
                     (vec![1], cw.div_ceil(8), ch.div_ceil(8), 8 * vmax / c.v)
                 } else {
-                    (scan.iter().map(|s| s.0.h * s.0.v).collect(), width.div_ceil(8 * hmax), height.div_ceil(8 * vmax), 8 * vmax)
+                    (
+                        scan.iter().map(|s| s.0.h * s.0.v).collect(),
+                        width.div_ceil(8 * hmax),
+                        height.div_ceil(8 * vmax),
+                        8 * vmax,
+                    )
                 };
                 let total = per_row * rows;
                 let mut bits = Bits::new(d, end);
                 let mut done = 0usize;
                 let mut why: Option<&str> = None;
                 'mcus: while done < total {
-                    if restart > 0 && done > 0 && done % restart == 0 {
-                        match bits.next_marker() {
-                            Some((0xD0..=0xD7, _)) => {}
-                            _ => {
-                                why = Some("the data ends before the image does (a restart marker is missing)");
-                                break 'mcus;
-                            }
-                        }
+                    if restart > 0
+                        && done > 0
+                        && done.is_multiple_of(restart)
+                        && !matches!(bits.next_marker(), Some((0xD0..=0xD7, _)))
+                    {
+                        why = Some("the data ends before the image does (a restart marker is missing)");
+                        break 'mcus;
                     }
                     for (k, &(_, td, ta)) in scan.iter().enumerate() {
                         if !dc[td].defined || !ac[ta].defined {

@@ -136,7 +136,10 @@ pub fn decode_rgb(path: &Path, bytes: &[u8], limits: LoadLimits) -> Result<Loade
         } else {
             "; --accept-damaged processes the rows above it"
         };
-        Error::Damaged { path: path.to_path_buf(), reason: format!("{}, from row {} of {height}{tail}", d.reason, d.rows_from) }
+        Error::Damaged {
+            path: path.to_path_buf(),
+            reason: format!("{}, from row {} of {height}{tail}", d.reason, d.rows_from),
+        }
     };
     match format {
         Some(ImageFormat::Jpeg) => {
@@ -152,7 +155,9 @@ pub fn decode_rgb(path: &Path, bytes: &[u8], limits: LoadLimits) -> Result<Loade
                     Err(reason) => {
                         return Err(Error::Damaged {
                             path: path.to_path_buf(),
-                            reason: format!("{reason} (a progressive JPEG: the damage cannot be placed in rows, so the file is refused even with --accept-damaged)"),
+                            reason: format!(
+                                "{reason} (a progressive JPEG: the damage cannot be placed in rows, so the file is refused even with --accept-damaged)"
+                            ),
                         });
                     }
                 },
@@ -262,7 +267,14 @@ fn channels_of(ct: png::ColorType) -> Option<usize> {
 }
 
 /// Raw interleaved 8- or 16-bit samples (16-bit big- or little-endian) as an image.
-fn raw_to_image(w: u32, h: u32, buf: Vec<u8>, channels: usize, sixteen: bool, big_endian: bool) -> Option<DynamicImage> {
+fn raw_to_image(
+    w: u32,
+    h: u32,
+    buf: Vec<u8>,
+    channels: usize,
+    sixteen: bool,
+    big_endian: bool,
+) -> Option<DynamicImage> {
     use ::image::{ImageBuffer, Luma, LumaA, Rgb, Rgba};
     if !sixteen {
         return Some(match channels {

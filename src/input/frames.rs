@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::Isometry3;
 
-use super::pds::{LabelGeometry, label_for};
+use super::pds::{LabelGeometry, label_among};
 use super::sequence::{StereoSequence, is_stereo_sequence};
 use crate::error::{Error, Result};
 use crate::hazard::MonoCamera;
@@ -18,8 +18,8 @@ use crate::{FrameResult, Pipeline};
 /// Where the frames come from.
 #[derive(Clone, Debug)]
 pub enum FrameSource {
-    /// Single images in file-name order.
-    Mono(Vec<PathBuf>),
+    /// Single images in file-name order, and the PDS labels in their folder (listed once).
+    Mono(Vec<PathBuf>, Vec<PathBuf>),
     /// A stereo sequence (or one pair).
     Stereo(Box<StereoSequence>),
 }
@@ -45,6 +45,7 @@ pub struct CameraInfo {
 
 /// What a frame carries besides its (left) image.
 #[derive(Debug)]
+#[allow(clippy::large_enum_variant)] // one per frame in hand, never stored in bulk
 pub enum FrameKind {
     /// An image alone: detection only.
     Image,
@@ -92,7 +93,8 @@ impl FrameSource {
         Ok(if is_stereo_sequence(path) {
             FrameSource::Stereo(Box::new(StereoSequence::open(path)?))
         } else {
-            FrameSource::Mono(super::list_images(path)?)
+            let (images, labels) = super::list_folder(path)?;
+            FrameSource::Mono(images, labels)
         })
     }
 
@@ -105,7 +107,7 @@ impl FrameSource {
     #[must_use]
     pub fn len(&self) -> usize {
         match self {
-            FrameSource::Mono(f) => f.len(),
+            FrameSource::Mono(f, _) => f.len(),
             FrameSource::Stereo(s) => s.frames.len(),
         }
     }
@@ -127,7 +129,7 @@ impl FrameSource {
     pub fn stereo(&self) -> Option<&StereoSequence> {
         match self {
             FrameSource::Stereo(s) => Some(s),
-            FrameSource::Mono(_) => None,
+            FrameSource::Mono(..) => None,
         }
     }
 
@@ -152,7 +154,7 @@ impl FrameSource {
     pub fn root(&self) -> PathBuf {
         match self {
             FrameSource::Stereo(s) => s.root.clone(),
-            FrameSource::Mono(files) => match files.as_slice() {
+            FrameSource::Mono(files, _) => match files.as_slice() {
                 [one] => one.parent().map(Path::to_path_buf).unwrap_or_default(),
                 many => many.first().and_then(|f| f.parent()).map(Path::to_path_buf).unwrap_or_default(),
             },
@@ -163,7 +165,7 @@ impl FrameSource {
     #[must_use]
     pub fn path(&self, i: usize) -> Option<&Path> {
         match self {
-            FrameSource::Mono(f) => f.get(i).map(PathBuf::as_path),
+            FrameSource::Mono(f, _) => f.get(i).map(PathBuf::as_path),
             FrameSource::Stereo(s) => s.frames.get(i).map(|f| f.left.as_path()),
         }
     }
@@ -183,8 +185,8 @@ impl FrameSource {
         let image = load_rgb(&path, limits)?;
         let (w, h) = (image.rgb.width(), image.rgb.height());
         match self {
-            FrameSource::Mono(_) => {
-                let Some(label) = label_for(&path) else {
+            FrameSource::Mono(_, labels) => {
+                let Some(label) = label_among(&path, labels) else {
                     return Ok(Frame {
                         index: i,
                         name,

@@ -14,24 +14,40 @@ use crate::image::is_image_path;
 /// A folder without images is an error; a single file is returned even if its extension is
 /// unusual, so the decoder can say what is wrong with it.
 pub fn list_images(path: &Path) -> Result<Vec<PathBuf>> {
+    list_folder(path).map(|(images, _)| images)
+}
+
+/// [`list_images`], and the PDS labels beside them, in one pass over the folder (a folder of
+/// 100 000 images is listed once, never once per frame).
+pub fn list_folder(path: &Path) -> Result<(Vec<PathBuf>, Vec<PathBuf>)> {
     let meta = std::fs::metadata(path).map_err(|e| Error::io(path, "cannot open input", e))?;
     if meta.is_file() {
-        return Ok(vec![path.to_path_buf()]);
+        let labels = path.parent().map(pds::labels_in).unwrap_or_default();
+        return Ok((vec![path.to_path_buf()], labels));
     }
     let rd = std::fs::read_dir(path).map_err(|e| Error::io(path, "cannot read folder", e))?;
-    // The entry's own type (no extra stat per file, which counts in a folder of 100 000
-    // images); a link is followed to see what it names.
-    let mut files: Vec<PathBuf> = rd
-        .filter_map(std::result::Result::ok)
-        .filter(|e| is_image_path(&e.path()))
-        .filter(|e| e.file_type().is_ok_and(|t| t.is_file() || (t.is_symlink() && e.path().is_file())))
-        .map(|e| e.path())
-        .collect();
+    let (mut files, mut labels) = (Vec::new(), Vec::new());
+    for e in rd.filter_map(std::result::Result::ok) {
+        let p = e.path();
+        let (image, label) = (is_image_path(&p), pds::is_label_path(&p));
+        if !image && !label {
+            continue;
+        }
+        // The entry's own type (no extra stat per file); a link is followed to see what it names.
+        if !e.file_type().is_ok_and(|t| t.is_file() || (t.is_symlink() && p.is_file())) {
+            continue;
+        }
+        if image {
+            files.push(p);
+        } else {
+            labels.push(p);
+        }
+    }
     files.sort_by(|a, b| a.file_name().cmp(&b.file_name()));
     if files.is_empty() {
         return Err(Error::bad_input(path, "no images (.png, .jpg, .jpeg, .tif, .tiff) in this folder"));
     }
-    Ok(files)
+    Ok((files, labels))
 }
 
 #[cfg(test)]

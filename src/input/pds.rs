@@ -240,14 +240,34 @@ pub fn iso_utc_secs(s: &str) -> Option<f64> {
 }
 
 /// The label of an image: `<stem>.LBL` (or `.lbl`) beside it, or a label whose stem differs from
-/// the image's in the last character only (PDS EDRs: `…M_.jpg` with `…M1.LBL`).
+/// the image's in the last character only (PDS EDRs: `…M_.jpg` with `…M1.LBL`). Reads the
+/// image's folder; a source of many images lists it once and uses [`label_among`].
 #[must_use]
 pub fn label_for(image: &Path) -> Option<PathBuf> {
+    label_among(image, &labels_in(image.parent()?))
+}
+
+/// The PDS label files (`.LBL`, `.lbl`) in `dir`.
+#[must_use]
+pub fn labels_in(dir: &Path) -> Vec<PathBuf> {
+    let Ok(rd) = std::fs::read_dir(dir) else { return Vec::new() };
+    rd.filter_map(std::result::Result::ok).map(|e| e.path()).filter(|p| is_label_path(p)).collect()
+}
+
+/// True for a `.LBL` / `.lbl` file name.
+#[must_use]
+pub fn is_label_path(p: &Path) -> bool {
+    p.extension().is_some_and(|e| e.eq_ignore_ascii_case("lbl"))
+}
+
+/// [`label_for`] among the label files `labels` of the image's folder.
+#[must_use]
+pub fn label_among(image: &Path, labels: &[PathBuf]) -> Option<PathBuf> {
     let stem = image.file_stem()?.to_string_lossy().into_owned();
     let dir = image.parent()?;
     for ext in ["LBL", "lbl"] {
         let p = dir.join(format!("{stem}.{ext}"));
-        if p.is_file() {
+        if labels.contains(&p) {
             return Some(p);
         }
     }
@@ -255,12 +275,10 @@ pub fn label_for(image: &Path) -> Option<PathBuf> {
     if base.len() < 8 {
         return None;
     }
-    let rd = std::fs::read_dir(dir).ok()?;
-    let mut found: Vec<PathBuf> = rd
-        .filter_map(std::result::Result::ok)
-        .map(|e| e.path())
+    let mut found: Vec<&PathBuf> = labels
+        .iter()
         .filter(|p| {
-            p.extension().is_some_and(|e| e.eq_ignore_ascii_case("lbl"))
+            p.parent() == Some(dir)
                 && p.file_stem().is_some_and(|s| {
                     let s = s.to_string_lossy();
                     s.len() == stem.len() && s.starts_with(&base)
@@ -268,7 +286,7 @@ pub fn label_for(image: &Path) -> Option<PathBuf> {
         })
         .collect();
     found.sort();
-    found.into_iter().next()
+    found.into_iter().next().cloned()
 }
 
 #[cfg(test)]

@@ -261,6 +261,7 @@ impl JsonlWriter {
     }
 
     /// Syncs the complete lines and leaves the file as `.partial` (a stopped run).
+    #[must_use]
     pub fn keep_partial(self) -> PathBuf {
         let _ = self.out.sync_all();
         self.partial
