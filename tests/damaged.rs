@@ -327,7 +327,7 @@ fn damaged_files_are_refused_with_a_reason_and_accepted_with_their_lost_rows_mas
                 } else {
                     format!("rows {from}-239 masked")
                 };
-                table.push(format!("{} | refused | {kept}", c.name));
+                table.push(format!("{} | {} | {kept}", c.name, line.trim_start_matches("cairn: skipped frame 0: ")));
             }
         }
     }

@@ -131,6 +131,8 @@ pub fn decode_rgb(path: &Path, bytes: &[u8], limits: LoadLimits) -> Result<Loade
     let damaged = |d: &Damage| {
         let tail = if d.rows_from == 0 {
             " (no row decoded, nothing to keep)"
+        } else if d.rows_from >= height as usize {
+            " (every row decoded, but the file fails its own check); --accept-damaged processes it"
         } else if limits.accept_damaged {
             ""
         } else {
