@@ -130,9 +130,8 @@ fn sequence() {
         }
         Ok(())
     };
-    let sum = run_source(&source, &preset, &cairn::batch::RunOptions::default(), &mut on_frame, &mut |n| {
-        eprintln!("cairn: {n}")
-    });
+    let opts = cairn::batch::RunOptions::default();
+    let sum = run_source(&source, &preset, &opts, &mut on_frame, &mut |n| eprintln!("cairn: {n}"));
     writer.finish().unwrap();
     println!(
         "{{\"bench\":\"memory_summary\",\"frames\":{},\"failed\":{},\"hazards\":{},\"seconds\":{:.1}}}",
