@@ -7,6 +7,9 @@
 //! exactly what the uninterrupted run gave it.
 
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Mutex, PoisonError};
+
+use rayon::prelude::*;
 use std::time::Instant;
 
 use crate::error::{Error, Result};
@@ -142,6 +145,22 @@ pub struct RunOptions<'a> {
     /// The frames an earlier run recorded, in order: replayed into the tracker (not detected
     /// again), and the run continues after the last of them.
     pub resume: Option<&'a [RecordedFrame]>,
+    /// Frames detected at once (0 or 1: one after the other). Detection runs on a pool of this
+    /// many threads, a pipeline each, two frames per thread at a time; tracking, notices and
+    /// `on_frame` stay in frame order, so the output is the same as with one job.
+    pub jobs: usize,
+}
+
+/// Loads and detects frame `i` into `out`.
+fn detect_frame(
+    source: &FrameSource,
+    i: usize,
+    limits: LoadLimits,
+    pipeline: &mut Pipeline,
+    mut out: FrameResult,
+) -> (Result<Frame>, FrameResult) {
+    let frame = source.load(i, limits).and_then(|f| f.run(pipeline, &mut out).map(|()| f));
+    (frame, out)
 }
 
 /// True when the error is a failed write of the run's output: the run stops there.
@@ -206,50 +225,78 @@ pub fn run_source(
     }
     let mut told_grey = false;
     let start = Instant::now();
-    for i in first..source.len() {
+    let jobs = opts.jobs.max(1);
+    let pool = if jobs > 1 { rayon::ThreadPoolBuilder::new().num_threads(jobs).build().ok() } else { None };
+    let pipelines: Vec<Mutex<Pipeline>> = if pool.is_some() {
+        (0..jobs).map(|_| Mutex::new(Pipeline::new(preset.clone()))).collect()
+    } else {
+        Vec::new()
+    };
+    let mut i = first;
+    'run: while i < source.len() {
         if opts.cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
             sum.cancelled = true;
             break;
         }
-        let mut step = || -> Result<()> {
-            let frame = source.load(i, opts.limits)?;
-            if frame.pose_missing
-                && let Some(seq) = source.stereo()
-            {
-                on_notice(Notice::PoseMissing {
-                    index: i,
-                    name: frame.name.clone(),
-                    poses: seq.root.join("poses.csv"),
-                });
-            }
-            if let Some((path, damage)) = frame.damage() {
-                on_notice(Notice::Damaged { index: i, path, damage });
-            }
-            frame.run(&mut pipeline, &mut result)?;
-            if frame.image.is_grey && !told_grey && preset.model != ModelKind::SpectralResidual {
-                told_grey = true;
-                on_notice(Notice::Grey { path: frame.path.clone(), model: preset.model });
-            }
-            sum.depth |= !matches!(frame.kind, FrameKind::Image);
-            to_millimetres(&mut result.hazards);
-            tracker.update(&mut result.hazards);
-            on_frame(&frame, &result, &tracker)?;
-            count_hazards(&mut sum, &result.hazards);
-            Ok(())
+        let end = if pool.is_some() { (i + 2 * jobs).min(source.len()) } else { i + 1 };
+        let detected: Vec<(Result<Frame>, FrameResult)> = match &pool {
+            Some(pool) => pool.install(|| {
+                (i..end)
+                    .into_par_iter()
+                    .map(|k| {
+                        let t = rayon::current_thread_index().unwrap_or(0) % jobs;
+                        let mut pl = pipelines[t].lock().unwrap_or_else(PoisonError::into_inner);
+                        detect_frame(source, k, opts.limits, &mut pl, FrameResult::default())
+                    })
+                    .collect()
+            }),
+            None => vec![detect_frame(source, i, opts.limits, &mut pipeline, std::mem::take(&mut result))],
         };
-        match step() {
-            Ok(()) => {}
-            Err(error) if is_write_failure(&error) => {
-                sum.stopped = Some((i, error.to_string()));
-                break;
+        for (k, (frame, mut r)) in (i..end).zip(detected) {
+            let step = || -> Result<()> {
+                let frame = frame?;
+                if frame.pose_missing
+                    && let Some(seq) = source.stereo()
+                {
+                    on_notice(Notice::PoseMissing {
+                        index: k,
+                        name: frame.name.clone(),
+                        poses: seq.root.join("poses.csv"),
+                    });
+                }
+                if let Some((path, damage)) = frame.damage() {
+                    on_notice(Notice::Damaged { index: k, path, damage });
+                }
+                if frame.image.is_grey && !told_grey && preset.model != ModelKind::SpectralResidual {
+                    told_grey = true;
+                    on_notice(Notice::Grey { path: frame.path.clone(), model: preset.model });
+                }
+                sum.depth |= !matches!(frame.kind, FrameKind::Image);
+                to_millimetres(&mut r.hazards);
+                tracker.update(&mut r.hazards);
+                on_frame(&frame, &r, &tracker)?;
+                count_hazards(&mut sum, &r.hazards);
+                Ok(())
+            };
+            let outcome = step();
+            if pool.is_none() {
+                result = r;
             }
-            Err(error) => {
-                sum.failed += 1;
-                on_notice(Notice::Skipped { index: i, error });
+            match outcome {
+                Ok(()) => {}
+                Err(error) if is_write_failure(&error) => {
+                    sum.stopped = Some((k, error.to_string()));
+                    break 'run;
+                }
+                Err(error) => {
+                    sum.failed += 1;
+                    on_notice(Notice::Skipped { index: k, error });
+                }
             }
+            sum.done += 1;
+            sum.last_frame = Some(k);
         }
-        sum.done += 1;
-        sum.last_frame = Some(i);
+        i = end;
     }
     sum.seconds = start.elapsed().as_secs_f64();
     sum.tracks = tracker.finish();

@@ -232,3 +232,38 @@ fn the_bundled_demo_and_presets_work_from_any_folder_without_the_build_tree() {
         "{err}"
     );
 }
+
+#[test]
+fn two_jobs_give_the_same_output_as_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let runs = [
+        (root.join("assets/demo/sequence"), Some(root.join("presets/faster_hazcam.ron"))),
+        (root.join("assets/demo/marsdata/images"), None),
+    ];
+    for (k, (input, preset)) in runs.iter().enumerate() {
+        let mut outs = Vec::new();
+        for jobs in ["1", "2"] {
+            let out = dir.path().join(format!("{k}-{jobs}.jsonl"));
+            let mut cmd = cairn();
+            cmd.args(["run", "--match", "--jobs", jobs, "--input"]).arg(input).arg("--out").arg(&out);
+            if let Some(p) = preset {
+                cmd.arg("--preset").arg(p);
+            }
+            let r = cmd.output().unwrap();
+            assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+            let lines: Vec<serde_json::Value> = std::fs::read_to_string(&out)
+                .unwrap()
+                .lines()
+                .map(|l| {
+                    let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
+                    v.as_object_mut().unwrap().remove("timings_ms");
+                    v
+                })
+                .collect();
+            outs.push(lines);
+        }
+        assert!(!outs[0].is_empty());
+        assert_eq!(outs[0], outs[1], "{}: --jobs 2 differs from --jobs 1", input.display());
+    }
+}

@@ -146,7 +146,9 @@ fn a_preset_saved_on_a_full_disk_leaves_the_old_file_whole() {
 fn stopped_run(seq: &Path, out: &Path, signal: &str, lines: usize) -> (Output, usize) {
     let partial = PathBuf::from(format!("{}.partial", out.display()));
     let child = cairn()
-        .args(["run", "--match", "--preset"])
+        // One job, so the stop lands between single frames (with more, the frames in hand
+        // finish together); the resumes run with the default jobs.
+        .args(["run", "--match", "--jobs", "1", "--preset"])
         .arg(root().join("presets/faster_hazcam.ron"))
         .arg("--input")
         .arg(seq)

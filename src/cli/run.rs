@@ -73,6 +73,10 @@ pub struct RunArgs {
     /// ends as an uninterrupted run's would.
     #[arg(long, requires = "out")]
     pub resume: bool,
+    /// Frames detected at once (default: one per core). Tracking and the output stay in frame
+    /// order: the JSONL is the same as with `--jobs 1`, apart from timings.
+    #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
+    pub jobs: Option<u16>,
 }
 
 /// Where a run's output goes and how it runs.
@@ -83,6 +87,7 @@ struct Output<'a> {
     resume: bool,
     limits: LoadLimits,
     cancel: Option<&'a AtomicBool>,
+    jobs: usize,
 }
 
 /// What became of a run.
@@ -155,6 +160,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         resume: args.resume,
         limits: LoadLimits { accept_damaged: args.accept_damaged, ..LoadLimits::default() },
         cancel: Some(&stop),
+        jobs: args.jobs.map_or_else(|| std::thread::available_parallelism().map_or(1, usize::from), usize::from),
     };
     let outcome = detect_observed(&preset, &frames, &output, &mut observer)?;
     let s = &outcome.summary;
@@ -423,7 +429,7 @@ fn detect_observed(
         }
         report(format!("cairn: {n}"));
     };
-    let opts = RunOptions { cancel: output.cancel, limits: output.limits, resume: Some(&recorded) };
+    let opts = RunOptions { cancel: output.cancel, limits: output.limits, resume: Some(&recorded), jobs: output.jobs };
     let sum = run_source(frames, preset, &opts, &mut on_frame, &mut on_notice);
     if let Some(b) = bar {
         b.finish_and_clear();
