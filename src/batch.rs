@@ -200,7 +200,6 @@ pub fn run_source(
     on_frame: &mut dyn FnMut(&Frame, &FrameResult, &Tracker) -> Result<()>,
     on_notice: &mut dyn FnMut(Notice),
 ) -> Summary {
-    let mut pipeline = Pipeline::new(preset.clone());
     let mut tracker = Tracker::new(preset.track.clone());
     let mut result = FrameResult::default();
     let mut sum = Summary { frames: source.len(), ..Summary::default() };
@@ -227,11 +226,9 @@ pub fn run_source(
     let start = Instant::now();
     let jobs = opts.jobs.max(1);
     let pool = if jobs > 1 { rayon::ThreadPoolBuilder::new().num_threads(jobs).build().ok() } else { None };
-    let pipelines: Vec<Mutex<Pipeline>> = if pool.is_some() {
-        (0..jobs).map(|_| Mutex::new(Pipeline::new(preset.clone()))).collect()
-    } else {
-        Vec::new()
-    };
+    // A pipeline per worker thread (one without a pool), kept from frame to frame.
+    let mut pipelines: Vec<Mutex<Pipeline>> =
+        (0..if pool.is_some() { jobs } else { 1 }).map(|_| Mutex::new(Pipeline::new(preset.clone()))).collect();
     let mut i = first;
     'run: while i < source.len() {
         if opts.cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
@@ -239,8 +236,8 @@ pub fn run_source(
             break;
         }
         let end = if pool.is_some() { (i + 2 * jobs).min(source.len()) } else { i + 1 };
-        let detected: Vec<(Result<Frame>, FrameResult)> = match &pool {
-            Some(pool) => pool.install(|| {
+        let detected: Vec<(Result<Frame>, FrameResult)> = if let Some(pool) = &pool {
+            pool.install(|| {
                 (i..end)
                     .into_par_iter()
                     .map(|k| {
@@ -249,8 +246,10 @@ pub fn run_source(
                         detect_frame(source, k, opts.limits, &mut pl, FrameResult::default())
                     })
                     .collect()
-            }),
-            None => vec![detect_frame(source, i, opts.limits, &mut pipeline, std::mem::take(&mut result))],
+            })
+        } else {
+            let pl = pipelines[0].get_mut().unwrap_or_else(PoisonError::into_inner);
+            vec![detect_frame(source, i, opts.limits, pl, std::mem::take(&mut result))]
         };
         for (k, (frame, mut r)) in (i..end).zip(detected) {
             let step = || -> Result<()> {

@@ -97,8 +97,7 @@ impl Error {
 
     /// A decoder's complaint about `path`, on one line (decoders end some messages with a newline).
     pub fn decode(path: impl AsRef<Path>, reason: impl std::fmt::Display) -> Self {
-        let reason = reason.to_string().split_whitespace().collect::<Vec<_>>().join(" ");
-        Self::Decode { path: path.as_ref().to_path_buf(), reason }
+        Self::Decode { path: path.as_ref().to_path_buf(), reason: one_line(&reason.to_string()) }
     }
 
     /// A content error on `path`.
@@ -112,6 +111,12 @@ impl Error {
     pub fn content(path: impl AsRef<Path>, location: Option<(usize, usize)>, message: impl Into<String>) -> Self {
         Self::Content { path: path.as_ref().to_path_buf(), location, message: message.into() }
     }
+}
+
+/// `text` on one line: runs of whitespace, newlines included, become one space.
+#[must_use]
+pub fn one_line(text: &str) -> String {
+    text.split_whitespace().collect::<Vec<_>>().join(" ")
 }
 
 /// The engine's result type.

@@ -265,6 +265,19 @@ fn cases() -> Vec<Case> {
     ]
 }
 
+/// A 320×240 stereo sequence in `seq`: the rig and each (name, left bytes, right bytes) pair.
+fn stereo_sequence(seq: &Path, pairs: &[(&str, &[u8], &[u8])]) {
+    for side in ["left", "right"] {
+        std::fs::create_dir_all(seq.join(side)).unwrap();
+    }
+    let rig = "(width: 320, height: 240, fx: 300.0, fy: 300.0, cx: 159.5, cy: 119.5, baseline_m: 0.1)";
+    std::fs::write(seq.join("rig.ron"), rig).unwrap();
+    for (name, left, right) in pairs {
+        std::fs::write(seq.join("left").join(name), left).unwrap();
+        std::fs::write(seq.join("right").join(name), right).unwrap();
+    }
+}
+
 fn records(path: &Path) -> Vec<serde_json::Value> {
     std::fs::read_to_string(path).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect()
 }
@@ -350,20 +363,8 @@ fn a_whole_file_has_no_damage_record() {
 fn a_damaged_right_image_masks_the_pair_from_its_lost_rows() {
     let dir = tempfile::tempdir().unwrap();
     let seq = dir.path().join("seq");
-    for side in ["left", "right"] {
-        std::fs::create_dir_all(seq.join(side)).unwrap();
-    }
-    std::fs::write(
-        seq.join("rig.ron"),
-        "(width: 320, height: 240, fx: 300.0, fy: 300.0, cx: 159.5, cy: 119.5, baseline_m: 0.1)",
-    )
-    .unwrap();
     let j = jpeg(&image::DynamicImage::ImageRgb8(scene()));
-    for n in ["a.jpg", "b.jpg"] {
-        std::fs::write(seq.join("left").join(n), &j).unwrap();
-        std::fs::write(seq.join("right").join(n), &j).unwrap();
-    }
-    std::fs::write(seq.join("right").join("b.jpg"), cut(&j, 0.5)).unwrap();
+    stereo_sequence(&seq, &[("a.jpg", &j, &j), ("b.jpg", &j, &cut(&j, 0.5))]);
     let out = dir.path().join("s.jsonl");
     let run = cairn().arg("run").arg("--input").arg(&seq).arg("--out").arg(&out).output().unwrap();
     let err = String::from_utf8_lossy(&run.stderr);
@@ -392,16 +393,8 @@ fn a_damaged_disparity_file_is_refused_with_or_without_the_flag() {
     }
     for (name, bytes, says) in [("a.png", cut(&png16, 0.5), "a.png: "), ("a.pfm", cut(&pfm, 0.5), "a.pfm: ")] {
         let seq = dir.path().join(format!("seq-{name}"));
-        for side in ["left", "right", "disparity"] {
-            std::fs::create_dir_all(seq.join(side)).unwrap();
-        }
-        std::fs::write(
-            seq.join("rig.ron"),
-            "(width: 320, height: 240, fx: 300.0, fy: 300.0, cx: 159.5, cy: 119.5, baseline_m: 0.1)",
-        )
-        .unwrap();
-        std::fs::write(seq.join("left/a.jpg"), &j).unwrap();
-        std::fs::write(seq.join("right/a.jpg"), &j).unwrap();
+        stereo_sequence(&seq, &[("a.jpg", &j, &j)]);
+        std::fs::create_dir_all(seq.join("disparity")).unwrap();
         std::fs::write(seq.join("disparity").join(name), &bytes).unwrap();
         for flag in [None, Some("--accept-damaged")] {
             let mut cmd = cairn();

@@ -38,6 +38,13 @@ fn unpacked(dir: &Path) -> anyhow::Result<PathBuf> {
     if stamp.is_file() {
         return Ok(dir.to_path_buf());
     }
+    if dir.exists() {
+        // A folder without the stamp (a user's): never unpack over it. An empty one is taken.
+        if !std::fs::read_dir(dir).is_ok_and(|mut d| d.next().is_none()) {
+            anyhow::bail!("{}: exists but is not cairn's demo data; move it away or set CAIRN_DATA_DIR", dir.display());
+        }
+        let _ = std::fs::remove_dir(dir);
+    }
     let parent = dir.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     std::fs::create_dir_all(parent)
         .with_context(|| format!("{}: cannot create the folder for cairn's demo data", parent.display()))?;
@@ -53,15 +60,6 @@ fn unpacked(dir: &Path) -> anyhow::Result<PathBuf> {
     if let Err(e) = write() {
         let _ = std::fs::remove_dir_all(&tmp);
         anyhow::bail!("{}: cannot unpack cairn's demo data: {e}", tmp.display());
-    }
-    if dir.exists() && !stamp.is_file() {
-        // A folder without the stamp (a user's, or an unpack cut short): never delete it.
-        if std::fs::read_dir(dir).is_ok_and(|mut d| d.next().is_none()) {
-            let _ = std::fs::remove_dir(dir);
-        } else {
-            let _ = std::fs::remove_dir_all(&tmp);
-            anyhow::bail!("{}: exists but is not cairn's demo data; move it away or set CAIRN_DATA_DIR", dir.display());
-        }
     }
     if let Err(e) = std::fs::rename(&tmp, dir) {
         let _ = std::fs::remove_dir_all(&tmp);

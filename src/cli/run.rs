@@ -84,10 +84,9 @@ pub struct RunArgs {
 struct Output<'a> {
     out: Option<&'a Path>,
     maps: Option<&'a Path>,
+    /// Continue `out`'s `.partial` (its records become `run.resume`).
     resume: bool,
-    limits: LoadLimits,
-    cancel: Option<&'a AtomicBool>,
-    jobs: usize,
+    run: RunOptions<'a>,
 }
 
 /// What became of a run.
@@ -158,9 +157,12 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         out: args.out.as_deref(),
         maps: args.save_maps.as_deref(),
         resume: args.resume,
-        limits: LoadLimits { accept_damaged: args.accept_damaged, ..LoadLimits::default() },
-        cancel: Some(&stop),
-        jobs: args.jobs.map_or_else(|| std::thread::available_parallelism().map_or(1, usize::from), usize::from),
+        run: RunOptions {
+            cancel: Some(&stop),
+            limits: LoadLimits { accept_damaged: args.accept_damaged, ..LoadLimits::default() },
+            resume: None,
+            jobs: args.jobs.map_or_else(|| std::thread::available_parallelism().map_or(1, usize::from), usize::from),
+        },
     };
     let outcome = detect_observed(&preset, &frames, &output, &mut observer)?;
     let s = &outcome.summary;
@@ -429,7 +431,7 @@ fn detect_observed(
         }
         report(format!("cairn: {n}"));
     };
-    let opts = RunOptions { cancel: output.cancel, limits: output.limits, resume: Some(&recorded), jobs: output.jobs };
+    let opts = RunOptions { resume: Some(&recorded), ..output.run };
     let sum = run_source(frames, preset, &opts, &mut on_frame, &mut on_notice);
     if let Some(b) = bar {
         b.finish_and_clear();

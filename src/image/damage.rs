@@ -28,8 +28,8 @@ pub enum JpegScan {
 
 #[derive(Clone, Debug, Default)]
 struct Huffman {
-    /// (code length, code) → symbol, as a lookup by length: `codes[len]` holds (first code,
-    /// count, offset into `symbols`).
+    /// Canonical codes by length: the codes of length `len` run from `first[len]` for
+    /// `count[len]` codes, their symbols from `symbols[offset[len]]`.
     first: [u32; 17],
     count: [u32; 17],
     offset: [usize; 17],

@@ -12,7 +12,7 @@ use ::image::{DynamicImage, ImageFormat, ImageReader, Limits};
 
 use super::damage::{JpegScan, jpeg_scan_end};
 use super::{Pixels, Plane, RgbBytes, RgbPlanes};
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, one_line};
 
 /// Decoding limits, so a hostile or corrupt header cannot make cairn allocate without bound.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -70,34 +70,24 @@ pub fn decode_rgb(path: &Path, bytes: &[u8], limits: LoadLimits) -> Result<Loade
     if bytes.is_empty() {
         return Err(decode_err("the file is empty".into()));
     }
-    let reader = || -> Result<ImageReader<Cursor<&[u8]>>> {
-        let mut r =
-            ImageReader::new(Cursor::new(bytes)).with_guessed_format().map_err(|e| decode_err(e.to_string()))?;
-        if r.format().is_none() {
-            // Unknown magic bytes: let the extension choose the decoder, whose message
-            // ("invalid PNG signature") says more than "unknown format".
-            match ImageFormat::from_path(path) {
-                Ok(f) => r.set_format(f),
-                Err(_) => return Err(decode_err("not a PNG, JPEG or TIFF file".into())),
-            }
-        }
-        Ok(r)
-    };
+    // The format from the magic bytes; unknown bytes let the extension choose the decoder, whose
+    // message ("invalid PNG signature") says more than "unknown format".
+    let guessed =
+        ImageReader::new(Cursor::new(bytes)).with_guessed_format().map_err(|e| decode_err(e.to_string()))?.format();
+    let format = guessed
+        .or_else(|| ImageFormat::from_path(path).ok())
+        .ok_or_else(|| decode_err("not a PNG, JPEG or TIFF file".into()))?;
+    let reader = || ImageReader::with_format(Cursor::new(bytes), format);
 
-    let guessed = ImageReader::new(Cursor::new(bytes)).with_guessed_format().ok().and_then(|r| r.format());
-    let (width, height) = reader()?.into_dimensions().map_err(|e| match guessed {
+    let (width, height) = reader().into_dimensions().map_err(|e| match guessed {
         // The bytes begin as a PNG, JPEG or TIFF does, but the header or directory does not
         // read: the file is cut short or corrupt.
         Some(f @ (ImageFormat::Png | ImageFormat::Jpeg | ImageFormat::Tiff)) => Error::Damaged {
             path: path.to_path_buf(),
             reason: format!(
                 "damaged {} file: {}; its header or directory does not read (nothing to keep)",
-                match f {
-                    ImageFormat::Png => "PNG",
-                    ImageFormat::Jpeg => "JPEG",
-                    _ => "TIFF",
-                },
-                e.to_string().split_whitespace().collect::<Vec<_>>().join(" ").trim_end_matches('.')
+                format_name(f),
+                one_line(&e.to_string()).trim_end_matches('.')
             ),
         },
         _ => decode_err(e.to_string()),
@@ -118,9 +108,8 @@ pub fn decode_rgb(path: &Path, bytes: &[u8], limits: LoadLimits) -> Result<Loade
         return Err(decode_err(format!("image is {width}x{height}: it has no pixels")));
     }
 
-    let format = reader()?.format();
     let decode = || -> Result<DynamicImage> {
-        let mut r = reader()?;
+        let mut r = reader();
         let mut lim = Limits::default();
         lim.max_image_width = Some(limits.max_side_px);
         lim.max_image_height = Some(limits.max_side_px);
@@ -144,7 +133,7 @@ pub fn decode_rgb(path: &Path, bytes: &[u8], limits: LoadLimits) -> Result<Loade
         }
     };
     match format {
-        Some(ImageFormat::Jpeg) => {
+        ImageFormat::Jpeg => {
             let mut good = bytes.len();
             let damage = match jpeg_scan_end(bytes) {
                 JpegScan::Whole => None,
@@ -173,28 +162,19 @@ pub fn decode_rgb(path: &Path, bytes: &[u8], limits: LoadLimits) -> Result<Loade
                     cut.extend_from_slice(&[0xFF, 0xD9]);
                     let img = ::image::load_from_memory_with_format(&cut, ImageFormat::Jpeg)
                         .map_err(|e| damaged(&Damage { reason: format!("{} ({e})", d.reason), ..d.clone() }))?;
-                    let mut loaded = to_planes(&img);
-                    zero_rows_from(&mut loaded.rgb, d.rows_from);
-                    loaded.damaged = Some(d);
-                    Ok(loaded)
+                    Ok(accepted(&img, d))
                 }
             }
         }
-        Some(f @ (ImageFormat::Png | ImageFormat::Tiff)) => match decode() {
+        f @ (ImageFormat::Png | ImageFormat::Tiff) => match decode() {
             Ok(img) => Ok(to_planes(&img)),
             Err(Error::Decode { reason, .. }) => {
-                let what = if f == ImageFormat::Png { "PNG" } else { "TIFF" };
                 let partial = if f == ImageFormat::Png { png_rows(bytes) } else { tiff_strips(bytes) };
-                let reason = format!("damaged {what} data: {}", reason.trim_end_matches('.'));
                 // (`reason` is already on one line: `Error::decode` made it.)
+                let reason = format!("damaged {} data: {}", format_name(f), reason.trim_end_matches('.'));
                 let d = Damage { rows_from: partial.as_ref().map_or(0, |p| p.1), reason };
                 match partial {
-                    Some((img, rows)) if limits.accept_damaged && rows > 0 => {
-                        let mut loaded = to_planes(&img);
-                        zero_rows_from(&mut loaded.rgb, rows);
-                        loaded.damaged = Some(d);
-                        Ok(loaded)
-                    }
+                    Some((img, rows)) if limits.accept_damaged && rows > 0 => Ok(accepted(&img, d)),
                     _ => Err(damaged(&d)),
                 }
             }
@@ -202,6 +182,24 @@ pub fn decode_rgb(path: &Path, bytes: &[u8], limits: LoadLimits) -> Result<Loade
         },
         _ => Ok(to_planes(&decode()?)),
     }
+}
+
+/// The short name of a format in messages.
+fn format_name(f: ImageFormat) -> &'static str {
+    match f {
+        ImageFormat::Png => "PNG",
+        ImageFormat::Jpeg => "JPEG",
+        ImageFormat::Tiff => "TIFF",
+        _ => "image",
+    }
+}
+
+/// What a damaged file gave, accepted: its rows from `d.rows_from` on zeroed, the damage noted.
+fn accepted(img: &DynamicImage, d: Damage) -> LoadedImage {
+    let mut loaded = to_planes(img);
+    zero_rows_from(&mut loaded.rgb, d.rows_from);
+    loaded.damaged = Some(d);
+    loaded
 }
 
 /// The decoder in strict mode, for JPEGs the scan walk does not cover.
