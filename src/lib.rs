@@ -35,5 +35,7 @@ pub mod track;
 pub mod viz;
 
 pub use error::{Error, Result};
+/// The linear-algebra crate of the engine's poses (`Isometry3`), for callers that pass poses.
+pub use nalgebra;
 pub use pipeline::{FrameResult, Pipeline, Timings};
 pub use preset::{Overwrite, PRESET_VERSION, Preset};

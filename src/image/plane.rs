@@ -72,6 +72,12 @@ impl Plane {
         &self.data
     }
 
+    /// The values, row-major (the map given up, no copy).
+    #[must_use]
+    pub fn into_vec(self) -> Vec<f32> {
+        self.data
+    }
+
     /// All values, row-major, mutable.
     pub fn data_mut(&mut self) -> &mut [f32] {
         &mut self.data

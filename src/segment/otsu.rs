@@ -68,6 +68,12 @@ impl BinaryMap {
         &self.data
     }
 
+    /// The pixels, row-major, 0 or 1 each (the map given up, no copy).
+    #[must_use]
+    pub fn into_vec(self) -> Vec<u8> {
+        self.data
+    }
+
     /// Row `y`.
     #[must_use]
     pub fn row(&self, y: usize) -> &[u8] {

@@ -80,6 +80,12 @@ impl DisparityMap {
         &self.data
     }
 
+    /// The disparities in pixels, 0 where there is no match, row-major (the map given up, no copy).
+    #[must_use]
+    pub fn into_vec(self) -> Vec<f32> {
+        self.data
+    }
+
     /// Row-major values, mutable.
     pub fn data_mut(&mut self) -> &mut [f32] {
         &mut self.data
