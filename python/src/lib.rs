@@ -136,8 +136,10 @@ struct Preset {
 }
 
 impl Preset {
+    /// The preset as a JSON tree, through text so that f32 fields keep their short form (0.05,
+    /// not 0.05000000074505806).
     fn json(&self) -> PyResult<serde_json::Value> {
-        serde_json::to_value(&self.inner).map_err(err)
+        serde_json::from_str(&json_text(&self.inner)?).map_err(err)
     }
 }
 
@@ -155,7 +157,9 @@ fn set_dotted(tree: &mut serde_json::Value, key: &str, value: serde_json::Value)
                 map.keys().cloned().collect::<Vec<_>>().join(", ")
             )));
         }
-        let Some(next) = map.get_mut(*part) else { unreachable!() };
+        let Some(next) = map.get_mut(*part) else {
+            return Err(err(format!("preset: no field `{key}`")));
+        };
         node = next;
     }
     *node = value;
@@ -216,12 +220,20 @@ impl Preset {
     /// A copy with the given fields changed, keyed by their dotted path
     /// (`{"rudinac.w_i": 0.5, "equalise": False}`), checked like a loaded preset.
     fn replace(&self, changes: &Bound<'_, PyDict>) -> PyResult<Self> {
-        let mut tree = self.json()?;
+        let base = self.json()?;
+        let mut tree = base.clone();
         for (k, v) in changes.iter() {
             let key: String = k.extract()?;
-            set_dotted(&mut tree, &key, to_json(&v)?)?;
+            let value = to_json(&v)?;
+            // Each value checked for its type on its own, so the message can name its key.
+            let mut alone = base.clone();
+            set_dotted(&mut alone, &key, value.clone())?;
+            if let Err(e) = serde_json::from_value::<EnginePreset>(alone) {
+                return Err(err(format!("replace: {key} = {value}: {e}")));
+            }
+            set_dotted(&mut tree, &key, value)?;
         }
-        preset_from_json(tree, "<replace>")
+        preset_from_json(tree, "replace")
     }
 
     /// Writes the preset atomically; an existing file is kept unless `overwrite`.
@@ -421,7 +433,7 @@ fn wanted_maps(maps: Option<&Bound<'_, PyAny>>, stereo: bool) -> PyResult<Vec<St
     };
     let names: Vec<String> = maps.extract()?;
     if let Some(bad) = names.iter().find(|n| !MAP_NAMES.contains(&n.as_str())) {
-        return Err(err(format!("maps: no map called {bad:?} (maps: {})", MAP_NAMES.join(", "))));
+        return Err(err(format!("maps: no map called '{bad}' (maps: {})", MAP_NAMES.join(", "))));
     }
     Ok(names)
 }
