@@ -63,7 +63,8 @@ SCORES = (
 
 @dataclass
 class Detections:
-    """What :func:`detect` made: the two tables as Ray Datasets (already computed)."""
+    """What :func:`detect` made: the two tables as Ray Datasets. ``images`` is computed (held in
+    the object store); ``hazards`` is made from it when it is read or written."""
 
     images: ray.data.Dataset
     hazards: ray.data.Dataset
@@ -267,7 +268,8 @@ def detect(
         # Ray Data's defaults for actor pools: a worker that dies is restarted and its batch run
         # again (max_restarts=-1, max_task_retries=-1), so no image is lost and none counted twice.
     ).materialize()
-    hazards = images.flat_map(_hazard_rows).materialize()
+    # Exploded from the materialised records when read or written (no second detection).
+    hazards = images.flat_map(_hazard_rows)
     if out is not None:
         out = Path(out)
         for name in ("images", "hazards"):

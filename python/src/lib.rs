@@ -439,7 +439,7 @@ fn wanted_maps(maps: Option<&Bound<'_, PyAny>>, stereo: bool) -> PyResult<Vec<St
 }
 
 /// `(h, w)` data as a numpy array that owns the vector (no copy).
-fn array2<'py, T: numpy::Element>(py: Python<'py>, data: Vec<T>, w: usize, h: usize) -> PyResult<Bound<'py, PyAny>> {
+fn array2<T: numpy::Element>(py: Python<'_>, data: Vec<T>, w: usize, h: usize) -> PyResult<Bound<'_, PyAny>> {
     Ok(data.into_pyarray(py).reshape([h, w])?.into_any())
 }
 
@@ -606,7 +606,7 @@ impl Detector {
         accept_damaged: bool,
     ) -> PyResult<Bound<'py, PyAny>> {
         let limits = LoadLimits { accept_damaged, ..LoadLimits::default() };
-        let bytes = data.map(|d| d.as_bytes());
+        let bytes = data.map(PyBytesMethods::as_bytes);
         let img = without_gil(py, "decode", || {
             engine(match bytes {
                 Some(b) => decode_rgb(&path, b, limits),
@@ -624,7 +624,7 @@ impl Detector {
 }
 
 /// The decoded image as an H×W×3 array: uint8 for 8-bit files, float32 in [0, 1] for deeper.
-fn image_array<'py>(py: Python<'py>, img: LoadedImage) -> PyResult<Bound<'py, PyAny>> {
+fn image_array(py: Python<'_>, img: LoadedImage) -> PyResult<Bound<'_, PyAny>> {
     let (w, h) = (img.rgb.width(), img.rgb.height());
     let arr = match img.rgb {
         Pixels::Bytes(b) => {
