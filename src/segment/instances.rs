@@ -281,17 +281,35 @@ impl InstanceFinder {
             out.signed.reshape(w, h);
             out.chroma.reshape(w, h);
         }
-        let smooth = self.smooth.planes();
-        for i in 0..w * h {
-            let z = if excluded[i] {
-                [0.0f32; 3]
+        let n = w * h;
+        // Every slice cut to the frame's length, so the per-pixel reads need no bounds checks.
+        let sm = self.smooth.planes().map(|p| &p.data()[..n]);
+        let bg = [0, 1, 2].map(|c| &self.background[c].data()[..n]);
+        let sp = [0, 1, 2].map(|c| &self.spread[c].data()[..n]);
+        let excluded = &excluded[..n];
+        #[inline(always)]
+        fn zscore(i: usize, excluded: &[bool], sm: &[&[f32]; 3], bg: &[&[f32]; 3], sp: &[&[f32]; 3]) -> [f32; 3] {
+            if excluded[i] {
+                [0.0; 3]
             } else {
-                [0, 1, 2].map(|c| (smooth[c].data()[i] - self.background[c].data()[i]) / self.spread[c].data()[i])
-            };
-            out.contrast.data_mut()[i] = ((z[0] * z[0] + z[1] * z[1] + z[2] * z[2]) / 3.0).sqrt();
-            if all {
-                out.signed.data_mut()[i] = (z[0] + z[1] + z[2]) / 3.0;
-                out.chroma.data_mut()[i] = (z[0] - z[2]).abs();
+                [(sm[0][i] - bg[0][i]) / sp[0][i], (sm[1][i] - bg[1][i]) / sp[1][i], (sm[2][i] - bg[2][i]) / sp[2][i]]
+            }
+        }
+        let z = |i: usize| zscore(i, excluded, &sm, &bg, &sp);
+        let contrast = &mut out.contrast.data_mut()[..n];
+        if all {
+            let signed = &mut out.signed.data_mut()[..n];
+            let chroma = &mut out.chroma.data_mut()[..n];
+            for (i, ((c, sg), ch)) in contrast.iter_mut().zip(signed.iter_mut()).zip(chroma.iter_mut()).enumerate() {
+                let [z0, z1, z2] = z(i);
+                *c = ((z0 * z0 + z1 * z1 + z2 * z2) / 3.0).sqrt();
+                *sg = (z0 + z1 + z2) / 3.0;
+                *ch = (z0 - z2).abs();
+            }
+        } else {
+            for (i, c) in contrast.iter_mut().enumerate() {
+                let [z0, z1, z2] = z(i);
+                *c = ((z0 * z0 + z1 * z1 + z2 * z2) / 3.0).sqrt();
             }
         }
     }
@@ -375,19 +393,26 @@ fn decimate(src: &[f32], w: usize, h: usize, f: usize, weights: Option<&[f32]>, 
         let row = &src[y * w..(y + 1) * w];
         let out = dst.row_mut(y / f);
         match weights {
-            Some(wt) => {
-                for ((o, s), k) in out.iter_mut().zip(row.chunks(f)).zip(wt[y * w..(y + 1) * w].chunks(f)) {
-                    *o += s.iter().zip(k).map(|(a, b)| a * b).sum::<f32>();
-                }
-            }
-            None => {
-                for (o, s) in out.iter_mut().zip(row.chunks(f)) {
-                    *o += s.iter().sum::<f32>();
-                }
-            }
+            Some(wt) => block_sums(out, row, f, |j, _| row[j] * wt[y * w + j]),
+            None => block_sums(out, row, f, |j, _| row[j]),
         }
     }
     divide_by_block_area(dst, w, h, f);
+}
+
+/// Adds to each `out[b]` the sum of `term(j, b)` over the row's block `b` of `f` pixels (the
+/// last block may be shorter), summing from the block's first pixel on.
+#[inline]
+fn block_sums(out: &mut [f32], row: &[f32], f: usize, term: impl Fn(usize, usize) -> f32) {
+    let w = row.len();
+    for (b, o) in out.iter_mut().enumerate() {
+        let (j0, j1) = (b * f, ((b + 1) * f).min(w));
+        let mut acc = 0.0f32;
+        for j in j0..j1 {
+            acc += term(j, b);
+        }
+        *o += acc;
+    }
 }
 
 /// Turns block sums into block means: blocks are f × f inside, smaller along the right and
@@ -410,9 +435,10 @@ fn decimate_sq_residual(src: &[f32], weights: &[f32], w: usize, h: usize, f: usi
         let wt = &weights[y * w..(y + 1) * w];
         let b = bg.row(y / f);
         let out = dst.row_mut(y / f);
-        for (((o, s), k), &bv) in out.iter_mut().zip(row.chunks(f)).zip(wt.chunks(f)).zip(b) {
-            *o += s.iter().zip(k).map(|(&a, &kw)| kw * (a - bv) * (a - bv)).sum::<f32>();
-        }
+        block_sums(out, row, f, |j, blk| {
+            let d = row[j] - b[blk];
+            wt[j] * d * d
+        });
     }
     divide_by_block_area(dst, w, h, f);
 }
@@ -461,45 +487,46 @@ pub fn hysteresis(z: &[f32], w: usize, h: usize, high: f32, low: f32) -> Vec<boo
 /// Fills holes (background regions, 4-connected, not reaching the border) of at most
 /// `max_hole` pixels.
 fn fill_holes(fg: &[bool], w: usize, h: usize, max_hole: usize) -> Vec<bool> {
+    // On a grid padded by one pixel all round, so a pixel's four neighbours need no bounds
+    // checks and a region reaches the border when it meets the padding.
+    const OPEN: u8 = 0;
+    const TAKEN: u8 = 1;
+    const PAD: u8 = 2;
     let mut out = fg.to_vec();
-    let mut seen = fg.to_vec();
-    let mut region = Vec::new();
-    for start in 0..w * h {
-        if seen[start] {
+    let pw = w + 2;
+    let mut state = vec![PAD; pw * (h + 2)];
+    for y in 0..h {
+        for (s, &f) in state[(y + 1) * pw + 1..(y + 1) * pw + 1 + w].iter_mut().zip(&fg[y * w..(y + 1) * w]) {
+            *s = if f { TAKEN } else { OPEN };
+        }
+    }
+    let mut region: Vec<usize> = Vec::new();
+    for start in 0..state.len() {
+        if state[start] != OPEN {
             continue;
         }
         region.clear();
         region.push(start);
-        seen[start] = true;
+        state[start] = TAKEN;
         let mut k = 0;
         let mut touches_border = false;
         while k < region.len() {
-            let i = region[k];
+            let p = region[k];
             k += 1;
-            let (x, y) = (i % w, i / w);
-            if x == 0 || y == 0 || x + 1 == w || y + 1 == h {
-                touches_border = true;
-            }
-            if x > 0 && !seen[i - 1] {
-                seen[i - 1] = true;
-                region.push(i - 1);
-            }
-            if x + 1 < w && !seen[i + 1] {
-                seen[i + 1] = true;
-                region.push(i + 1);
-            }
-            if y > 0 && !seen[i - w] {
-                seen[i - w] = true;
-                region.push(i - w);
-            }
-            if y + 1 < h && !seen[i + w] {
-                seen[i + w] = true;
-                region.push(i + w);
+            for q in [p - 1, p + 1, p - pw, p + pw] {
+                match state[q] {
+                    OPEN => {
+                        state[q] = TAKEN;
+                        region.push(q);
+                    }
+                    PAD => touches_border = true,
+                    _ => {}
+                }
             }
         }
         if !touches_border && region.len() <= max_hole {
-            for &i in &region {
-                out[i] = true;
+            for &p in &region {
+                out[(p / pw - 1) * w + p % pw - 1] = true;
             }
         }
     }
