@@ -202,6 +202,19 @@ const BACKGROUND_EXCLUDE_Z: f32 = 1.0;
 /// The background is estimated on a grid this many times coarser than the image.
 const BACKGROUND_DECIMATION: usize = 4;
 
+/// Pixel `i`'s contrast per channel: (smoothed − background) / spread; zero where excluded.
+// Measured (callgrind): with a plain #[inline] the call stays out of line and the detector takes
+// 7 % more instructions per frame with the instance stage on.
+#[allow(clippy::inline_always)]
+#[inline(always)]
+fn zscore(i: usize, excluded: &[bool], sm: &[&[f32]; 3], bg: &[&[f32]; 3], sp: &[&[f32]; 3]) -> [f32; 3] {
+    if excluded[i] {
+        [0.0; 3]
+    } else {
+        [(sm[0][i] - bg[0][i]) / sp[0][i], (sm[1][i] - bg[1][i]) / sp[1][i], (sm[2][i] - bg[2][i]) / sp[2][i]]
+    }
+}
+
 impl InstanceFinder {
     /// The contrast maps of `img` (masked pixels get zero contrast).
     pub fn contrast(
@@ -287,14 +300,6 @@ impl InstanceFinder {
         let bg = [0, 1, 2].map(|c| &self.background[c].data()[..n]);
         let sp = [0, 1, 2].map(|c| &self.spread[c].data()[..n]);
         let excluded = &excluded[..n];
-        #[inline(always)]
-        fn zscore(i: usize, excluded: &[bool], sm: &[&[f32]; 3], bg: &[&[f32]; 3], sp: &[&[f32]; 3]) -> [f32; 3] {
-            if excluded[i] {
-                [0.0; 3]
-            } else {
-                [(sm[0][i] - bg[0][i]) / sp[0][i], (sm[1][i] - bg[1][i]) / sp[1][i], (sm[2][i] - bg[2][i]) / sp[2][i]]
-            }
-        }
         let z = |i: usize| zscore(i, excluded, &sm, &bg, &sp);
         let contrast = &mut out.contrast.data_mut()[..n];
         if all {
