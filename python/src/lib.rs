@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
 use cairn::batch::{Notice, RunOptions, run_source};
-use cairn::image::{LoadLimits, LoadedImage, Pixels, RgbBytes, RgbPlanes, decode_rgb, load_rgb};
+use cairn::image::{LoadLimits, LoadedImage, Pixels, Plane, RgbBytes, RgbPlanes, decode_rgb, load_rgb};
 use cairn::input::frames::FrameSource;
 use cairn::output::{FrameRecord, JsonlWriter};
 use cairn::pipeline::StereoInput;
@@ -354,7 +354,8 @@ fn image_from_array(arr: &Bound<'_, PyAny>, what: &str) -> PyResult<LoadedImage>
         return Err(err(format!("{what}: the image is empty ({w}x{h})")));
     }
     let limits = LoadLimits::default();
-    if w.max(h) > limits.max_side_px as usize || (w * h) as u64 > limits.max_pixels {
+    let side = |v: usize| u32::try_from(v).unwrap_or(u32::MAX);
+    if !limits.admits(side(w), side(h)) {
         return Err(err(format!(
             "{what}: {w}x{h} pixels is over the limit of {} px a side / {} megapixels",
             limits.max_side_px,
@@ -623,27 +624,20 @@ impl Detector {
     }
 }
 
+/// Three planes as one interleaved RGB buffer.
+fn interleave<T: Copy>(planes: [&[T]; 3]) -> Vec<T> {
+    let [r, g, b] = planes;
+    r.iter().zip(g).zip(b).flat_map(|((&r, &g), &b)| [r, g, b]).collect()
+}
+
 /// The decoded image as an H×W×3 array: uint8 for 8-bit files, float32 in [0, 1] for deeper.
 fn image_array(py: Python<'_>, img: LoadedImage) -> PyResult<Bound<'_, PyAny>> {
     let (w, h) = (img.rgb.width(), img.rgb.height());
-    let arr = match img.rgb {
-        Pixels::Bytes(b) => {
-            let mut v = Vec::with_capacity(w * h * 3);
-            for i in 0..w * h {
-                v.extend(b.planes.iter().map(|p| p[i]));
-            }
-            v.into_pyarray(py).reshape([h, w, 3])?.into_any()
-        }
-        Pixels::Float(p) => {
-            let [r, g, b] = p.planes();
-            let mut v = Vec::with_capacity(w * h * 3);
-            for i in 0..w * h {
-                v.extend([r.data()[i], g.data()[i], b.data()[i]]);
-            }
-            v.into_pyarray(py).reshape([h, w, 3])?.into_any()
-        }
+    let data = match img.rgb {
+        Pixels::Bytes(b) => interleave(b.planes.each_ref().map(Vec::as_slice)).into_pyarray(py).into_any(),
+        Pixels::Float(p) => interleave(p.planes().map(Plane::data)).into_pyarray(py).into_any(),
     };
-    Ok(arr)
+    data.call_method1("reshape", ((h, w, 3),))
 }
 
 /// Reads an image file with the engine's decoder (the pixels `cairn run` sees).
@@ -711,8 +705,7 @@ fn run<'py>(
             &preset,
             &opts,
             &mut |frame, result, _| {
-                let record =
-                    FrameRecord::new(frame.index, &frame.name, result).with_damage(frame.damage().map(|d| d.1));
+                let record = FrameRecord::of_frame(frame, result);
                 if let Some(w) = writer.as_mut() {
                     w.write(&record)?;
                 }

@@ -415,8 +415,7 @@ fn detect_observed(
             }
         }
         if let Some(w) = writer.as_mut() {
-            let damage = frame.damage().map(|(_, d)| d);
-            w.write(&FrameRecord::new(frame.index, &frame.name, result).with_damage(damage))?;
+            w.write(&FrameRecord::of_frame(frame, result))?;
         }
         if let Some(b) = &bar {
             b.inc(1);

@@ -36,6 +36,16 @@ impl Default for LoadLimits {
     }
 }
 
+impl LoadLimits {
+    /// True when a `width` × `height` image is within the side and area limits.
+    #[must_use]
+    pub fn admits(&self, width: u32, height: u32) -> bool {
+        width <= self.max_side_px
+            && height <= self.max_side_px
+            && u64::from(width) * u64::from(height) <= self.max_pixels
+    }
+}
+
 /// A decoded image.
 #[derive(Clone, Debug)]
 pub struct LoadedImage {
@@ -92,10 +102,7 @@ pub fn decode_rgb(path: &Path, bytes: &[u8], limits: LoadLimits) -> Result<Loade
         },
         _ => decode_err(e.to_string()),
     })?;
-    let too_large = width > limits.max_side_px
-        || height > limits.max_side_px
-        || u64::from(width) * u64::from(height) > limits.max_pixels;
-    if too_large {
+    if !limits.admits(width, height) {
         return Err(Error::TooLarge {
             path: path.to_path_buf(),
             width,

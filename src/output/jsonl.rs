@@ -167,6 +167,13 @@ impl FrameRecord {
         }
     }
 
+    /// The record of a frame of a run: its index, its file name and, when it was accepted damaged,
+    /// where its damage starts.
+    #[must_use]
+    pub fn of_frame(frame: &crate::input::frames::Frame, result: &FrameResult) -> Self {
+        Self::new(frame.index, &frame.name, result).with_damage(frame.damage().map(|(_, d)| d))
+    }
+
     /// The record with the frame's damage noted.
     #[must_use]
     pub fn with_damage(mut self, damage: Option<crate::image::Damage>) -> Self {
