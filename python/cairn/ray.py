@@ -61,6 +61,12 @@ SCORES = (
 )
 
 
+# At most this many images per block of paths (a block is one task of an actor: what a lost
+# worker's retry redoes). Fewer, larger blocks cost less: 44 blocks of 16 for 690 images took
+# 10 % longer than 8 of 86.
+_BLOCK_ROWS = 256
+
+
 @dataclass
 class Detections:
     """What :func:`detect` made: the two tables as Ray Datasets. ``images`` is computed (held in
@@ -200,6 +206,47 @@ def _hazard_rows(row: dict[str, Any]) -> list[dict[str, Any]]:
     return out
 
 
+def _hazard_schema() -> Any:
+    import pyarrow as pa
+
+    text, whole, real = pa.string(), pa.int64(), pa.float64()
+    return pa.schema(
+        [("path", text), ("image", text), ("index", whole), ("status", text)]
+        + [(k, whole) for k in ("bbox_x", "bbox_y", "bbox_w", "bbox_h")]
+        + [("centre_u", real), ("centre_v", real), ("area_px", whole), ("saliency", real), ("score", real)]
+        + [(k, real) for k in ("range_m", "diameter_m", "height_m", "x_cam_m", "y_cam_m", "z_cam_m")]
+    )
+
+
+def _write_parquet(images: ray.data.Dataset, out: str) -> None:
+    """Writes ``out/images`` and ``out/hazards``, one Parquet file of each per block of the images
+    table, from this process: the blocks are already computed, and a write through Ray Data would
+    start tasks (and their worker processes) for a few kilobytes a block (measured: 3.1 s against
+    0.4 s for 690 images here). ``out`` is a local folder or a URI pyarrow knows."""
+    import pyarrow as pa
+    import pyarrow.fs
+    import pyarrow.parquet as pq
+
+    if "://" in out:
+        fs, root = pyarrow.fs.FileSystem.from_uri(out)
+    else:
+        fs, root = pyarrow.fs.LocalFileSystem(), os.path.abspath(out)
+    for name in ("images", "hazards"):
+        if fs.get_file_info(pyarrow.fs.FileSelector(f"{root}/{name}", allow_not_found=True)):
+            raise CairnError(f"{out}/{name}: exists and is not empty; choose another out folder")
+    for name in ("images", "hazards"):
+        fs.create_dir(f"{root}/{name}", recursive=True)
+    image_schema = images.schema().base_schema
+    hazard_schema = _hazard_schema()
+    for i, ref in enumerate(images.to_arrow_refs()):
+        block = ray.get(ref)
+        if block.num_rows == 0:
+            continue
+        pq.write_table(block.select(image_schema.names).cast(image_schema), f"{root}/images/part-{i:05d}.parquet", filesystem=fs)
+        rows = [h for row in block.select(["path", "image", "record"]).to_pylist() for h in _hazard_rows(row)]
+        pq.write_table(pa.Table.from_pylist(rows, schema=hazard_schema), f"{root}/hazards/part-{i:05d}.parquet", filesystem=fs)
+
+
 def image_paths(root: str | os.PathLike[str]) -> list[str]:
     """The image files of a folder (recursively), in name order; a file is taken as it is."""
     p = Path(root)
@@ -230,7 +277,7 @@ def detect(
     paths, or any URI Ray reads, such as ``s3://``), or a Ray Dataset with an ``image`` column
     (H×W×3 or H×W arrays) or a ``bytes`` column, and optionally ``path``. ``preset``: a Preset or
     a preset file (the default preset when omitted). ``concurrency``: actors in the pool (the
-    cluster's CPUs divided by ``num_cpus`` when omitted). ``out``: a folder to write
+    cluster's CPUs divided by ``num_cpus`` when omitted). ``out``: a folder (or a URI pyarrow knows) to write
     ``images/`` and ``hazards/`` as Parquet into.
     """
     if preset is None:
@@ -252,8 +299,9 @@ def detect(
             if not paths:
                 raise CairnError("cairn.ray.detect: no images given")
         # The actors read the files themselves (no read stage that would need CPUs of its own);
-        # the paths are split into blocks so every actor gets work.
-        blocks = max(1, min(len(paths), 4 * max(cpus, 1)))
+        # the paths are split into blocks so every actor gets work (four per CPU), of at most
+        # `_BLOCK_ROWS` images.
+        blocks = max(1, min(len(paths), max(4 * max(cpus, 1), -(-len(paths) // _BLOCK_ROWS))))
         source = ray.data.from_items([{"path": p} for p in paths], override_num_blocks=blocks)
         spare = 0
     if concurrency is None:
@@ -271,12 +319,7 @@ def detect(
     # Exploded from the materialised records when read or written (no second detection).
     hazards = images.flat_map(_hazard_rows)
     if out is not None:
-        out = Path(out)
-        for name in ("images", "hazards"):
-            if (out / name).exists() and any((out / name).iterdir()):
-                raise CairnError(f"{out / name}: exists and is not empty; choose another out folder")
-        images.write_parquet(str(out / "images"))
-        hazards.write_parquet(str(out / "hazards"))
+        _write_parquet(images, str(out))
     return Detections(images=images, hazards=hazards)
 
 
