@@ -254,14 +254,12 @@ pub fn run_source(
         for (k, (frame, mut r)) in (i..end).zip(detected) {
             let step = || -> Result<()> {
                 let frame = frame?;
+                let poses =
+                    source.stereo().map(|s| s.root.join("poses.csv")).or_else(|| source.bag().map(|b| b.path.clone()));
                 if frame.pose_missing
-                    && let Some(seq) = source.stereo()
+                    && let Some(poses) = poses
                 {
-                    on_notice(Notice::PoseMissing {
-                        index: k,
-                        name: frame.name.clone(),
-                        poses: seq.root.join("poses.csv"),
-                    });
+                    on_notice(Notice::PoseMissing { index: k, name: frame.name.clone(), poses });
                 }
                 if let Some((path, damage)) = frame.damage() {
                     on_notice(Notice::Damaged { index: k, path, damage });

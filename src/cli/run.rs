@@ -10,6 +10,7 @@ use anyhow::Context;
 use cairn::batch::{Notice, RecordedFrame, RunOptions, Summary, run_source};
 use cairn::hazard::{DepthSource, Hazard, HazardStatus};
 use cairn::image::LoadLimits;
+use cairn::input::bag::{Bag, BagOptions, is_bag_path};
 use cairn::input::frames::{Frame, FrameSource};
 use cairn::input::sequence::is_stereo_sequence;
 use cairn::output::{
@@ -25,10 +26,13 @@ pub struct RunArgs {
     /// Preset file (RON); the built-in default when omitted.
     #[arg(long)]
     pub preset: Option<PathBuf>,
-    /// An image file, a folder of images (taken in file-name order), or a stereo sequence
-    /// folder (`rig.ron`, `left/`, `right/`, optional `disparity/` and `poses.csv`).
+    /// An image file, a folder of images (taken in file-name order), a stereo sequence
+    /// folder (`rig.ron`, `left/`, `right/`, optional `disparity/` and `poses.csv`), or a ROS 2
+    /// bag (`.mcap`).
     #[arg(long, required_unless_present = "left", conflicts_with = "left")]
     pub input: Option<PathBuf>,
+    #[command(flatten)]
+    pub bag: BagArgs,
     /// The left image of a single rectified pair (with --right and --rig).
     #[arg(long, requires_all = ["right", "rig"])]
     pub left: Option<PathBuf>,
@@ -79,6 +83,86 @@ pub struct RunArgs {
     pub jobs: Option<u16>,
 }
 
+/// How a ROS 2 bag is read (`--input drive.mcap`).
+#[derive(Args, Debug, Default, Clone)]
+pub struct BagArgs {
+    /// List the bag's topics, their types and message counts, and the topics cairn would read;
+    /// then stop.
+    #[arg(long)]
+    pub list: bool,
+    /// The left (or only) camera's image topic (sensor_msgs/msg/Image or CompressedImage);
+    /// found when the bag's topic names make it unambiguous.
+    #[arg(long)]
+    pub left_topic: Option<String>,
+    /// The right camera's image topic; `--right-topic ''` reads the left camera alone.
+    #[arg(long)]
+    pub right_topic: Option<String>,
+    /// Largest difference of header stamps for a left and a right image to be a pair (ms).
+    #[arg(long, default_value_t = 5.0)]
+    pub pair_tolerance_ms: f64,
+    /// The rover's frame in the bag's transform tree.
+    #[arg(long, default_value = "base_link")]
+    pub base_frame: String,
+    /// The world frame (default: the root of the tree above the rover's frame, e.g. odom or map).
+    #[arg(long)]
+    pub world_frame: Option<String>,
+}
+
+impl BagArgs {
+    /// The reader's options.
+    pub fn options(&self) -> anyhow::Result<BagOptions> {
+        anyhow::ensure!(
+            self.pair_tolerance_ms.is_finite() && self.pair_tolerance_ms >= 0.0,
+            "--pair-tolerance-ms must be a number of milliseconds >= 0, got {}",
+            self.pair_tolerance_ms
+        );
+        Ok(BagOptions {
+            left_topic: self.left_topic.clone(),
+            right_topic: self.right_topic.clone(),
+            pair_tolerance_ns: (self.pair_tolerance_ms * 1e6).round() as i64,
+            base_frame: self.base_frame.clone(),
+            world_frame: self.world_frame.clone(),
+        })
+    }
+}
+
+/// Prints a bag's topics, and what cairn would read of it.
+fn list_bag(path: &Path, args: &BagArgs, accept_damaged: bool) -> anyhow::Result<ExitCode> {
+    let topics = Bag::list(path, accept_damaged)?;
+    let w = topics.iter().map(|t| t.topic.len()).max().unwrap_or(5).max(5);
+    let sw = topics.iter().map(|t| t.schema.len()).max().unwrap_or(4).max(4);
+    println!("{:<w$}  {:<sw$}  {:<8}  {:>8}", "topic", "type", "encoding", "messages");
+    for t in &topics {
+        println!("{:<w$}  {:<sw$}  {:<8}  {:>8}", t.topic, t.schema, t.encoding, t.count);
+    }
+    match Bag::open_with(path, &args.options()?, accept_damaged) {
+        Ok(b) => {
+            let rig = b.rig.as_ref().map_or_else(String::new, |r| {
+                format!(
+                    ", rig {}x{} fx {:.2} baseline {:.4} m{}",
+                    r.width,
+                    r.height,
+                    r.fx,
+                    r.baseline_m,
+                    if r.rover_from_camera.is_some() { ", mounted" } else { "" }
+                )
+            });
+            println!(
+                "cairn reads: left {}{}: {} frames{rig}{}",
+                b.left_topic,
+                b.right_topic.as_ref().map_or_else(String::new, |r| format!(", right {r}")),
+                b.frames.len(),
+                if b.has_poses { ", with poses" } else { "" }
+            );
+            for n in &b.notes {
+                println!("note: {n}");
+            }
+        }
+        Err(e) => println!("cairn cannot read frames from it as asked: {e}"),
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
 /// Where a run's output goes and how it runs.
 #[derive(Clone, Copy, Debug, Default)]
 struct Output<'a> {
@@ -122,11 +206,29 @@ fn open_frames(args: &RunArgs) -> anyhow::Result<FrameSource> {
         return Ok(FrameSource::pair(l, r, rig)?);
     }
     let input = args.input.as_deref().context("give --input, or --left, --right and --rig")?;
+    if is_bag_path(input) {
+        let source = FrameSource::open_bag(input, &args.bag.options()?, args.accept_damaged)?;
+        if let Some(b) = source.bag() {
+            for n in &b.notes {
+                eprintln!("cairn: {}: {n}", input.display());
+            }
+        }
+        return Ok(source);
+    }
     Ok(FrameSource::open(input)?)
 }
 
 /// `cairn run`.
 pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
+    if args.bag.list {
+        let input = args.input.as_deref().context("--list needs --input BAG")?;
+        anyhow::ensure!(
+            is_bag_path(input),
+            "{}: --list lists a ROS 2 bag's topics; this is not an .mcap file",
+            input.display()
+        );
+        return list_bag(input, &args.bag, args.accept_damaged);
+    }
     let preset = super::load_preset(args.preset.as_deref())?;
     let mut frames = open_frames(args)?;
     if args.match_pairs {

@@ -68,6 +68,8 @@ pub fn truth_path(source: &FrameSource, i: usize) -> Option<PathBuf> {
         FrameSource::Stereo(seq) => {
             Some(seq.root.join("truth").join(format!("{stem}_ids.png"))).filter(|p| p.is_file())
         }
+        // A bag's truth would be a topic of its own: none is read yet.
+        FrameSource::Bag(_) => None,
         FrameSource::Mono(..) => {
             let dir = image.parent()?;
             let candidates = [dir.join("masks"), dir.parent().map(|p| p.join("masks")).unwrap_or_default()];

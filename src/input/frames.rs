@@ -1,11 +1,12 @@
 //! A run's frames, whatever their layout: an image, a folder of images (each perhaps with a PDS
-//! label that gives its camera and pose), or a stereo sequence. One loader for `cairn run`, the
+//! label that gives its camera and pose), a stereo sequence, or a ROS 2 bag. One loader for `cairn run`, the
 //! workbench and the Rerun recording, so they read a folder the same way.
 
 use std::path::{Path, PathBuf};
 
 use nalgebra::Isometry3;
 
+use super::bag::{Bag, BagOptions, is_bag_path};
 use super::pds::{LabelGeometry, label_among};
 use super::sequence::{StereoSequence, is_stereo_sequence};
 use crate::error::{Error, Result};
@@ -22,6 +23,8 @@ pub enum FrameSource {
     Mono(Vec<PathBuf>, Vec<PathBuf>),
     /// A stereo sequence (or one pair).
     Stereo(Box<StereoSequence>),
+    /// A ROS 2 bag: one camera, or a stereo pair with its rig.
+    Bag(std::sync::Arc<Bag>),
 }
 
 /// The camera a frame was taken with, for viewers (pinhole terms in pixels).
@@ -88,14 +91,32 @@ pub struct Frame {
 }
 
 impl FrameSource {
-    /// Opens an image file, a folder of images, or a stereo sequence folder.
+    /// Opens an image file, a folder of images, a stereo sequence folder, or a bag (with the
+    /// default topics: [`FrameSource::open_bag`] chooses them).
     pub fn open(path: &Path) -> Result<Self> {
-        Ok(if is_stereo_sequence(path) {
+        Ok(if is_bag_path(path) {
+            FrameSource::Bag(std::sync::Arc::new(Bag::open(path, &BagOptions::default())?))
+        } else if is_stereo_sequence(path) {
             FrameSource::Stereo(Box::new(StereoSequence::open(path)?))
         } else {
             let (images, labels) = super::list_folder(path)?;
             FrameSource::Mono(images, labels)
         })
+    }
+
+    /// A bag, with its topics and frames as `opts` says; `accept_damaged` reads a bag cut short
+    /// up to the cut.
+    pub fn open_bag(path: &Path, opts: &BagOptions, accept_damaged: bool) -> Result<Self> {
+        Ok(FrameSource::Bag(std::sync::Arc::new(Bag::open_with(path, opts, accept_damaged)?)))
+    }
+
+    /// The bag, if this is one.
+    #[must_use]
+    pub fn bag(&self) -> Option<&Bag> {
+        match self {
+            FrameSource::Bag(b) => Some(b),
+            _ => None,
+        }
     }
 
     /// One rectified pair with its rig file.
@@ -109,6 +130,7 @@ impl FrameSource {
         match self {
             FrameSource::Mono(f, _) => f.len(),
             FrameSource::Stereo(s) => s.frames.len(),
+            FrameSource::Bag(b) => b.frames.len(),
         }
     }
 
@@ -121,7 +143,11 @@ impl FrameSource {
     /// True for a stereo sequence.
     #[must_use]
     pub fn is_stereo(&self) -> bool {
-        matches!(self, FrameSource::Stereo(_))
+        match self {
+            FrameSource::Stereo(_) => true,
+            FrameSource::Bag(b) => b.is_stereo(),
+            FrameSource::Mono(..) => false,
+        }
     }
 
     /// The stereo sequence, if this is one.
@@ -129,14 +155,17 @@ impl FrameSource {
     pub fn stereo(&self) -> Option<&StereoSequence> {
         match self {
             FrameSource::Stereo(s) => Some(s),
-            FrameSource::Mono(..) => None,
+            FrameSource::Mono(..) | FrameSource::Bag(_) => None,
         }
     }
 
     /// The rig, for a stereo source.
     #[must_use]
     pub fn rig(&self) -> Option<&Rig> {
-        self.stereo().map(|s| &s.rig)
+        match self {
+            FrameSource::Bag(b) => b.rig.as_ref(),
+            _ => self.stereo().map(|s| &s.rig),
+        }
     }
 
     /// Ignores the sequence's `disparity/` maps, so the pairs are matched (a synthetic
@@ -154,6 +183,7 @@ impl FrameSource {
     pub fn root(&self) -> PathBuf {
         match self {
             FrameSource::Stereo(s) => s.root.clone(),
+            FrameSource::Bag(b) => b.path.clone(),
             FrameSource::Mono(files, _) => match files.as_slice() {
                 [one] => one.parent().map(Path::to_path_buf).unwrap_or_default(),
                 many => many.first().and_then(|f| f.parent()).map(Path::to_path_buf).unwrap_or_default(),
@@ -167,12 +197,16 @@ impl FrameSource {
         match self {
             FrameSource::Mono(f, _) => f.get(i).map(PathBuf::as_path),
             FrameSource::Stereo(s) => s.frames.get(i).map(|f| f.left.as_path()),
+            FrameSource::Bag(b) => (i < b.frames.len()).then_some(b.path.as_path()),
         }
     }
 
-    /// The (left) image file name of frame `i`.
+    /// The (left) image file name of frame `i` (for a bag, `topic@seconds.nanoseconds`).
     #[must_use]
     pub fn name(&self, i: usize) -> String {
+        if let FrameSource::Bag(b) = self {
+            return b.frames.get(i).map(|f| f.name.clone()).unwrap_or_default();
+        }
         self.path(i).and_then(Path::file_name).map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()
     }
 
@@ -182,6 +216,9 @@ impl FrameSource {
             return Err(Error::bad_input(self.root(), format!("there is no frame {i}: the source has {}", self.len())));
         };
         let name = self.name(i);
+        if let FrameSource::Bag(bag) = self {
+            return load_bag_frame(bag, i, name, limits);
+        }
         let image = load_rgb(&path, limits)?;
         let (w, h) = (image.rgb.width(), image.rgb.height());
         match self {
@@ -230,6 +267,7 @@ impl FrameSource {
                     pose_missing: false,
                 })
             }
+            FrameSource::Bag(_) => unreachable!("bag frames are loaded above"),
             FrameSource::Stereo(seq) => {
                 let f = &seq.frames[i];
                 let right = load_rgb(&f.right, limits).map_err(|e| match e {
@@ -268,6 +306,46 @@ impl FrameSource {
             }
         }
     }
+}
+
+/// Frame `i` of a bag: its images decoded from their messages, the bag's rig, the pose at its
+/// stamp.
+fn load_bag_frame(bag: &Bag, i: usize, name: String, limits: LoadLimits) -> Result<Frame> {
+    let (image, right) = bag.images(i, limits)?;
+    let f = &bag.frames[i];
+    let time_secs = Some(f.stamp_ns as f64 * 1e-9);
+    let (kind, camera) = match (right, &bag.rig) {
+        (Some(right), Some(rig)) => {
+            let camera = CameraInfo {
+                fx: rig.fx,
+                fy: rig.fy,
+                cx: rig.cx,
+                cy: rig.cy,
+                baseline_m: rig.baseline_m,
+                world_from_rover: f.world_from_rover,
+                time_secs,
+            };
+            let kind = FrameKind::Stereo {
+                right,
+                right_path: bag.path.clone(),
+                disparity: None,
+                disparity_path: None,
+                rig: rig.clone(),
+            };
+            (kind, Some(camera))
+        }
+        _ => (FrameKind::Image, None),
+    };
+    Ok(Frame {
+        index: i,
+        name,
+        path: bag.path.clone(),
+        image,
+        kind,
+        camera,
+        world_from_rover: f.world_from_rover,
+        pose_missing: bag.has_poses && f.world_from_rover.is_none(),
+    })
 }
 
 impl Frame {

@@ -1,6 +1,7 @@
-//! Where frames come from: an image file, a folder of images in file-name order, or a stereo
-//! sequence folder ([`sequence`]).
+//! Where frames come from: an image file, a folder of images in file-name order, a stereo
+//! sequence folder ([`sequence`]), or a ROS 2 bag in MCAP ([`bag`]).
 
+pub mod bag;
 pub mod frames;
 pub mod pds;
 pub mod sequence;
