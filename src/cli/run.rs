@@ -13,6 +13,7 @@ use cairn::image::LoadLimits;
 use cairn::input::bag::{Bag, BagOptions, is_bag_path};
 use cairn::input::frames::{Frame, FrameSource};
 use cairn::input::sequence::is_stereo_sequence;
+use cairn::output::mcap::McapWriter;
 use cairn::output::{
     FrameRecord, JsonlWriter, save_binary_png, save_height_png, save_instances_png, save_map_png, save_overlay_png,
 };
@@ -61,6 +62,11 @@ pub struct RunArgs {
     /// Write one JSON object per frame to this file.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Write the results as MCAP for Foxglove and Rerun (the image with boxes and outlines, the
+    /// maps, hazard spheres in the camera and world frames, the transforms, each frame's
+    /// record), on the input's timeline.
+    #[arg(long)]
+    pub mcap_out: Option<PathBuf>,
     /// Write `<stem>_saliency.png`, `<stem>_binary.png`, `<stem>_boxes.png`, with the instance
     /// stage `<stem>_instances.png`, with the ground stage `<stem>_height.png` (mm + 32768) and,
     /// with stereo, `<stem>_disparity.png` (16-bit, 1/256 px) for every frame into this folder.
@@ -167,6 +173,7 @@ fn list_bag(path: &Path, args: &BagArgs, accept_damaged: bool) -> anyhow::Result
 #[derive(Clone, Copy, Debug, Default)]
 struct Output<'a> {
     out: Option<&'a Path>,
+    mcap: Option<&'a Path>,
     maps: Option<&'a Path>,
     /// Continue `out`'s `.partial` (its records become `run.resume`).
     resume: bool,
@@ -257,6 +264,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     catch_stop_signals(&stop, &which)?;
     let output = Output {
         out: args.out.as_deref(),
+        mcap: args.mcap_out.as_deref(),
         maps: args.save_maps.as_deref(),
         resume: args.resume,
         run: RunOptions {
@@ -484,6 +492,11 @@ fn detect_observed(
         Some(o) => (Some(JsonlWriter::create(o)?), Vec::new()),
         None => (None, Vec::new()),
     };
+    anyhow::ensure!(
+        !(output.resume && output.mcap.is_some()),
+        "--resume continues the JSONL only: run again without --mcap-out, or start the run over"
+    );
+    let mut mcap = output.mcap.map(|p| McapWriter::create(p, frames.frame_ids())).transpose()?;
     let n_frames = frames.len();
 
     let bar = if std::io::stderr().is_terminal() && n_frames > 1 {
@@ -505,8 +518,16 @@ fn detect_observed(
     // write stops the run before the frame counts.
     let mut on_frame = |frame: &Frame, result: &FrameResult, tracker: &cairn::track::Tracker| -> cairn::Result<()> {
         observer(frame, result, tracker)?;
+        if let Some(m) = mcap.as_mut() {
+            m.write_frame(frame, result)?;
+        }
         if let Some(dir) = maps {
-            let stem = frame.path.file_stem().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            // A bag's frames share its file: they are named by index.
+            let stem = if frames.bag().is_some() {
+                format!("frame{:06}", frame.index)
+            } else {
+                frame.path.file_stem().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()
+            };
             save_map_png(&dir.join(format!("{stem}_saliency.png")), &result.saliency)?;
             save_binary_png(&dir.join(format!("{stem}_binary.png")), &result.binary)?;
             save_overlay_png(&dir.join(format!("{stem}_boxes.png")), &frame.image.rgb, result)?;
@@ -536,6 +557,15 @@ fn detect_observed(
     let sum = run_source(frames, preset, &opts, &mut on_frame, &mut on_notice);
     if let Some(b) = bar {
         b.finish_and_clear();
+    }
+    if let Some(m) = mcap {
+        if sum.stopped.is_some() || sum.cancelled {
+            let p = m.keep_partial()?;
+            eprintln!("cairn: the MCAP of the frames done is {}", p.display());
+        } else {
+            let p = m.finish()?;
+            eprintln!("cairn: results for Foxglove and Rerun written to {}", p.display());
+        }
     }
     let kept_partial = match writer {
         Some(w) if sum.stopped.is_some() || sum.cancelled => Some(w.keep_partial()),

@@ -88,6 +88,9 @@ pub struct Frame {
     pub world_from_rover: Option<Isometry3<f64>>,
     /// True when the source has poses but none for this frame.
     pub pose_missing: bool,
+    /// The frame's stamp (ns since the epoch of its clock), when the source gives one (a bag's
+    /// header stamp).
+    pub stamp_ns: Option<i64>,
 }
 
 impl FrameSource {
@@ -116,6 +119,21 @@ impl FrameSource {
         match self {
             FrameSource::Bag(b) => Some(b),
             _ => None,
+        }
+    }
+
+    /// The names of the camera, rover and world frames, for outputs that carry transforms: the
+    /// bag's own (the left image's `frame_id`, `--base-frame`, the world frame found), else
+    /// `camera`, `rover`, `world`.
+    #[must_use]
+    pub fn frame_ids(&self) -> [String; 3] {
+        match self {
+            FrameSource::Bag(b) => [
+                if b.camera_frame.is_empty() { "camera".into() } else { b.camera_frame.clone() },
+                b.base_frame.clone(),
+                b.world_frame.clone(),
+            ],
+            _ => ["camera".into(), "rover".into(), "world".into()],
         }
     }
 
@@ -233,6 +251,7 @@ impl FrameSource {
                         camera: None,
                         world_from_rover: None,
                         pose_missing: false,
+                        stamp_ns: None,
                     });
                 };
                 let g = LabelGeometry::load(&label)?;
@@ -265,6 +284,7 @@ impl FrameSource {
                     kind: FrameKind::Mono(cam),
                     camera: Some(camera),
                     pose_missing: false,
+                    stamp_ns: None,
                 })
             }
             FrameSource::Bag(_) => unreachable!("bag frames are loaded above"),
@@ -302,6 +322,7 @@ impl FrameSource {
                     camera: Some(camera),
                     world_from_rover: f.world_from_rover,
                     pose_missing: seq.has_poses && f.world_from_rover.is_none(),
+                    stamp_ns: None,
                 })
             }
         }
@@ -345,6 +366,7 @@ fn load_bag_frame(bag: &Bag, i: usize, name: String, limits: LoadLimits) -> Resu
         camera,
         world_from_rover: f.world_from_rover,
         pose_missing: bag.has_poses && f.world_from_rover.is_none(),
+        stamp_ns: Some(f.stamp_ns),
     })
 }
 

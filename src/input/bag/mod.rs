@@ -131,6 +131,12 @@ pub struct Bag {
     pub left_topic: String,
     /// The right image topic of a stereo bag.
     pub right_topic: Option<String>,
+    /// The left camera's frame (its images' `frame_id`).
+    pub camera_frame: String,
+    /// The rover's frame (`--base-frame`).
+    pub base_frame: String,
+    /// The world frame: given, or the root of the tree above the rover.
+    pub world_frame: String,
     /// The frames, in stamp order.
     pub frames: Vec<BagFrame>,
     /// The rig of a stereo bag.
@@ -690,6 +696,9 @@ impl Bag {
             topics,
             left_topic,
             right_topic,
+            camera_frame: left_frame,
+            base_frame: opts.base_frame.clone(),
+            world_frame: world,
             frames,
             rig,
             has_poses,
