@@ -48,7 +48,8 @@ enum Command {
 #[cfg(feature = "gui")]
 #[derive(clap::Args, Debug, Default)]
 struct GuiArgs {
-    /// An image, a folder of images or a stereo sequence folder.
+    /// An image, a folder of images, a stereo sequence folder or a ROS 2 bag (`.mcap`, its
+    /// topics found as `cairn run` finds them).
     path: Option<PathBuf>,
     /// Start from this preset instead of the parameters remembered from the last session.
     #[arg(long)]

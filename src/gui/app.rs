@@ -29,6 +29,8 @@ pub struct Settings {
     pub saved: Option<Preset>,
     /// Playback rate (frames per second).
     pub rate_fps: f32,
+    /// Playback speed of a bag, against its recorded time (1 = as recorded).
+    pub bag_speed: f32,
     /// The main view.
     pub view: View,
     /// Overlays on the Hazards view.
@@ -243,6 +245,9 @@ impl Workbench {
             title: String::new(),
             settings,
         };
+        if wb.settings.bag_speed.is_nan() || wb.settings.bag_speed <= 0.0 {
+            wb.settings.bag_speed = 1.0;
+        }
         if wb.settings.rate_fps <= 0.0 {
             wb.settings.rate_fps = 4.0;
         }

@@ -36,10 +36,26 @@ impl Workbench {
                     self.playing = false;
                     self.set_frame(f);
                 }
-                ui.add(egui::Slider::new(&mut self.settings.rate_fps, 0.5..=30.0).logarithmic(true).text("frames/s"));
+                if self.source.as_ref().is_some_and(|s| s.bag().is_some()) {
+                    // A bag plays on its own clock: the message stamps, sped up or slowed down.
+                    ui.add(
+                        egui::Slider::new(&mut self.settings.bag_speed, 0.1..=10.0)
+                            .logarithmic(true)
+                            .text("x recorded time"),
+                    );
+                } else {
+                    ui.add(
+                        egui::Slider::new(&mut self.settings.rate_fps, 0.5..=30.0).logarithmic(true).text("frames/s"),
+                    );
+                }
             });
             if let Some(src) = &self.source {
-                ui.label(RichText::new(format!("{} of {n}: {}", self.frame, src.name(self.frame))).small());
+                let at = src.bag().and_then(|b| {
+                    let t0 = b.frames.first()?.stamp_ns;
+                    Some(format!("t = {:+.3} s, ", (b.frames.get(self.frame)?.stamp_ns - t0) as f64 * 1e-9))
+                });
+                let line = format!("{} of {n}: {}{}", self.frame, at.unwrap_or_default(), src.name(self.frame));
+                ui.label(RichText::new(line).small());
             }
         });
         ui.horizontal(|ui| {
@@ -169,7 +185,16 @@ impl Workbench {
         let answered = self.shown.as_ref().is_some_and(|s| s.frame == self.frame) && !self.is_computing();
         if answered && now >= self.next_step_s {
             self.frame += 1;
-            self.next_step_s = now + 1.0 / f64::from(self.settings.rate_fps.max(0.1));
+            // A bag waits the recorded gap to the frame after (at the chosen speed).
+            let gap = self.source.as_ref().and_then(|s| s.bag()).and_then(|b| {
+                let (a, c) = (b.frames.get(self.frame)?, b.frames.get(self.frame + 1)?);
+                Some((c.stamp_ns - a.stamp_ns) as f64 * 1e-9)
+            });
+            self.next_step_s = now
+                + match gap {
+                    Some(g) => (g / f64::from(self.settings.bag_speed.max(0.1))).clamp(0.0, 10.0),
+                    None => 1.0 / f64::from(self.settings.rate_fps.max(0.1)),
+                };
         }
         ctx.request_repaint_after(std::time::Duration::from_millis(15));
     }

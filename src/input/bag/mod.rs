@@ -145,7 +145,7 @@ pub struct Bag {
     pub has_poses: bool,
     /// What the user should hear about the bag (unpaired images, missing transforms).
     pub notes: Vec<String>,
-    cache: Mutex<Vec<(u64, Arc<HashMap<u64, Vec<u8>>>)>>,
+    cache: Mutex<ChunkCache>,
 }
 
 impl std::fmt::Debug for Bag {
@@ -179,6 +179,12 @@ fn read_at(file: &std::fs::File, at: u64, n: usize) -> std::io::Result<Vec<u8>> 
 
 /// Decompressed chunks kept for frame reads (a pair's two images are usually in one chunk).
 const CHUNK_CACHE: usize = 4;
+
+/// A decompressed chunk's messages by their offset in it.
+type ChunkMessages = Arc<HashMap<u64, Vec<u8>>>;
+
+/// The last chunks decompressed, by the chunk record's file offset, least recently used first.
+type ChunkCache = Vec<(u64, ChunkMessages)>;
 
 struct Channel {
     topic: String,
@@ -461,7 +467,7 @@ fn camera_info_for<'a>(
 
 /// The rectified pinhole of a camera info: `P` when it is set, else `K`.
 fn pinhole(c: &ros::CameraInfoMsg) -> (f64, f64, f64, f64) {
-    if c.p[0] != 0.0 { (c.p[0], c.p[5], c.p[2], c.p[6]) } else { (c.k[0], c.k[4], c.k[2], c.k[5]) }
+    if c.p[0] == 0.0 { (c.k[0], c.k[4], c.k[2], c.k[5]) } else { (c.p[0], c.p[5], c.p[2], c.p[6]) }
 }
 
 impl Bag {
@@ -647,16 +653,12 @@ impl Bag {
                     .filter(|&j| j < rights.len() && !used[j])
                     .min_by_key(|&j| (rights[j].stamp_ns - l.stamp_ns).abs())
                     .filter(|&j| (rights[j].stamp_ns - l.stamp_ns).abs() <= opts.pair_tolerance_ns);
-                if let Some(j) = best {
-                    used[j] = true;
-                }
-                match best {
-                    Some(j) => Some(rights[j].clone()),
-                    None => {
-                        unpaired_left += 1;
-                        continue;
-                    }
-                }
+                let Some(j) = best else {
+                    unpaired_left += 1;
+                    continue;
+                };
+                used[j] = true;
+                Some(rights[j].clone())
             } else {
                 None
             };
@@ -708,11 +710,7 @@ impl Bag {
     }
 
     /// The bytes of the message at `loc`; `cache` keeps the last decompressed chunks.
-    fn message_bytes(
-        file: &std::fs::File,
-        loc: Loc,
-        cache: &mut Vec<(u64, Arc<HashMap<u64, Vec<u8>>>)>,
-    ) -> std::result::Result<Vec<u8>, String> {
+    fn message_bytes(file: &std::fs::File, loc: Loc, cache: &mut ChunkCache) -> std::result::Result<Vec<u8>, String> {
         let record = |at: u64| -> std::result::Result<Vec<u8>, String> {
             let head = read_at(file, at, 9).map_err(|e| e.to_string())?;
             let n = usize::try_from(le_u64(&head[1..]))

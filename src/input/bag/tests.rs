@@ -16,6 +16,7 @@ const PERIOD: i64 = 100_000_000;
 
 /// How a test bag is made.
 #[derive(Clone)]
+#[allow(clippy::struct_excessive_bools)] // one switch per kind of bag
 struct Make {
     frames: usize,
     raw: bool,

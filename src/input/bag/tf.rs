@@ -11,13 +11,16 @@ use super::ros::Transform;
 /// How far from its nearest sample a dynamic link may be looked up outside its samples' span (ns).
 pub const EXTRAPOLATION_NS: i64 = 200_000_000;
 
+/// A dynamic link: the parent frame, and the child's pose in it by stamp (ns).
+type Samples = (String, Vec<(i64, Isometry3<f64>)>);
+
 /// The tree: each child frame's parent and its samples.
 #[derive(Debug, Default)]
 pub struct TfTree {
     /// child → (parent, static pose).
     statics: HashMap<String, (String, Isometry3<f64>)>,
     /// child → (parent, samples in stamp order once sorted).
-    dynamics: HashMap<String, (String, Vec<(i64, Isometry3<f64>)>)>,
+    dynamics: HashMap<String, Samples>,
     sorted: bool,
 }
 
