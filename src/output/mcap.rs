@@ -11,6 +11,7 @@
 //! | `/cairn/disparity` | `foxglove.RawImage` (`32FC1`, px) | the disparity of a pair |
 //! | `/cairn/hazards` | `foxglove.SceneUpdate` | kept hazards as spheres in the camera frame |
 //! | `/cairn/hazards_world` | `foxglove.SceneUpdate` | the same in the world frame, with a pose |
+//! | `/cairn/hazard_points` | `foxglove.PointCloud` | the kept hazards' centres and diameters in the camera frame (what Rerun's importer draws in 3D) |
 //! | `/cairn/tf` | `foxglove.FrameTransform` | world → rover (with a pose), rover → camera (with a mount) |
 //! | `/cairn/record` | JSON, no schema | the frame's JSONL record |
 //!
@@ -22,8 +23,9 @@ use std::path::{Path, PathBuf};
 
 use foxglove::Encode;
 use foxglove::messages::{
-    Color, CompressedImage, FrameTransform, ImageAnnotations, Point2, PointsAnnotation, Pose, Quaternion, RawImage,
-    SceneEntity, SceneUpdate, SpherePrimitive, TextAnnotation, Timestamp, Vector3, points_annotation,
+    Color, CompressedImage, FrameTransform, ImageAnnotations, PackedElementField, Point2, PointCloud, PointsAnnotation,
+    Pose, Quaternion, RawImage, SceneEntity, SceneUpdate, SpherePrimitive, TextAnnotation, Timestamp, Vector3,
+    packed_element_field, points_annotation,
 };
 use nalgebra::Isometry3;
 
@@ -35,7 +37,7 @@ use crate::input::frames::Frame;
 use crate::output::FrameRecord;
 
 /// The topics, in the order they are declared.
-pub const TOPICS: [&str; 9] = [
+pub const TOPICS: [&str; 10] = [
     "/cairn/image",
     "/cairn/annotations",
     "/cairn/saliency",
@@ -45,6 +47,7 @@ pub const TOPICS: [&str; 9] = [
     "/cairn/hazards_world",
     "/cairn/tf",
     "/cairn/record",
+    "/cairn/hazard_points",
 ];
 
 struct Channels {
@@ -57,6 +60,7 @@ struct Channels {
     hazards_world: u16,
     tf: u16,
     record: u16,
+    points: u16,
 }
 
 /// An MCAP file being written.
@@ -121,6 +125,7 @@ impl McapWriter {
             hazards_world: channel::<SceneUpdate>(&mut writer, TOPICS[6]).map_err(werr)?,
             tf: channel::<FrameTransform>(&mut writer, TOPICS[7]).map_err(werr)?,
             record: json(&mut writer, TOPICS[8]).map_err(werr)?,
+            points: channel::<PointCloud>(&mut writer, TOPICS[9]).map_err(werr)?,
         };
         Ok(Self { path: path.to_path_buf(), partial, writer, ch, seq: 0, frame_ids })
     }
@@ -295,7 +300,31 @@ impl McapWriter {
                 ..SceneEntity::default()
             }],
         };
-        self.put(self.ch.hazards, ns, &scene(&camera, spheres(false)))?;
+        let cam_spheres = spheres(false);
+        let mut data = Vec::with_capacity(cam_spheres.len() * 16);
+        for sp in &cam_spheres {
+            let (p, d) = (sp.pose.as_ref().and_then(|q| q.position.as_ref()), sp.size.as_ref().map_or(0.0, |v| v.x));
+            if let Some(p) = p {
+                for v in [p.x, p.y, p.z, d] {
+                    data.extend_from_slice(&(v as f32).to_le_bytes());
+                }
+            }
+        }
+        let field = |name: &str, offset: u32| PackedElementField {
+            name: name.into(),
+            offset,
+            r#type: packed_element_field::NumericType::Float32 as i32,
+        };
+        let cloud = PointCloud {
+            timestamp: Some(time),
+            frame_id: camera.clone(),
+            pose: Some(Pose { position: Some(vec3([0.0; 3])), orientation: Some(Quaternion { x: 0.0, y: 0.0, z: 0.0, w: 1.0 }) }),
+            point_stride: 16,
+            fields: vec![field("x", 0), field("y", 4), field("z", 8), field("diameter", 12)],
+            data: data.into(),
+        };
+        self.put(self.ch.points, ns, &cloud)?;
+        self.put(self.ch.hazards, ns, &scene(&camera, cam_spheres))?;
         let world_spheres = spheres(true);
         if !world_spheres.is_empty() {
             self.put(self.ch.hazards_world, ns, &scene(&world, world_spheres))?;
