@@ -267,3 +267,58 @@ fn two_jobs_give_the_same_output_as_one() {
         assert_eq!(outs[0], outs[1], "{}: --jobs 2 differs from --jobs 1", input.display());
     }
 }
+
+/// The bundled bag (the demo sequence's first four frames as a ROS 2 bag) gives the folder's
+/// hazards, and `--mcap-out` writes every frame's messages on the bag's timeline.
+#[test]
+fn the_bundled_bag_gives_the_sequence_hazards_and_an_mcap_out() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = tempfile::tempdir().unwrap();
+    let preset = root.join("presets/faster_hazcam.ron");
+    let folder = dir.path().join("folder.jsonl");
+    let st = cairn()
+        .args(["run", "--match", "--jobs", "1", "--input"])
+        .arg(root.join("assets/demo/sequence"))
+        .arg("--preset")
+        .arg(&preset)
+        .arg("--out")
+        .arg(&folder)
+        .output()
+        .unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let (bag_out, mcap_out) = (dir.path().join("bag.jsonl"), dir.path().join("results.mcap"));
+    let st = cairn()
+        .args(["run", "--jobs", "2", "--input"])
+        .arg(root.join("assets/demo/drive.mcap"))
+        .arg("--preset")
+        .arg(&preset)
+        .arg("--out")
+        .arg(&bag_out)
+        .arg("--mcap-out")
+        .arg(&mcap_out)
+        .output()
+        .unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let strip = |line: &str| {
+        let mut v: serde_json::Value = serde_json::from_str(line).unwrap();
+        let o = v.as_object_mut().unwrap();
+        o.remove("timings_ms");
+        o.remove("image");
+        v
+    };
+    let want: Vec<_> = std::fs::read_to_string(&folder).unwrap().lines().take(4).map(strip).collect();
+    let got: Vec<_> = std::fs::read_to_string(&bag_out).unwrap().lines().map(strip).collect();
+    assert_eq!(got, want);
+    let bytes = std::fs::read(&mcap_out).unwrap();
+    let mut per_topic = std::collections::BTreeMap::<String, Vec<u64>>::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        per_topic.entry(m.channel.topic.clone()).or_default().push(m.log_time);
+    }
+    let stamps: Vec<u64> = (0..4).map(|i| 1_700_000_000_000_000_000 + i * 100_000_000).collect();
+    for topic in cairn::output::mcap::TOPICS {
+        let n = if topic == "/cairn/tf" { 2 } else { 1 };
+        let want: Vec<u64> = stamps.iter().flat_map(|&t| std::iter::repeat_n(t, n)).collect();
+        assert_eq!(per_topic.get(topic), Some(&want), "{topic}");
+    }
+}

@@ -32,3 +32,21 @@ fn disparity_files_that_crashed_the_tiff_decoder_are_refused_with_an_error() {
         }
     }
 }
+
+#[test]
+fn bags_that_crashed_the_reader_are_refused_with_an_error() {
+    use cairn::input::bag::{Bag, BagOptions};
+    let files = regressions("bag");
+    assert!(!files.is_empty(), "the regression inputs are in the repository");
+    let opts = BagOptions { max_record_bytes: 16 << 20, ..BagOptions::default() };
+    for f in files {
+        for accept in [false, true] {
+            let _ = Bag::list(&f, &opts, accept);
+            if let Ok(bag) = Bag::open_with(&f, &opts, accept) {
+                for i in 0..bag.frames.len() {
+                    let _ = bag.images(i, LoadLimits::default());
+                }
+            }
+        }
+    }
+}

@@ -14,15 +14,16 @@ fuzz_target!(|data: &[u8]| {
         return;
     }
     let limits = LoadLimits { max_side_px: 512, max_pixels: 1 << 16, max_alloc_bytes: 16 << 20, ..LoadLimits::default() };
-    let _ = Bag::list(&path, true);
+    let opts = BagOptions { max_record_bytes: 16 << 20, ..BagOptions::default() };
+    let _ = Bag::list(&path, &opts, true);
     for accept in [false, true] {
-        if let Ok(bag) = Bag::open_with(&path, &BagOptions::default(), accept) {
+        if let Ok(bag) = Bag::open_with(&path, &opts, accept) {
             for i in 0..bag.frames.len().min(8) {
                 let _ = bag.images(i, limits);
             }
         }
     }
-    let mono = BagOptions { right_topic: Some(String::new()), ..BagOptions::default() };
+    let mono = BagOptions { right_topic: Some(String::new()), ..opts };
     if let Ok(bag) = Bag::open_with(&path, &mono, true) {
         let _ = bag.images(0, limits);
     }

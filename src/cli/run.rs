@@ -128,20 +128,22 @@ impl BagArgs {
             pair_tolerance_ns: (self.pair_tolerance_ms * 1e6).round() as i64,
             base_frame: self.base_frame.clone(),
             world_frame: self.world_frame.clone(),
+            ..BagOptions::default()
         })
     }
 }
 
 /// Prints a bag's topics, and what cairn would read of it.
 fn list_bag(path: &Path, args: &BagArgs, accept_damaged: bool) -> anyhow::Result<ExitCode> {
-    let topics = Bag::list(path, accept_damaged)?;
+    let opts = args.options()?;
+    let topics = Bag::list(path, &opts, accept_damaged)?;
     let w = topics.iter().map(|t| t.topic.len()).max().unwrap_or(5).max(5);
     let sw = topics.iter().map(|t| t.schema.len()).max().unwrap_or(4).max(4);
     println!("{:<w$}  {:<sw$}  {:<8}  {:>8}", "topic", "type", "encoding", "messages");
     for t in &topics {
         println!("{:<w$}  {:<sw$}  {:<8}  {:>8}", t.topic, t.schema, t.encoding, t.count);
     }
-    match Bag::open_with(path, &args.options()?, accept_damaged) {
+    match Bag::open_with(path, &opts, accept_damaged) {
         Ok(b) => {
             let rig = b.rig.as_ref().map_or_else(String::new, |r| {
                 format!(

@@ -218,7 +218,7 @@ impl Workbench {
             Modal::Path { purpose, mut text } => {
                 let hint = self.path_hint(purpose);
                 let title = match purpose {
-                    PathPurpose::OpenSource => "Open images or a stereo sequence",
+                    PathPurpose::OpenSource => "Open images, a stereo sequence or a ROS 2 bag (.mcap)",
                     PathPurpose::OpenPreset => "Open a preset",
                     PathPurpose::SavePresetAs => "Save the preset as",
                     PathPurpose::Export => "Export the preset for deployment",

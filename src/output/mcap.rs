@@ -318,7 +318,10 @@ impl McapWriter {
         let cloud = PointCloud {
             timestamp: Some(time),
             frame_id: camera.clone(),
-            pose: Some(Pose { position: Some(vec3([0.0; 3])), orientation: Some(Quaternion { x: 0.0, y: 0.0, z: 0.0, w: 1.0 }) }),
+            pose: Some(Pose {
+                position: Some(vec3([0.0; 3])),
+                orientation: Some(Quaternion { x: 0.0, y: 0.0, z: 0.0, w: 1.0 }),
+            }),
             point_stride: 16,
             fields: vec![field("x", 0), field("y", 4), field("z", 8), field("diameter", 12)],
             data: data.into(),

@@ -21,7 +21,7 @@ use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex, PoisonError};
 
-use mcap::records::{MessageHeader, Record, op};
+use mcap::records::{MessageHeader, op};
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use nalgebra::Isometry3;
 
@@ -61,6 +61,9 @@ pub struct BagOptions {
     pub base_frame: String,
     /// The world frame; the root of the rover's branch of the tree when `None`.
     pub world_frame: Option<String>,
+    /// The largest record (a chunk, decompressed, or a message) read whole, in bytes: a corrupt
+    /// length cannot make cairn allocate more.
+    pub max_record_bytes: usize,
 }
 
 impl Default for BagOptions {
@@ -71,6 +74,7 @@ impl Default for BagOptions {
             pair_tolerance_ns: 5_000_000,
             base_frame: "base_link".into(),
             world_frame: None,
+            max_record_bytes: MAX_RECORD,
         }
     }
 }
@@ -146,6 +150,7 @@ pub struct Bag {
     /// What the user should hear about the bag (unpaired images, missing transforms).
     pub notes: Vec<String>,
     cache: Mutex<ChunkCache>,
+    max_record: usize,
 }
 
 impl std::fmt::Debug for Bag {
@@ -159,8 +164,9 @@ impl std::fmt::Debug for Bag {
     }
 }
 
-/// The largest record cairn reads whole (a chunk, or a message outside chunks).
-const MAX_RECORD: usize = 1 << 31;
+/// The largest record cairn reads whole by default (a chunk decompressed, or a message outside
+/// chunks): the decoder's allocation limit.
+const MAX_RECORD: usize = 1 << 30;
 
 /// `n` bytes of `file` from byte `at`.
 fn read_at(file: &std::fs::File, at: u64, n: usize) -> std::io::Result<Vec<u8>> {
@@ -223,17 +229,19 @@ impl Index {
         topics
     }
 
-    /// Records a schema or channel definition (a schema's name is all cairn needs of it).
+    /// Records a schema or channel definition (a schema's name is all cairn needs of it). A
+    /// definition that does not parse is left out (its messages then count on no topic).
     fn definition(&mut self, opcode: u8, body: &[u8]) {
-        match mcap::parse_record(opcode, body) {
-            Ok(Record::Schema { header, .. }) => {
-                self.schemas.insert(header.id, header.name);
+        let mut r = Fields(body);
+        if opcode == op::SCHEMA {
+            if let (Some(id), Some(name)) = (r.u16(), r.string()) {
+                self.schemas.insert(id, name);
             }
-            Ok(Record::Channel(c)) => {
-                let schema = self.schemas.get(&c.schema_id).cloned().unwrap_or_default();
-                self.channels.insert(c.id, Channel { topic: c.topic, schema, encoding: c.message_encoding });
-            }
-            _ => {}
+        } else if let (Some(id), Some(schema_id), Some(topic), Some(encoding)) =
+            (r.u16(), r.u16(), r.string(), r.string())
+        {
+            let schema = self.schemas.get(&schema_id).cloned().unwrap_or_default();
+            self.channels.insert(id, Channel { topic, schema, encoding });
         }
     }
 
@@ -270,11 +278,52 @@ impl Index {
 
 /// The records of one chunk (`record` is the whole chunk record, opcode and length included),
 /// decompressed and CRC-checked: `(opcode, offset in the decompressed chunk, body)`.
-fn chunk_records(record: &[u8], mut each: impl FnMut(u8, u64, &[u8])) -> std::result::Result<(), String> {
+fn chunk_records(record: &[u8], cap: usize, mut each: impl FnMut(u8, u64, &[u8])) -> std::result::Result<(), String> {
+    // The header's sizes first: the reader allocates what it claims.
+    // The header's sizes and strings first, bounded: the reader allocates what they claim.
+    let mut h = Fields(record.get(9..).unwrap_or_default());
+    let (_start, _end) = (h.u64(), h.u64());
+    let uncompressed = h.u64().ok_or("its header is cut short")?;
+    let crc = h.u32().ok_or("its header is cut short")?;
+    let compression = h.string().ok_or("its header is cut short")?;
+    let compressed = h.u64().ok_or("its header is cut short")?;
+    if usize::try_from(uncompressed).map_or(true, |n| n > cap) {
+        return Err(format!("it claims {uncompressed} bytes uncompressed, over the {cap}-byte limit cairn reads"));
+    }
+    if compressed > h.0.len() as u64 {
+        return Err(format!("it claims {compressed} bytes of data but holds {}", h.0.len()));
+    }
+    if !["", "zstd", "lz4"].contains(&compression.as_str()) {
+        return Err(format!("its compression '{compression}' is not one cairn reads (zstd, lz4 or none)"));
+    }
+    if compression.is_empty() {
+        // Uncompressed: the records are the data, walked here with bounds checks (the crate's
+        // reader trusts a record length that runs past the chunk).
+        let data = &h.0[..compressed as usize];
+        if data.len() as u64 != uncompressed {
+            return Err(format!("it holds {} bytes but claims {uncompressed}", data.len()));
+        }
+        if crc != 0 && crc32fast::hash(data) != crc {
+            return Err(format!("its CRC does not match (saved {crc:08x}, computed {:08x})", crc32fast::hash(data)));
+        }
+        let mut at = 0usize;
+        while at < data.len() {
+            let head =
+                data.get(at..at + 9).ok_or_else(|| format!("a record at byte {at} of the chunk is cut short"))?;
+            let len = usize::try_from(le_u64(&head[1..])).ok();
+            let body = len
+                .and_then(|l| data.get(at + 9..(at + 9).checked_add(l)?))
+                .ok_or_else(|| format!("the record at byte {at} of the chunk runs past its end"))?;
+            each(head[0], at as u64, body);
+            at += 9 + body.len();
+        }
+        return Ok(());
+    }
     let opts = LinearReaderOptions::default()
         .with_skip_start_magic(true)
         .with_skip_end_magic(true)
-        .with_validate_chunk_crcs(true);
+        .with_validate_chunk_crcs(true)
+        .with_record_length_limit(cap);
     let mut reader = LinearReader::new_with_options(opts);
     let mut rest = record;
     let mut offset = 0u64;
@@ -301,12 +350,42 @@ fn le_u64(b: &[u8]) -> u64 {
     u64::from_le_bytes(a)
 }
 
+/// Little-endian fields read off the front of a record body, each bounds-checked (an MCAP
+/// string's length is checked against what is left before anything is allocated).
+struct Fields<'a>(&'a [u8]);
+
+impl Fields<'_> {
+    fn take<const N: usize>(&mut self) -> Option<[u8; N]> {
+        let (head, rest) = self.0.split_first_chunk::<N>()?;
+        self.0 = rest;
+        Some(*head)
+    }
+
+    fn u16(&mut self) -> Option<u16> {
+        self.take().map(u16::from_le_bytes)
+    }
+
+    fn u32(&mut self) -> Option<u32> {
+        self.take().map(u32::from_le_bytes)
+    }
+
+    fn u64(&mut self) -> Option<u64> {
+        self.take().map(u64::from_le_bytes)
+    }
+
+    fn string(&mut self) -> Option<String> {
+        let n = self.u32()? as usize;
+        let bytes = self.0.get(..n)?;
+        self.0 = &self.0[n..];
+        String::from_utf8(bytes.to_vec()).ok()
+    }
+}
+
 /// A message record's header and data.
 fn message_record(body: &[u8]) -> Option<(MessageHeader, &[u8])> {
-    match mcap::parse_record(op::MESSAGE, body).ok()? {
-        Record::Message { header, .. } => Some((header, body.get(22..)?)),
-        _ => None,
-    }
+    let mut f = Fields(body);
+    let header = MessageHeader { channel_id: f.u16()?, sequence: f.u32()?, log_time: f.u64()?, publish_time: f.u64()? };
+    Some((header, f.0))
 }
 
 impl Bag {
@@ -318,18 +397,18 @@ impl Bag {
     /// [`Bag::open`]; with `accept_damaged`, a bag cut short is read up to its last whole record
     /// (a note says where) instead of refused.
     pub fn open_with(path: &Path, opts: &BagOptions, accept_damaged: bool) -> Result<Self> {
-        let (file, index, notes) = Self::scan(path, accept_damaged)?;
+        let (file, index, notes) = Self::scan(path, accept_damaged, opts.max_record_bytes)?;
         Self::from_index(path, file, index, opts, notes)
     }
 
     /// The bag's topics, with their types and message counts (nothing chosen: `--list`).
-    pub fn list(path: &Path, accept_damaged: bool) -> Result<Vec<TopicInfo>> {
-        let (_, index, _) = Self::scan(path, accept_damaged)?;
+    pub fn list(path: &Path, opts: &BagOptions, accept_damaged: bool) -> Result<Vec<TopicInfo>> {
+        let (_, index, _) = Self::scan(path, accept_damaged, opts.max_record_bytes)?;
         Ok(index.topics())
     }
 
     /// Walks the records once: the index of what the bag holds, and notes on damage.
-    fn scan(path: &Path, accept_damaged: bool) -> Result<(std::fs::File, Index, Vec<String>)> {
+    fn scan(path: &Path, accept_damaged: bool, cap: usize) -> Result<(std::fs::File, Index, Vec<String>)> {
         let bad = |m: String| Error::bad_input(path, m);
         let file = std::fs::File::open(path).map_err(|e| Error::io(path, "cannot open bag", e))?;
         let size = file.metadata().map_err(|e| Error::io(path, "cannot open bag", e))?.len();
@@ -369,10 +448,8 @@ impl Bag {
                 return Err(bad(format!("{m}; --accept-damaged reads the records before it")));
             };
             let body = || -> Result<Vec<u8>> {
-                let n = usize::try_from(len).ok().filter(|&n| n <= MAX_RECORD).ok_or_else(|| {
-                    bad(format!(
-                        "the record at byte {pos} is {len} bytes, over the {MAX_RECORD}-byte limit cairn reads"
-                    ))
+                let n = usize::try_from(len).ok().filter(|&n| n <= cap).ok_or_else(|| {
+                    bad(format!("the record at byte {pos} is {len} bytes, over the {cap}-byte limit cairn reads"))
                 })?;
                 read(pos + 9, n)
             };
@@ -387,7 +464,7 @@ impl Bag {
                     let mut record = head.clone();
                     record.extend_from_slice(&body()?);
                     // Schemas and channels may be defined inside the chunk, before their messages.
-                    chunk_records(&record, |op, offset, body| match op {
+                    chunk_records(&record, cap, |op, offset, body| match op {
                         op::SCHEMA | op::CHANNEL => index.definition(op, body),
                         op::MESSAGE => {
                             if let Some((h, msg)) = message_record(body) {
@@ -569,7 +646,7 @@ impl Bag {
         // The frame ids of the cameras, from their first image.
         let mut cache = Vec::new();
         let mut frame_of = |r: Option<&ImageRef>| -> String {
-            r.and_then(|r| Self::message_bytes(&file, r.loc, &mut cache).ok())
+            r.and_then(|r| Self::message_bytes(&file, r.loc, opts.max_record_bytes, &mut cache).ok())
                 .and_then(|m| ros::read_header(&m).ok())
                 .map(|h| h.frame_id)
                 .unwrap_or_default()
@@ -706,17 +783,20 @@ impl Bag {
             has_poses,
             notes,
             cache: Mutex::new(Vec::new()),
+            max_record: opts.max_record_bytes,
         })
     }
 
     /// The bytes of the message at `loc`; `cache` keeps the last decompressed chunks.
-    fn message_bytes(file: &std::fs::File, loc: Loc, cache: &mut ChunkCache) -> std::result::Result<Vec<u8>, String> {
+    fn message_bytes(
+        file: &std::fs::File,
+        loc: Loc,
+        cap: usize,
+        cache: &mut ChunkCache,
+    ) -> std::result::Result<Vec<u8>, String> {
         let record = |at: u64| -> std::result::Result<Vec<u8>, String> {
             let head = read_at(file, at, 9).map_err(|e| e.to_string())?;
-            let n = usize::try_from(le_u64(&head[1..]))
-                .ok()
-                .filter(|&n| n <= MAX_RECORD)
-                .ok_or("the record is too large")?;
+            let n = usize::try_from(le_u64(&head[1..])).ok().filter(|&n| n <= cap).ok_or("the record is too large")?;
             let mut rec = head;
             rec.extend_from_slice(&read_at(file, at + 9, n).map_err(|e| e.to_string())?);
             Ok(rec)
@@ -736,7 +816,7 @@ impl Bag {
                     m
                 } else {
                     let mut msgs = HashMap::new();
-                    chunk_records(&record(chunk)?, |op, off, body| {
+                    chunk_records(&record(chunk)?, cap, |op, off, body| {
                         if op == op::MESSAGE
                             && let Some((_, m)) = message_record(body)
                         {
@@ -757,7 +837,7 @@ impl Bag {
 
     fn read(&self, loc: Loc) -> std::result::Result<Vec<u8>, String> {
         let mut cache = self.cache.lock().unwrap_or_else(PoisonError::into_inner);
-        Self::message_bytes(&self.file, loc, &mut cache)
+        Self::message_bytes(&self.file, loc, self.max_record, &mut cache)
     }
 
     /// True for a stereo bag.

@@ -354,6 +354,25 @@ mod tests {
     }
 
     #[test]
+    fn odometry_reads_as_a_transform() {
+        let mut w = CdrWriter::new();
+        w.i32(3).u32(500).string("odom").string("base_link");
+        // pose.pose: position, orientation (a quarter turn about z), then the covariance and the
+        // twist, which are not read.
+        let h = std::f64::consts::FRAC_1_SQRT_2;
+        for v in [1.0, 2.0, 0.5, 0.0, 0.0, h, h] {
+            w.f64(v);
+        }
+        for _ in 0..36 {
+            w.f64(0.0);
+        }
+        let t = odometry(&w.finish()).unwrap();
+        assert_eq!((t.parent.as_str(), t.child.as_str(), t.stamp_ns), ("odom", "base_link", 3_000_000_500));
+        let p = t.parent_from_child * nalgebra::Point3::new(1.0, 0.0, 0.0);
+        assert!((p - nalgebra::Point3::new(1.0, 3.0, 0.5)).norm() < 1e-12, "{p}");
+    }
+
+    #[test]
     fn camera_info_and_transforms_round_trip() {
         let h = Header { stamp_ns: 5, frame_id: "left".into() };
         let k = [500.0, 0.0, 319.5, 0.0, 500.0, 239.5, 0.0, 0.0, 1.0];
