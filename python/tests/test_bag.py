@@ -71,6 +71,18 @@ def test_the_python_run_reads_bags_too(tmp_path, folder_runs):
     assert recs[0]["image"] == "/mastcam/image/compressed@1700000000.000000000"
 
 
+def test_the_python_run_reads_a_cut_bag_up_to_the_cut_and_warns(tmp_path):
+    bag = to_rosbag.write(SEQUENCE, tmp_path / "s.mcap", frames=8)
+    data = bag.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) * 3 // 4])
+    with pytest.raises(cairn.CairnError, match="cut.mcap: the bag is cut short"):
+        cairn.run(cut)
+    with pytest.warns(cairn.CairnWarning, match="cut.mcap: the bag is cut short"):
+        recs = cairn.run(cut, cairn.Preset.load(PRESETS / "faster_hazcam.ron"), accept_damaged=True)
+    assert 0 < len(recs) < 8
+
+
 def test_list_shows_topics_and_the_choice(tmp_path):
     bag = to_rosbag.write(SEQUENCE, tmp_path / "s.mcap", frames=3)
     r = run_cli("--input", str(bag), "--list")
