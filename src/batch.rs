@@ -254,10 +254,8 @@ pub fn run_source(
         for (k, (frame, mut r)) in (i..end).zip(detected) {
             let step = || -> Result<()> {
                 let frame = frame?;
-                let poses =
-                    source.stereo().map(|s| s.root.join("poses.csv")).or_else(|| source.bag().map(|b| b.path.clone()));
                 if frame.pose_missing
-                    && let Some(poses) = poses
+                    && let Some(poses) = source.poses_path()
                 {
                     on_notice(Notice::PoseMissing { index: k, name: frame.name.clone(), poses });
                 }

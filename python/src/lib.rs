@@ -692,11 +692,7 @@ fn run<'py>(
     let jobs = if jobs == 0 { std::thread::available_parallelism().map_or(1, usize::from) } else { jobs };
     let (lines, notices, summary) = without_gil(py, "run", || {
         // A bag cut short is read up to the cut when damaged input is accepted, as `cairn run` does.
-        let source = if cairn::input::bag::is_bag_path(&path) {
-            engine(FrameSource::open_bag(&path, &cairn::input::bag::BagOptions::default(), accept_damaged))?
-        } else {
-            engine(FrameSource::open(&path))?
-        };
+        let source = engine(FrameSource::open_with(&path, &cairn::input::bag::BagOptions::default(), accept_damaged))?;
         let mut writer = out.as_deref().map(JsonlWriter::create).transpose().map_err(err)?;
         let mut lines = Vec::new();
         // What the bag says of itself (unpaired images, missing transforms, damage) comes first.

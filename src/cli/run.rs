@@ -133,17 +133,22 @@ impl BagArgs {
     }
 }
 
-/// Prints a bag's topics, and what cairn would read of it.
+/// Prints a bag's topics, and what cairn would read of it (one walk over the bag when it opens
+/// as asked; the topics alone otherwise).
 fn list_bag(path: &Path, args: &BagArgs, accept_damaged: bool) -> anyhow::Result<ExitCode> {
     let opts = args.options()?;
-    let topics = Bag::list(path, &opts, accept_damaged)?;
+    let opened = Bag::open_with(path, &opts, accept_damaged);
+    let topics = match &opened {
+        Ok(b) => b.topics.clone(),
+        Err(_) => Bag::list(path, &opts, accept_damaged)?,
+    };
     let w = topics.iter().map(|t| t.topic.len()).max().unwrap_or(5).max(5);
     let sw = topics.iter().map(|t| t.schema.len()).max().unwrap_or(4).max(4);
     println!("{:<w$}  {:<sw$}  {:<8}  {:>8}", "topic", "type", "encoding", "messages");
     for t in &topics {
         println!("{:<w$}  {:<sw$}  {:<8}  {:>8}", t.topic, t.schema, t.encoding, t.count);
     }
-    match Bag::open_with(path, &opts, accept_damaged) {
+    match opened {
         Ok(b) => {
             let rig = b.rig.as_ref().map_or_else(String::new, |r| {
                 format!(
@@ -215,16 +220,11 @@ fn open_frames(args: &RunArgs) -> anyhow::Result<FrameSource> {
         return Ok(FrameSource::pair(l, r, rig)?);
     }
     let input = args.input.as_deref().context("give --input, or --left, --right and --rig")?;
-    if is_bag_path(input) {
-        let source = FrameSource::open_bag(input, &args.bag.options()?, args.accept_damaged)?;
-        if let Some(b) = source.bag() {
-            for n in &b.notes {
-                eprintln!("cairn: {}: {n}", input.display());
-            }
-        }
-        return Ok(source);
+    let source = FrameSource::open_with(input, &args.bag.options()?, args.accept_damaged)?;
+    for n in source.bag().map(|b| b.notes.as_slice()).unwrap_or_default() {
+        eprintln!("cairn: {}: {n}", input.display());
     }
-    Ok(FrameSource::open(input)?)
+    Ok(source)
 }
 
 /// `cairn run`.

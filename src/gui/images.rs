@@ -114,7 +114,7 @@ pub fn ramp(t: f32) -> Color32 {
 }
 
 fn to_u8(v: f32) -> u8 {
-    (v.clamp(0.0, 1.0) * 255.0 + 0.5) as u8
+    crate::image::unit_to_u8(v)
 }
 
 #[cfg(test)]

@@ -46,6 +46,14 @@ pub struct CameraInfo {
     pub time_secs: Option<f64>,
 }
 
+impl CameraInfo {
+    /// The left camera of a stereo rig.
+    #[must_use]
+    pub fn of_rig(rig: &Rig, world_from_rover: Option<Isometry3<f64>>, time_secs: Option<f64>) -> Self {
+        Self { fx: rig.fx, fy: rig.fy, cx: rig.cx, cy: rig.cy, baseline_m: rig.baseline_m, world_from_rover, time_secs }
+    }
+}
+
 /// What a frame carries besides its (left) image.
 #[derive(Debug)]
 #[allow(clippy::large_enum_variant)] // one per frame in hand, never stored in bulk
@@ -94,11 +102,17 @@ pub struct Frame {
 }
 
 impl FrameSource {
-    /// Opens an image file, a folder of images, a stereo sequence folder, or a bag (with the
-    /// default topics: [`FrameSource::open_bag`] chooses them).
+    /// Opens an image file, a folder of images, a stereo sequence folder, or a bag (its topics
+    /// found as [`BagOptions::default`] says; [`FrameSource::open_with`] chooses them).
     pub fn open(path: &Path) -> Result<Self> {
+        Self::open_with(path, &BagOptions::default(), false)
+    }
+
+    /// [`FrameSource::open`], a bag read as `bag` says; `accept_damaged` reads a bag cut short up
+    /// to the cut (its notes say so).
+    pub fn open_with(path: &Path, bag: &BagOptions, accept_damaged: bool) -> Result<Self> {
         Ok(if is_bag_path(path) {
-            FrameSource::Bag(std::sync::Arc::new(Bag::open(path, &BagOptions::default())?))
+            FrameSource::Bag(std::sync::Arc::new(Bag::open_with(path, bag, accept_damaged)?))
         } else if is_stereo_sequence(path) {
             FrameSource::Stereo(Box::new(StereoSequence::open(path)?))
         } else {
@@ -107,10 +121,14 @@ impl FrameSource {
         })
     }
 
-    /// A bag, with its topics and frames as `opts` says; `accept_damaged` reads a bag cut short
-    /// up to the cut.
-    pub fn open_bag(path: &Path, opts: &BagOptions, accept_damaged: bool) -> Result<Self> {
-        Ok(FrameSource::Bag(std::sync::Arc::new(Bag::open_with(path, opts, accept_damaged)?)))
+    /// Where the source's poses come from (`poses.csv` of a sequence, the bag itself).
+    #[must_use]
+    pub fn poses_path(&self) -> Option<PathBuf> {
+        match self {
+            FrameSource::Stereo(s) => Some(s.root.join("poses.csv")),
+            FrameSource::Bag(b) => Some(b.path.clone()),
+            FrameSource::Mono(..) => None,
+        }
     }
 
     /// The bag, if this is one.
@@ -298,15 +316,7 @@ impl FrameSource {
                 })?;
                 let disparity = f.disparity.as_deref().map(|d| DisparityMap::load(d, limits)).transpose()?;
                 let rig = &seq.rig;
-                let camera = CameraInfo {
-                    fx: rig.fx,
-                    fy: rig.fy,
-                    cx: rig.cx,
-                    cy: rig.cy,
-                    baseline_m: rig.baseline_m,
-                    world_from_rover: f.world_from_rover,
-                    time_secs: None,
-                };
+                let camera = CameraInfo::of_rig(rig, f.world_from_rover, None);
                 Ok(Frame {
                     index: i,
                     name,
@@ -337,15 +347,7 @@ fn load_bag_frame(bag: &Bag, i: usize, name: String, limits: LoadLimits) -> Resu
     let time_secs = Some(f.stamp_ns as f64 * 1e-9);
     let (kind, camera) = match (right, &bag.rig) {
         (Some(right), Some(rig)) => {
-            let camera = CameraInfo {
-                fx: rig.fx,
-                fy: rig.fy,
-                cx: rig.cx,
-                cy: rig.cy,
-                baseline_m: rig.baseline_m,
-                world_from_rover: f.world_from_rover,
-                time_secs,
-            };
+            let camera = CameraInfo::of_rig(rig, f.world_from_rover, time_secs);
             let kind = FrameKind::Stereo {
                 right,
                 right_path: bag.path.clone(),

@@ -7,7 +7,7 @@ use ::image::{EncodableLayout, ImageBuffer, ImageFormat, Luma, PixelWithColorTyp
 
 use crate::error::{Error, Result};
 use crate::hazard::HazardStatus;
-use crate::image::{Plane, RgbSource, RowScratch};
+use crate::image::{Plane, RgbSource};
 use crate::pipeline::FrameResult;
 use crate::preset::{Overwrite, write_atomic};
 use crate::segment::BinaryMap;
@@ -37,7 +37,7 @@ where
 
 /// Writes a [0, 1] map as 8-bit grey (0..255).
 pub fn save_map_png(path: &Path, map: &Plane) -> Result<()> {
-    let px: Vec<u8> = map.data().iter().map(|&v| (v.clamp(0.0, 1.0) * 255.0 + 0.5) as u8).collect();
+    let px: Vec<u8> = map.data().iter().map(|&v| crate::image::unit_to_u8(v)).collect();
     save_grey(path, map.width(), map.height(), px)
 }
 
@@ -101,15 +101,9 @@ const DIGITS: [[u8; 5]; 10] = [
 /// hazards, orange for rocks filtered by size or range, yellow for boxes with no valid depth.
 pub fn save_overlay_png(path: &Path, img: &dyn RgbSource, result: &FrameResult) -> Result<()> {
     let (w, h) = img.size();
-    let mut out = RgbImage::new(w as u32, h as u32);
-    let mut scratch = RowScratch::default();
-    for y in 0..h {
-        let [r, g, b] = img.rows(y, &mut scratch);
-        for x in 0..w {
-            let q = |v: f32| (v.clamp(0.0, 1.0) * 255.0 + 0.5) as u8;
-            out.put_pixel(x as u32, y as u32, ::image::Rgb([q(r[x]), q(g[x]), q(b[x])]));
-        }
-    }
+    let Some(mut out) = RgbImage::from_raw(w as u32, h as u32, crate::image::rgb24(img)) else {
+        return Err(Error::Frame { path: path.to_path_buf(), message: format!("cannot make a {w}x{h} picture") });
+    };
     let scale = (w.max(h) / 400).max(1) as u32;
     // Rocks too small to matter are left off the picture: with the instance stage there are
     // hundreds, and they hide the rest.

@@ -32,7 +32,6 @@ use nalgebra::Isometry3;
 use crate::FrameResult;
 use crate::error::{Error, Result};
 use crate::hazard::HazardStatus;
-use crate::image::Pixels;
 use crate::input::frames::Frame;
 use crate::output::FrameRecord;
 
@@ -176,7 +175,7 @@ impl McapWriter {
 
         // The image, as JPEG: what the annotations are drawn over.
         let mut jpeg = Vec::new();
-        let rgb = interleaved_rgb(&frame.image.rgb);
+        let rgb = crate::image::rgb24(&frame.image.rgb);
         ::image::codecs::jpeg::JpegEncoder::new_with_quality(&mut jpeg, 90)
             .encode(&rgb, w, h, ::image::ExtendedColorType::Rgb8)
             .map_err(|e| Error::Frame {
@@ -247,7 +246,7 @@ impl McapWriter {
             step: w,
             data: data.into(),
         };
-        let sal: Vec<u8> = result.saliency.data().iter().map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8).collect();
+        let sal: Vec<u8> = result.saliency.data().iter().map(|&v| crate::image::unit_to_u8(v)).collect();
         if sal.len() == (w * h) as usize {
             self.put(self.ch.saliency, ns, &mono(sal))?;
         }
@@ -373,29 +372,4 @@ impl McapWriter {
             .map(|_| ())
             .map_err(|e| Error::Frame { path: self.partial.clone(), message: format!("cannot finish MCAP: {e}") })
     }
-}
-
-/// 8-bit interleaved RGB of the frame's pixels (deeper images scaled to 8 bits).
-fn interleaved_rgb(px: &Pixels) -> Vec<u8> {
-    let (w, h) = (px.width(), px.height());
-    let mut out = Vec::with_capacity(w * h * 3);
-    match px {
-        Pixels::Bytes(b) => {
-            for y in 0..h {
-                let [r, g, bl] = b.rows(y);
-                for x in 0..w {
-                    out.extend_from_slice(&[r[x], g[x], bl[x]]);
-                }
-            }
-        }
-        Pixels::Float(p) => {
-            let [r, g, b] = p.planes().map(crate::image::Plane::data);
-            for i in 0..w * h {
-                for c in [r[i], g[i], b[i]] {
-                    out.push((c.clamp(0.0, 1.0) * 255.0).round() as u8);
-                }
-            }
-        }
-    }
-    out
 }

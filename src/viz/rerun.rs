@@ -12,7 +12,6 @@ use rerun::blueprint::{Blueprint, BlueprintActivation, Horizontal, Spatial2DView
 
 use crate::error::{Error, Result};
 use crate::hazard::HazardStatus;
-use crate::image::{RgbSource, RowScratch};
 use crate::input::frames::Frame;
 use crate::pipeline::FrameResult;
 use crate::segment::BlobStatus;
@@ -182,19 +181,9 @@ impl Recording {
             }
         }
         // The left image.
-        let mut rgb = Vec::with_capacity(w * h * 3);
-        let mut scratch = RowScratch::default();
-        for y in 0..h {
-            let [r, g, b] = img.rows(y, &mut scratch);
-            for x in 0..w {
-                for c in [r[x], g[x], b[x]] {
-                    rgb.push((c.clamp(0.0, 1.0) * 255.0 + 0.5) as u8);
-                }
-            }
-        }
-        rec.log(paths::IMAGE, &rerun::Image::from_rgb24(rgb, res)).map_err(rr_err)?;
+        rec.log(paths::IMAGE, &rerun::Image::from_rgb24(crate::image::rgb24(img), res)).map_err(rr_err)?;
         // The maps.
-        let sal: Vec<u8> = result.saliency.data().iter().map(|&v| (v.clamp(0.0, 1.0) * 255.0 + 0.5) as u8).collect();
+        let sal: Vec<u8> = result.saliency.data().iter().map(|&v| crate::image::unit_to_u8(v)).collect();
         rec.log(paths::SALIENCY, &rerun::Image::from_l8(sal, res)).map_err(rr_err)?;
         let bin: Vec<u8> = result.binary.data().iter().map(|&v| if v != 0 { 255 } else { 0 }).collect();
         rec.log(paths::BINARY, &rerun::Image::from_l8(bin, res)).map_err(rr_err)?;

@@ -126,12 +126,14 @@ impl<'a> Cdr<'a> {
     }
 }
 
-/// A CDR writer, little-endian: the tests' and the example bag's messages.
+/// A CDR writer, little-endian: the tests' messages.
+#[cfg(test)]
 #[derive(Debug, Default)]
 pub struct CdrWriter {
     buf: Vec<u8>,
 }
 
+#[cfg(test)]
 impl CdrWriter {
     /// A message with the CDR_LE header.
     #[must_use]

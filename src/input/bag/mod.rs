@@ -9,7 +9,7 @@
 //! last few are kept), so a bag of any length is never held in memory: records are read from the
 //! file at their offsets, one at a time. Chunk CRCs are checked. Every failure is one line naming the bag and what is wrong.
 //!
-//! - [`cdr`]: the CDR reader and writer;
+//! - [`cdr`]: the CDR reader (and a writer for the tests);
 //! - [`ros`]: the message types, and raw images to pixels;
 //! - [`tf`]: the transform tree, looked up at a stamp.
 
@@ -740,11 +740,7 @@ impl Bag {
                 None
             };
             let world_from_rover = if has_poses { index.tf.lookup(&world, &opts.base_frame, l.stamp_ns) } else { None };
-            let name = format!(
-                "{left_topic}@{}.{:09}",
-                l.stamp_ns.div_euclid(1_000_000_000),
-                l.stamp_ns.rem_euclid(1_000_000_000)
-            );
+            let name = ros::stamped(&left_topic, l.stamp_ns);
             frames.push(BagFrame {
                 stamp_ns: l.stamp_ns,
                 log_time_ns: l.log_time,
@@ -860,8 +856,7 @@ impl Bag {
     }
 
     fn image(&self, r: &ImageRef, topic: &str, limits: LoadLimits) -> Result<LoadedImage> {
-        let at =
-            format!("{topic}@{}.{:09}", r.stamp_ns.div_euclid(1_000_000_000), r.stamp_ns.rem_euclid(1_000_000_000));
+        let at = ros::stamped(topic, r.stamp_ns);
         let frame_err = |m: String| Error::Frame { path: self.path.clone(), message: format!("{at}: {m}") };
         let msg = self.read(r.loc).map_err(frame_err)?;
         if r.compressed {

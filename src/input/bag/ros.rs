@@ -4,7 +4,9 @@
 
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 
-use super::cdr::{Cdr, CdrWriter};
+use super::cdr::Cdr;
+#[cfg(test)]
+use super::cdr::CdrWriter;
 use crate::image::{LoadLimits, LoadedImage, Pixels, Plane, RgbBytes, RgbPlanes};
 
 /// `sensor_msgs/msg/Image`.
@@ -35,6 +37,19 @@ fn header(r: &mut Cdr<'_>) -> Result<Header, String> {
     let nsec = r.u32("header.stamp.nanosec")?;
     let frame_id = r.string("header.frame_id")?;
     Ok(Header { stamp_ns: i64::from(sec) * 1_000_000_000 + i64::from(nsec), frame_id })
+}
+
+/// A stamp (ns) as whole seconds and the nanoseconds after them (both ≥ 0 past the second).
+#[must_use]
+pub fn split_ns(ns: i64) -> (i64, i64) {
+    (ns.div_euclid(1_000_000_000), ns.rem_euclid(1_000_000_000))
+}
+
+/// `topic@seconds.nanoseconds`: a message's name in records and errors.
+#[must_use]
+pub fn stamped(topic: &str, ns: i64) -> String {
+    let (sec, nsec) = split_ns(ns);
+    format!("{topic}@{sec}.{nsec:09}")
 }
 
 /// The header alone: the first fields of every stamped message.
@@ -243,14 +258,14 @@ pub fn odometry(msg: &[u8]) -> Result<Transform, String> {
     Ok(Transform { stamp_ns: h.stamp_ns, parent: h.frame_id, child, parent_from_child })
 }
 
-/// Writers of the same messages (tests and the example bag; the fixture of the Python tests
-/// uses an independent writer).
+/// Writers of the same messages, for the tests (the Python tests and the example bag use an
+/// independent writer, python/examples/to_rosbag.py).
+#[cfg(test)]
 pub mod write {
     use super::{CdrWriter, Header, Transform};
 
     fn header(w: &mut CdrWriter, h: &Header) {
-        let sec = h.stamp_ns.div_euclid(1_000_000_000);
-        let nsec = h.stamp_ns.rem_euclid(1_000_000_000);
+        let (sec, nsec) = super::split_ns(h.stamp_ns);
         w.i32(i32::try_from(sec).unwrap_or(i32::MAX)).u32(u32::try_from(nsec).unwrap_or(0)).string(&h.frame_id);
     }
 
