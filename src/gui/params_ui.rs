@@ -219,6 +219,15 @@ impl Workbench {
             );
             slider(
                 ui,
+                "shade join",
+                &mut ins.shade_join,
+                0.0..=4.0,
+                " × thickness",
+                s.shade_join,
+                "A lit region claims the shaded face beyond its terminator, up to this many times its own thickness (0: off)",
+            );
+            slider(
+                ui,
                 "min area",
                 &mut ins.min_area_px,
                 1..=5000,

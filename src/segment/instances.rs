@@ -89,6 +89,13 @@ pub struct InstanceParams {
     /// Two basins of a region stay apart where the saddle between them is lower than their
     /// peaks by this share of the lower peak (0 splits at every maximum, 1 never splits).
     pub split_depth: f32,
+    /// The shaded side joined to its lit side (0: off). Under a low sun a rock's lit face and
+    /// its shaded face are two regions of opposite sign with the terminator, as bright as the
+    /// sand, between them, and the lit one alone is half the rock. Each bright region claims the
+    /// dark pixels it reaches across a gap of a few pixels, up to this many times its own
+    /// thickness (twice its largest inscribed radius): the shaded face, not the cast shadow
+    /// beyond it.
+    pub shade_join: f32,
     /// Candidates with fewer pixels are dropped.
     pub min_area_px: u32,
     /// Candidates covering more than this share of the image are dropped (ground, sky).
@@ -111,6 +118,7 @@ impl Default for InstanceParams {
             grow_z: 1.5,
             edge_share: 0.3,
             split_depth: 0.5,
+            shade_join: 0.0,
             min_area_px: 30,
             max_area_frac: 0.1,
             min_score: 0.5,
@@ -135,6 +143,7 @@ impl InstanceParams {
         unit("grow_z", self.grow_z, 0.0, 100.0)?;
         unit("split_depth", self.split_depth, 0.0, 1.0)?;
         unit("edge_share", self.edge_share, 0.0, 1.0)?;
+        unit("shade_join", self.shade_join, 0.0, 4.0)?;
         unit("max_area_frac", self.max_area_frac, 0.0, 1.0)?;
         unit("min_score", self.min_score, 0.0, 1.0)?;
         if self.grow_z > self.seed_z {
@@ -355,7 +364,15 @@ impl InstanceFinder {
             keep_touching(&mut fg, salient.data(), w, h, &mut self.labels);
         }
         let split = |fg: &[bool]| watershed_split(&chamfer_distance(fg, w, h), fg, w, h, params.split_depth);
-        let mut basins = split(&fg);
+        let mut basins = if params.shade_join > 0.0 && matches!(params.regions, RegionSource::Contrast | RegionSource::Both)
+        {
+            let dist = chamfer_distance(&fg, w, h);
+            let mut basins = watershed_split(&dist, &fg, w, h, params.split_depth);
+            join_shaded(&mut basins, &dist, maps.signed.data(), w, h, params.shade_join);
+            basins
+        } else {
+            split(&fg)
+        };
         if params.regions == RegionSource::Both && has_salient {
             add_uncovered(&mut basins, &split(&salient_fg()), w * h);
         }
@@ -365,6 +382,85 @@ impl InstanceFinder {
         }
         let max_area = (params.max_area_frac * (w * h) as f32) as u64;
         gather(&basins, maps, saliency, height.map(|hr| hr.map), w, h, params.min_area_px, max_area, ids)
+    }
+}
+
+/// Background pixels a bright basin may cross to reach its shaded side, at most (the
+/// terminator between a lit and a shaded face is as bright as the sand).
+const SHADE_GAP_MAX: u32 = 4;
+
+/// Joins each bright basin's shaded side to it: a breadth-first search from every bright basin's
+/// pixels at once crosses up to a gap of background (a third of the basin's thickness, 2 to
+/// [`SHADE_GAP_MAX`] px), then runs through dark basins' pixels up to `reach` × the bright basin's
+/// thickness (twice its largest chamfer distance); each dark pixel it reaches is relabelled to the
+/// nearest bright basin. A dark basin keeps what no bright one reached (the cast shadow beyond
+/// the rock), and stays a candidate of its own.
+fn join_shaded(basins: &mut [u32], dist: &[u32], signed: &[f32], w: usize, h: usize, reach: f32) {
+    const NONE: u32 = u32::MAX;
+    let n = w * h;
+    if signed.len() != n {
+        return;
+    }
+    // Per basin (labels are pixel indices): signed sum and largest chamfer distance.
+    let mut sum = vec![0.0f32; n];
+    let mut peak = vec![0u32; n];
+    for i in 0..n {
+        let b = basins[i];
+        if b != NONE {
+            sum[b as usize] += signed[i];
+            peak[b as usize] = peak[b as usize].max(dist[i]);
+        }
+    }
+    let bright = |b: u32| b != NONE && sum[b as usize] > 0.0;
+    let dark = |b: u32| b != NONE && sum[b as usize] < 0.0;
+    // Limits in whole pixels per bright basin: thickness = 2 × peak / 3 (chamfer units).
+    let limits = |b: u32| -> (u32, u32) {
+        let thick = 2.0 * peak[b as usize] as f32 / 3.0;
+        let gap = ((thick / 3.0).round() as u32).clamp(2, SHADE_GAP_MAX);
+        (gap, (reach * thick).round() as u32)
+    };
+    let mut owner = vec![NONE; n];
+    let mut d = vec![0u32; n];
+    let mut queue: std::collections::VecDeque<u32> = std::collections::VecDeque::new();
+    for i in 0..n {
+        if bright(basins[i]) {
+            owner[i] = basins[i];
+            queue.push_back(i as u32);
+        }
+    }
+    if queue.is_empty() {
+        return;
+    }
+    let mut claimed: Vec<u32> = Vec::new();
+    while let Some(p) = queue.pop_front() {
+        let p = p as usize;
+        let o = owner[p];
+        let (gap, limit) = limits(o);
+        let next = d[p] + 1;
+        let in_dark = dark(basins[p]);
+        for q in neighbours(p, w, h) {
+            if owner[q] != NONE {
+                continue;
+            }
+            let b = basins[q];
+            let ok = if b == NONE {
+                // Background: only on the way from the bright side, within the gap.
+                !in_dark && next <= gap
+            } else {
+                dark(b) && next <= limit
+            };
+            if ok {
+                owner[q] = o;
+                d[q] = next;
+                queue.push_back(q as u32);
+                if b != NONE {
+                    claimed.push(q as u32);
+                }
+            }
+        }
+    }
+    for q in claimed {
+        basins[q as usize] = owner[q as usize];
     }
 }
 
