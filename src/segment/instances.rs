@@ -96,6 +96,10 @@ pub struct InstanceParams {
     /// thickness (twice its largest inscribed radius): the shaded face, not the cast shadow
     /// beyond it.
     pub shade_join: f32,
+    /// The signed contrast a bright region must reach to claim a shaded side: a face turned to
+    /// a low sun stands out by several local deviations, a brighter patch of sand beside a dark
+    /// rock by little more than `seed_z`.
+    pub shade_lit_z: f32,
     /// Candidates with fewer pixels are dropped.
     pub min_area_px: u32,
     /// Candidates covering more than this share of the image are dropped (ground, sky).
@@ -119,6 +123,7 @@ impl Default for InstanceParams {
             edge_share: 0.3,
             split_depth: 0.5,
             shade_join: 0.0,
+            shade_lit_z: 5.0,
             min_area_px: 30,
             max_area_frac: 0.1,
             min_score: 0.5,
@@ -144,6 +149,7 @@ impl InstanceParams {
         unit("split_depth", self.split_depth, 0.0, 1.0)?;
         unit("edge_share", self.edge_share, 0.0, 1.0)?;
         unit("shade_join", self.shade_join, 0.0, 4.0)?;
+        unit("shade_lit_z", self.shade_lit_z, 0.0, 100.0)?;
         unit("max_area_frac", self.max_area_frac, 0.0, 1.0)?;
         unit("min_score", self.min_score, 0.0, 1.0)?;
         if self.grow_z > self.seed_z {
@@ -368,7 +374,7 @@ impl InstanceFinder {
         {
             let dist = chamfer_distance(&fg, w, h);
             let mut basins = watershed_split(&dist, &fg, w, h, params.split_depth);
-            join_shaded(&mut basins, &dist, maps.signed.data(), w, h, params.shade_join);
+            join_shaded(&mut basins, &dist, maps.signed.data(), w, h, params.shade_join, params.shade_lit_z);
             basins
         } else {
             split(&fg)
@@ -389,35 +395,38 @@ impl InstanceFinder {
 /// terminator between a lit and a shaded face is as bright as the sand).
 const SHADE_GAP_MAX: u32 = 4;
 
-/// Joins each bright basin's shaded side to it: a breadth-first search from every bright basin's
-/// pixels at once crosses up to a gap of background (a third of the basin's thickness, 2 to
-/// [`SHADE_GAP_MAX`] px), then runs through dark basins' pixels up to `reach` × the bright basin's
-/// thickness (twice its largest chamfer distance); each dark pixel it reaches is relabelled to the
-/// nearest bright basin. A dark basin keeps what no bright one reached (the cast shadow beyond
-/// the rock), and stays a candidate of its own.
-fn join_shaded(basins: &mut [u32], dist: &[u32], signed: &[f32], w: usize, h: usize, reach: f32) {
+/// Joins each bright basin's shaded side to it. A breadth-first search from every bright basin
+/// (one whose signed contrast reaches `lit_z` somewhere), from all their pixels at once, crosses
+/// a gap of background (a third of the basin's thickness, 2 to [`SHADE_GAP_MAX`] px), then runs
+/// through dark basins' pixels up to `reach` × the bright basin's thickness (twice its largest
+/// chamfer distance) beyond that gap; each dark pixel it reaches is relabelled to the nearest
+/// bright basin. A dark basin keeps what no bright one reached (the cast shadow beyond the rock)
+/// and stays a candidate of its own.
+fn join_shaded(basins: &mut [u32], dist: &[u32], signed: &[f32], w: usize, h: usize, reach: f32, lit_z: f32) {
     const NONE: u32 = u32::MAX;
     let n = w * h;
     if signed.len() != n {
         return;
     }
-    // Per basin (labels are pixel indices): signed sum and largest chamfer distance.
+    // Per basin (labels are pixel indices): signed sum and peak, largest chamfer distance.
     let mut sum = vec![0.0f32; n];
+    let mut top = vec![0.0f32; n];
     let mut peak = vec![0u32; n];
     for i in 0..n {
         let b = basins[i];
         if b != NONE {
             sum[b as usize] += signed[i];
+            top[b as usize] = top[b as usize].max(signed[i]);
             peak[b as usize] = peak[b as usize].max(dist[i]);
         }
     }
-    let bright = |b: u32| b != NONE && sum[b as usize] > 0.0;
+    let bright = |b: u32| b != NONE && sum[b as usize] > 0.0 && top[b as usize] >= lit_z;
     let dark = |b: u32| b != NONE && sum[b as usize] < 0.0;
     // Limits in whole pixels per bright basin: thickness = 2 × peak / 3 (chamfer units).
     let limits = |b: u32| -> (u32, u32) {
         let thick = 2.0 * peak[b as usize] as f32 / 3.0;
         let gap = ((thick / 3.0).round() as u32).clamp(2, SHADE_GAP_MAX);
-        (gap, (reach * thick).round() as u32)
+        (gap, gap + (reach * thick).round() as u32)
     };
     let mut owner = vec![NONE; n];
     let mut d = vec![0u32; n];
@@ -1078,6 +1087,44 @@ mod tests {
         f.contrast(img, params, None, &mut maps);
         let mut ids = Vec::new();
         f.candidates(&maps, &Plane::default(), &BinaryMap::default(), None, params, &mut ids)
+    }
+
+    /// A dome under a low sun from the left: its lit half bright, a terminator band as bright as
+    /// the sand, its shaded half dark, and a cast shadow reaching far to the right of it.
+    fn low_sun_dome(w: usize, h: usize, cx: f32, cy: f32, r: f32) -> RgbPlanes {
+        RgbPlanes::from_fn(w, h, |x, y| {
+            let n = (((x * 7919 + y * 104_729) % 97) as f32 / 97.0 - 0.5) * 0.03;
+            let (fx, fy) = (x as f32, y as f32);
+            let sand = [0.6 + n, 0.47 + n, 0.36 + n];
+            if disc(fx, fy, cx, cy, r) {
+                let u = fx - cx; // -r (lit limb) … r (shaded limb)
+                if u < -1.5 {
+                    [0.85 + n, 0.7 + n, 0.58 + n]
+                } else if u <= 1.5 {
+                    sand
+                } else {
+                    [0.3 + n, 0.25 + n, 0.2 + n]
+                }
+            } else if fx > cx && fx < cx + 4.0 * r && (fy - cy).abs() < r * 0.8 {
+                [0.4 + n, 0.32 + n, 0.26 + n] // the cast shadow, lighter than the shaded face
+            } else {
+                sand
+            }
+        })
+    }
+
+    #[test]
+    fn the_shaded_face_joins_its_lit_face_and_the_cast_shadow_stays_out() {
+        let (cx, r) = (60.0, 9.0);
+        let img = low_sun_dome(160, 120, cx, 60.0, r);
+        let lit_only = run(&img, &InstanceParams { enabled: true, ..InstanceParams::default() });
+        let lit = lit_only.iter().find(|c| c.bbox[0] <= cx as u32 && c.bbox[0] + c.bbox[2] <= cx as u32 + 1);
+        let lit = lit.expect("the lit half is a candidate");
+        assert!(lit.bbox[2] as f32 <= r + 1.0, "without the join the lit half alone: {:?}", lit.bbox);
+        let joined = run(&img, &InstanceParams { enabled: true, shade_join: 1.0, ..InstanceParams::default() });
+        let rock = joined.iter().find(|c| c.bbox[0] <= (cx - r + 1.0) as u32).expect("the rock is a candidate");
+        let width = rock.bbox[2] as f32;
+        assert!((width - 2.0 * r - 1.0).abs() <= 2.0, "the joined box spans the dome: {:?}", rock.bbox);
     }
 
     #[test]
