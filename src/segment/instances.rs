@@ -16,7 +16,9 @@
 //! 3. **Instance separation.** Each region is split by a watershed of its distance transform:
 //!    two basins stay apart where the saddle between them lies deeper than `split_depth` of the
 //!    lower peak (the dynamics criterion), so two touching rocks give two candidates and one
-//!    elongated rock stays one.
+//!    elongated rock stays one. With `shade_join`, a lit basin then claims the shaded face beyond
+//!    its terminator (a low sun splits a rock into a bright and a dark half), and the rest of that
+//!    dark region, the rock's cast shadow, is dropped.
 //! 4. **Candidates.** Each piece gets its box, area, outline (the convex hull of its pixels) and
 //!    the features the candidate score reads (see [`super::score::FEATURE_NAMES`]).
 
@@ -93,8 +95,8 @@ pub struct InstanceParams {
     /// its shaded face are two regions of opposite sign with the terminator, as bright as the
     /// sand, between them, and the lit one alone is half the rock. Each bright region claims the
     /// dark pixels it reaches across a gap of a few pixels, up to this many times its own
-    /// thickness (twice its largest inscribed radius): the shaded face, not the cast shadow
-    /// beyond it.
+    /// thickness (twice its largest inscribed radius) beyond the terminator: the shaded face;
+    /// the rest of that dark region, the cast shadow beyond the rock, is dropped.
     pub shade_join: f32,
     /// The signed contrast a bright region must reach to claim a shaded side: a face turned to
     /// a low sun stands out by several local deviations, a brighter patch of sand beside a dark
@@ -400,8 +402,10 @@ const SHADE_GAP_MAX: u32 = 4;
 /// a gap of background (a third of the basin's thickness, 2 to [`SHADE_GAP_MAX`] px), then runs
 /// through dark basins' pixels up to `reach` × the bright basin's thickness (twice its largest
 /// chamfer distance) beyond that gap; each dark pixel it reaches is relabelled to the nearest
-/// bright basin. A dark basin keeps what no bright one reached (the cast shadow beyond the rock)
-/// and stays a candidate of its own.
+/// bright basin. What no bright basin reached of a dark basin that lost pixels to one is the
+/// cast shadow beyond the rock, and is dropped (measured: precision under a low sun 0.87 → 0.90
+/// with stereo, 0.73 → 0.76 from the left image alone, README); a dark basin no bright one
+/// reached stays a candidate of its own (a dark rock).
 fn join_shaded(basins: &mut [u32], dist: &[u32], signed: &[f32], w: usize, h: usize, reach: f32, lit_z: f32) {
     const NONE: u32 = u32::MAX;
     let n = w * h;
@@ -468,8 +472,16 @@ fn join_shaded(basins: &mut [u32], dist: &[u32], signed: &[f32], w: usize, h: us
             }
         }
     }
+    // What a lit face left of a dark basin it claimed from is that rock's cast shadow: dropped.
+    let mut lost = vec![false; n];
     for q in claimed {
+        lost[basins[q as usize] as usize] = true;
         basins[q as usize] = owner[q as usize];
+    }
+    for b in basins.iter_mut() {
+        if *b != NONE && dark(*b) && lost[*b as usize] {
+            *b = NONE;
+        }
     }
 }
 
@@ -1125,6 +1137,9 @@ mod tests {
         let rock = joined.iter().find(|c| c.bbox[0] <= (cx - r + 1.0) as u32).expect("the rock is a candidate");
         let width = rock.bbox[2] as f32;
         assert!((width - 2.0 * r - 1.0).abs() <= 2.0, "the joined box spans the dome: {:?}", rock.bbox);
+        let shadow = lit_only.iter().any(|c| c.bbox[0] as f32 >= cx && c.bbox[2] as f32 > 2.0 * r);
+        assert!(shadow, "without the join the cast shadow is a candidate of its own: {lit_only:?}");
+        assert_eq!(joined.len(), 1, "with it, what is left of the shadow is dropped: {joined:?}");
     }
 
     #[test]
