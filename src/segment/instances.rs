@@ -408,79 +408,102 @@ const SHADE_GAP_MAX: u32 = 4;
 /// reached stays a candidate of its own (a dark rock).
 fn join_shaded(basins: &mut [u32], dist: &[u32], signed: &[f32], w: usize, h: usize, reach: f32, lit_z: f32) {
     const NONE: u32 = u32::MAX;
+    #[derive(Clone, Copy)]
+    struct Basin {
+        label: u32,
+        sum: f32,
+        top: f32,
+        peak: u32,
+        lost: bool,
+    }
     let n = w * h;
-    if signed.len() != n {
+    if signed.len() != n || basins.len() != n || dist.len() != n {
         return;
     }
-    // Per basin (labels are pixel indices): signed sum and peak, largest chamfer distance.
-    let mut sum = vec![0.0f32; n];
-    let mut top = vec![0.0f32; n];
-    let mut peak = vec![0u32; n];
+    // Dense ids of the basins (labels are pixel indices), with their signed sum and peak and
+    // their largest chamfer distance.
+    let mut slot = vec![NONE; n];
+    let mut all: Vec<Basin> = Vec::new();
     for i in 0..n {
         let b = basins[i];
-        if b != NONE {
-            sum[b as usize] += signed[i];
-            top[b as usize] = top[b as usize].max(signed[i]);
-            peak[b as usize] = peak[b as usize].max(dist[i]);
+        if b == NONE {
+            continue;
         }
+        if slot[b as usize] == NONE {
+            slot[b as usize] = all.len() as u32;
+            all.push(Basin { label: b, sum: 0.0, top: f32::MIN, peak: 0, lost: false });
+        }
+        let e = &mut all[slot[b as usize] as usize];
+        e.sum += signed[i];
+        e.top = e.top.max(signed[i]);
+        e.peak = e.peak.max(dist[i]);
     }
-    let bright = |b: u32| b != NONE && sum[b as usize] > 0.0 && top[b as usize] >= lit_z;
-    let dark = |b: u32| b != NONE && sum[b as usize] < 0.0;
+    let id = |b: u32| if b == NONE { NONE } else { slot[b as usize] };
+    let bright = |k: u32| k != NONE && all[k as usize].sum > 0.0 && all[k as usize].top >= lit_z;
+    let dark = |k: u32| k != NONE && all[k as usize].sum < 0.0;
     // Limits in whole pixels per bright basin: thickness = 2 × peak / 3 (chamfer units).
-    let limits = |b: u32| -> (u32, u32) {
-        let thick = 2.0 * peak[b as usize] as f32 / 3.0;
-        let gap = ((thick / 3.0).round() as u32).clamp(2, SHADE_GAP_MAX);
-        (gap, gap + (reach * thick).round() as u32)
-    };
+    let limits: Vec<(u8, u8)> = all
+        .iter()
+        .map(|e| {
+            let thick = 2.0 * e.peak as f32 / 3.0;
+            let gap = ((thick / 3.0).round() as u32).clamp(2, SHADE_GAP_MAX);
+            (gap as u8, (gap + (reach * thick).round() as u32).min(255) as u8)
+        })
+        .collect();
+    // The owner (a bright basin's dense id) of each pixel reached, and its distance.
     let mut owner = vec![NONE; n];
-    let mut d = vec![0u32; n];
-    let mut queue: std::collections::VecDeque<u32> = std::collections::VecDeque::new();
+    let mut d = vec![0u8; n];
     for i in 0..n {
-        if bright(basins[i]) {
-            owner[i] = basins[i];
-            queue.push_back(i as u32);
+        let k = id(basins[i]);
+        if bright(k) {
+            owner[i] = k;
         }
     }
-    if queue.is_empty() {
-        return;
-    }
+    // Only a bright basin's edge pixels can reach beyond it.
+    let mut queue: std::collections::VecDeque<u32> =
+        (0..n).filter(|&i| owner[i] != NONE && neighbours(i, w, h).any(|q| owner[q] == NONE)).map(|i| i as u32).collect();
     let mut claimed: Vec<u32> = Vec::new();
     while let Some(p) = queue.pop_front() {
         let p = p as usize;
         let o = owner[p];
-        let (gap, limit) = limits(o);
-        let next = d[p] + 1;
-        let in_dark = dark(basins[p]);
+        let (gap, limit) = limits[o as usize];
+        let next = d[p].saturating_add(1);
+        let in_dark = dark(id(basins[p]));
         for q in neighbours(p, w, h) {
             if owner[q] != NONE {
                 continue;
             }
-            let b = basins[q];
-            let ok = if b == NONE {
+            let k = id(basins[q]);
+            let ok = if k == NONE {
                 // Background: only on the way from the bright side, within the gap.
                 !in_dark && next <= gap
             } else {
-                dark(b) && next <= limit
+                dark(k) && next <= limit
             };
             if ok {
                 owner[q] = o;
                 d[q] = next;
                 queue.push_back(q as u32);
-                if b != NONE {
+                if k != NONE {
                     claimed.push(q as u32);
                 }
             }
         }
     }
     // What a lit face left of a dark basin it claimed from is that rock's cast shadow: dropped.
-    let mut lost = vec![false; n];
-    for q in claimed {
-        lost[basins[q as usize] as usize] = true;
-        basins[q as usize] = owner[q as usize];
+    for &q in &claimed {
+        let k = id(basins[q as usize]);
+        all[k as usize].lost = true;
+    }
+    for &q in &claimed {
+        basins[q as usize] = all[owner[q as usize] as usize].label;
     }
     for b in basins.iter_mut() {
-        if *b != NONE && dark(*b) && lost[*b as usize] {
-            *b = NONE;
+        if *b != NONE {
+            let k = slot[*b as usize];
+            if k != NONE && all[k as usize].lost && all[k as usize].sum < 0.0 {
+                *b = NONE;
+            }
         }
     }
 }
