@@ -134,12 +134,29 @@ fn rocks(w: usize, h: usize, seed: u64) -> RgbPlanes {
             ((v * w as f32) % w as f32, ((v * 7.0).fract() * h as f32), 3.0 + v * 12.0)
         })
         .collect();
+    // Rocks 0 and 2 dark; 1 and 3 under a low sun: a lit half, a terminator as bright as the
+    // sand, a shaded half (what the shade join works on).
     RgbPlanes::from_fn(w, h, |x, y| {
         let n = r.data()[y * w + x] * 0.05;
-        if centres.iter().any(|&(cx, cy, rad)| (x as f32 - cx).powi(2) + (y as f32 - cy).powi(2) <= rad * rad) {
-            [0.3 + n, 0.25 + n, 0.2 + n]
-        } else {
-            [0.7 + n, 0.55 + n, 0.45 + n]
+        let sand = [0.7 + n, 0.55 + n, 0.45 + n];
+        let dark = [0.3 + n, 0.25 + n, 0.2 + n];
+        let hit = centres
+            .iter()
+            .enumerate()
+            .find(|&(_, &(cx, cy, rad))| (x as f32 - cx).powi(2) + (y as f32 - cy).powi(2) <= rad * rad);
+        match hit {
+            None => sand,
+            Some((k, _)) if k % 2 == 0 => dark,
+            Some((_, &(cx, _, _))) => {
+                let u = x as f32 - cx;
+                if u < -1.0 {
+                    [0.95, 0.8 + n, 0.7 + n]
+                } else if u <= 1.0 {
+                    sand
+                } else {
+                    dark
+                }
+            }
         }
     })
 }
@@ -158,12 +175,16 @@ proptest! {
         edge in 0.0f32..0.9,
         salient in any::<bool>(),
         regions in 0usize..3,
+        join in prop_oneof![Just(0.0f32), 0.0f32..4.0],
+        lit_z in 0.0f32..10.0,
     ) {
         let img = if flat { image(w, h, Content::Max) } else { rocks(w, h, seed) };
         let mut preset = Preset::default();
         preset.instances.enabled = true;
         preset.instances.split_depth = split;
         preset.instances.edge_share = edge;
+        preset.instances.shade_join = join;
+        preset.instances.shade_lit_z = lit_z;
         preset.instances.min_area_px = 1;
         preset.instances.regions = [cairn::segment::RegionSource::Contrast, cairn::segment::RegionSource::Saliency, cairn::segment::RegionSource::Both][regions];
         if salient {
@@ -187,7 +208,7 @@ proptest! {
         }
     }
 
-    /// Re-entering at the instance stage (a split or boundary change) or at the score cut gives
+    /// Re-entering at the instance stage (a split, boundary or shade-join change) or at the score cut gives
     /// what a run from the start gives.
     #[test]
     fn re_entering_the_instance_stage_equals_running_from_the_start(
@@ -195,7 +216,8 @@ proptest! {
         split in 0.0f32..1.0,
         edge in 0.0f32..0.9,
         cut in 0.0f32..1.0,
-        change in 0usize..3,
+        join in 0.0f32..4.0,
+        change in 0usize..4,
     ) {
         let img = rocks(160, 120, seed);
         let hazcam = Preset::load(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/presets/faster_hazcam.ron"))).unwrap();
@@ -204,6 +226,7 @@ proptest! {
         let expected = match change {
             0 => { after.instances.split_depth = split; Reentry::Instances }
             1 => { after.instances.edge_share = edge; Reentry::Instances }
+            2 => { after.instances.shade_join = join; Reentry::Instances }
             _ => { after.instances.min_score = cut; Reentry::Score }
         };
         let mut cached = Pipeline::new(before.clone());

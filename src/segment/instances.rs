@@ -372,15 +372,15 @@ impl InstanceFinder {
             keep_touching(&mut fg, salient.data(), w, h, &mut self.labels);
         }
         let split = |fg: &[bool]| watershed_split(&chamfer_distance(fg, w, h), fg, w, h, params.split_depth);
-        let mut basins = if params.shade_join > 0.0 && matches!(params.regions, RegionSource::Contrast | RegionSource::Both)
-        {
-            let dist = chamfer_distance(&fg, w, h);
-            let mut basins = watershed_split(&dist, &fg, w, h, params.split_depth);
-            join_shaded(&mut basins, &dist, maps.signed.data(), w, h, params.shade_join, params.shade_lit_z);
-            basins
-        } else {
-            split(&fg)
-        };
+        let mut basins =
+            if params.shade_join > 0.0 && matches!(params.regions, RegionSource::Contrast | RegionSource::Both) {
+                let dist = chamfer_distance(&fg, w, h);
+                let mut basins = watershed_split(&dist, &fg, w, h, params.split_depth);
+                join_shaded(&mut basins, &dist, maps.signed.data(), w, h, params.shade_join, params.shade_lit_z);
+                basins
+            } else {
+                split(&fg)
+            };
         if params.regions == RegionSource::Both && has_salient {
             add_uncovered(&mut basins, &split(&salient_fg()), w * h);
         }
@@ -460,8 +460,10 @@ fn join_shaded(basins: &mut [u32], dist: &[u32], signed: &[f32], w: usize, h: us
         }
     }
     // Only a bright basin's edge pixels can reach beyond it.
-    let mut queue: std::collections::VecDeque<u32> =
-        (0..n).filter(|&i| owner[i] != NONE && neighbours(i, w, h).any(|q| owner[q] == NONE)).map(|i| i as u32).collect();
+    let mut queue: std::collections::VecDeque<u32> = (0..n)
+        .filter(|&i| owner[i] != NONE && neighbours(i, w, h).any(|q| owner[q] == NONE))
+        .map(|i| i as u32)
+        .collect();
     let mut claimed: Vec<u32> = Vec::new();
     while let Some(p) = queue.pop_front() {
         let p = p as usize;
