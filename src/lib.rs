@@ -4,8 +4,8 @@
 //! ([`preprocess`]: fixed-region masks, per-channel histogram equalisation), a saliency model
 //! ([`saliency`]: Hou & Zhang spectral residual, Rudinac & Jonker), segmentation ([`segment`]:
 //! Otsu or hysteresis, 8-connected blobs), and beyond the paper the instance stage
-//! ([`segment::instances`]: one candidate per rock at full resolution, touching rocks split,
-//! outlines) with its learnt candidate score ([`segment::score`], trained by [`eval::learn`]);
+//! ([`segment::instances`]: one candidate per rock at full resolution, touching rocks split, a
+//! low-sun rock's lit and shaded faces joined, outlines) with its learnt candidate score ([`segment::score`], trained by [`eval::learn`]);
 //! then stereo ([`stereo`]), the ground from stereo ([`ground`]: the surface fitted per frame, the
 //! height above it, the horizon, measured rock heights), placement and hazard rules ([`hazard`])
 //! and tracking ([`track`]).
