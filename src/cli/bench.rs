@@ -477,24 +477,28 @@ fn bench_image(args: &BenchArgs, name: &str, img: &dyn RgbSource, lines: &mut Ve
     // The split without the shaded faces joined, then with them (the preset's `shade_join`): the
     // difference is the join's cost.
     let unjoined = cairn::segment::InstanceParams { shade_join: 0.0, ..instances.clone() };
-    let n = finder.candidates(&maps, &result.saliency, &result.binary, None, &unjoined, &mut ids).len();
-    emit(
-        "instances_split",
-        "hysteresis, hole filling, distance transform, watershed split, features (InstanceFinder::candidates)",
-        time_stage(runs("instances_split"), warm, || {
-            let _ = finder.candidates(&maps, &result.saliency, &result.binary, None, &unjoined, &mut ids);
-        }),
-        json!({"candidates": n}),
-    );
-    let n = finder.candidates(&maps, &result.saliency, &result.binary, None, &instances, &mut ids).len();
-    emit(
-        "instances_split_shade_join",
-        "instances_split with each lit face joined to its shaded face (shade_join)",
-        time_stage(runs("instances_split_shade_join"), warm, || {
-            let _ = finder.candidates(&maps, &result.saliency, &result.binary, None, &instances, &mut ids);
-        }),
-        json!({"candidates": n, "shade_join": instances.shade_join}),
-    );
+    for (stage, what, params) in [
+        (
+            "instances_split",
+            "hysteresis, hole filling, distance transform, watershed split, features (InstanceFinder::candidates)",
+            &unjoined,
+        ),
+        (
+            "instances_split_shade_join",
+            "instances_split with each lit face joined to its shaded face (shade_join)",
+            &instances,
+        ),
+    ] {
+        let n = finder.candidates(&maps, &result.saliency, &result.binary, None, params, &mut ids).len();
+        emit(
+            stage,
+            what,
+            time_stage(runs(stage), warm, || {
+                let _ = finder.candidates(&maps, &result.saliency, &result.binary, None, params, &mut ids);
+            }),
+            json!({"candidates": n, "shade_join": params.shade_join}),
+        );
+    }
     emit(
         "instances_score",
         "the learnt score and cut (Pipeline::rescore)",

@@ -372,15 +372,11 @@ impl InstanceFinder {
             keep_touching(&mut fg, salient.data(), w, h, &mut self.labels);
         }
         let split = |fg: &[bool]| watershed_split(&chamfer_distance(fg, w, h), fg, w, h, params.split_depth);
-        let mut basins =
-            if params.shade_join > 0.0 && matches!(params.regions, RegionSource::Contrast | RegionSource::Both) {
-                let dist = chamfer_distance(&fg, w, h);
-                let mut basins = watershed_split(&dist, &fg, w, h, params.split_depth);
-                join_shaded(&mut basins, &dist, maps.signed.data(), w, h, params.shade_join, params.shade_lit_z);
-                basins
-            } else {
-                split(&fg)
-            };
+        let dist = chamfer_distance(&fg, w, h);
+        let mut basins = watershed_split(&dist, &fg, w, h, params.split_depth);
+        if params.shade_join > 0.0 && matches!(params.regions, RegionSource::Contrast | RegionSource::Both) {
+            join_shaded(&mut basins, &dist, maps.signed.data(), w, h, params.shade_join, params.shade_lit_z);
+        }
         if params.regions == RegionSource::Both && has_salient {
             add_uncovered(&mut basins, &split(&salient_fg()), w * h);
         }
@@ -500,12 +496,10 @@ fn join_shaded(basins: &mut [u32], dist: &[u32], signed: &[f32], w: usize, h: us
     for &q in &claimed {
         basins[q as usize] = all[owner[q as usize] as usize].label;
     }
+    // (Only dark basins lose pixels: a bright label is never marked.)
     for b in basins.iter_mut() {
-        if *b != NONE {
-            let k = slot[*b as usize];
-            if k != NONE && all[k as usize].lost && all[k as usize].sum < 0.0 {
-                *b = NONE;
-            }
+        if *b != NONE && all[slot[*b as usize] as usize].lost {
+            *b = NONE;
         }
     }
 }
