@@ -1,7 +1,10 @@
 //! Learning the candidate score from labelled frames: every candidate of the instance stage is
-//! an example, a rock when at least half its pixels lie on the truth's rock pixels (a mask of an
-//! image set, or a synthetic sequence's id image), and [`ScoreModel::train`] fits the score to
-//! them. The score cut is the one that maximises F1 over the training candidates.
+//! an example, labelled the way the scores that judge it count: matched one to one to a truth
+//! rock (an image set's mask components at box IoU ≥ 0.3; a synthetic sequence's id image as
+//! `cairn eval --input` matches, box IoU ≥ 0.3 or the box centre on the rock), so a second piece
+//! of a rock is not a rock. [`label_candidates`] (at least half the pixels on rock) is the
+//! per-pixel alternative. [`ScoreModel::train`] fits the score to the examples; the score cut is
+//! the one that maximises F1 over the training candidates.
 
 use std::path::Path;
 
@@ -57,6 +60,48 @@ pub fn label_candidates_one_to_one(out: &FrameResult, rock: &[bool]) -> Vec<Exam
     out.candidate_features.iter().cloned().zip(rockish).collect()
 }
 
+/// The examples of one synthetic frame labelled the way the sequence scorer counts
+/// (`cairn eval --input`): a candidate is a rock when it is matched one to one to a rock of the
+/// id image, at box IoU ≥ 0.3 or with its box centre on that rock's pixels, best match first and
+/// a centre on the rock before any overlap. A second piece of a rock already matched, which the
+/// scorer counts as a false positive, is not a rock, even when it lies on the rock's pixels.
+#[must_use]
+pub fn label_candidates_by_id(out: &FrameResult, ids: &IdImage) -> Vec<Example> {
+    let n = out.candidate_features.len().min(out.blobs.len());
+    // Each rock's box, from its pixels.
+    let mut boxes: std::collections::BTreeMap<u16, [u32; 4]> = std::collections::BTreeMap::new();
+    for (i, &id) in ids.ids.iter().enumerate() {
+        if id == 0 {
+            continue;
+        }
+        let (x, y) = ((i % ids.width) as u32, (i / ids.width) as u32);
+        let b = boxes.entry(id).or_insert([x, y, x, y]);
+        *b = [b[0].min(x), b[1].min(y), b[2].max(x), b[3].max(y)];
+    }
+    let rocks: Vec<(u16, [u32; 4])> = boxes.into_iter().map(|(id, [x0, y0, x1, y1])| (id, [x0, y0, x1 - x0 + 1, y1 - y0 + 1])).collect();
+    let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
+    for (ci, blob) in out.blobs.iter().take(n).enumerate() {
+        let [cu, cv] = blob.centre_px.map(|c| c.round());
+        let centre_id = if cu >= 0.0 && cv >= 0.0 { ids.get(cu as usize, cv as usize).unwrap_or(0) } else { 0 };
+        for (ri, &(id, rb)) in rocks.iter().enumerate() {
+            let iou = super::masks::box_iou(blob.bbox, rb);
+            let on_rock = centre_id == id;
+            if iou >= 0.3 || on_rock {
+                pairs.push((iou + if on_rock { 1.0 } else { 0.0 }, ci, ri));
+            }
+        }
+    }
+    pairs.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let (mut rockish, mut taken) = (vec![false; n], vec![false; rocks.len()]);
+    for (_, ci, ri) in pairs {
+        if !rockish[ci] && !taken[ri] {
+            rockish[ci] = true;
+            taken[ri] = true;
+        }
+    }
+    out.candidate_features.iter().take(n).cloned().zip(rockish).collect()
+}
+
 /// `preset` with the instance stage on and no score, so every candidate is an example.
 fn unscored(preset: &Preset) -> Preset {
     let mut p = preset.clone();
@@ -105,8 +150,7 @@ pub fn examples_from_sequence(preset: &Preset, seq: &Path) -> Result<Vec<Vec<Exa
                         format!("truth is {}x{} but the image is {}x{}", ids.width, ids.height, out.width, out.height),
                     ));
                 }
-                let rock: Vec<bool> = ids.ids.iter().map(|&v| v != 0).collect();
-                Ok(label_candidates(out, &rock))
+                Ok(label_candidates_by_id(out, &ids))
             },
         )
         .collect()
@@ -166,5 +210,43 @@ mod tests {
         assert_eq!(ex.len(), 2, "{:?}", out.blobs.iter().map(|b| b.bbox).collect::<Vec<_>>());
         let left = out.blobs.iter().position(|b| b.centroid_px[0] < 100.0).unwrap_or(9);
         assert!(ex[left].1 && !ex[1 - left].1);
+    }
+
+    #[test]
+    fn a_second_piece_of_a_rock_is_not_a_rock_when_labelled_by_id() {
+        // Two dark discs, the left one larger. Labelled as two rocks, both are rocks; labelled
+        // as pieces of one rock (one id under both), only the piece that matches the rock's box
+        // best is, as `cairn eval` counts the other as a false positive. Per pixel, both would be.
+        let disc = |x: usize, y: usize, cx: f32, r: f32| (x as f32 - cx).powi(2) + (y as f32 - 50.0).powi(2) <= r * r;
+        let img = RgbPlanes::from_fn(200, 100, |x, y| {
+            if disc(x, y, 60.0, 16.0) || disc(x, y, 130.0, 10.0) { [0.3, 0.25, 0.2] } else { [0.7, 0.55, 0.42] }
+        });
+        let mut p = Pipeline::new(unscored(&Preset::default()));
+        let mut out = FrameResult::default();
+        assert!(p.run(&img, false, &mut out).is_ok());
+        assert_eq!(out.blobs.len(), 2, "{:?}", out.blobs.iter().map(|b| b.bbox).collect::<Vec<_>>());
+        let ids_of = |left: u16, right: u16| IdImage {
+            width: 200,
+            height: 100,
+            ids: (0..200 * 100)
+                .map(|i| {
+                    let (x, y) = (i % 200, i / 200);
+                    if disc(x, y, 60.0, 16.0) {
+                        left
+                    } else if disc(x, y, 130.0, 10.0) {
+                        right
+                    } else {
+                        0
+                    }
+                })
+                .collect(),
+        };
+        let big = out.blobs.iter().position(|b| b.centroid_px[0] < 100.0).unwrap_or(9);
+        let two = label_candidates_by_id(&out, &ids_of(1, 2));
+        assert!(two.iter().all(|e| e.1), "two rocks: both candidates are rocks");
+        let one = label_candidates_by_id(&out, &ids_of(1, 1));
+        assert!(one[big].1 && !one[1 - big].1, "one rock in two pieces: only the larger piece is the rock");
+        let rock: Vec<bool> = ids_of(1, 1).ids.iter().map(|&v| v != 0).collect();
+        assert!(label_candidates(&out, &rock).iter().all(|e| e.1), "per pixel, both pieces are on rock");
     }
 }
