@@ -795,6 +795,9 @@ impl Pipeline {
                 }
             }
         }
+        for hz in &mut hazards {
+            hz.widen_if_cut(out.width as u32, params);
+        }
         out.hazards = hazards;
         if self.stereo.is_some() || self.mono.is_some() {
             out.timings.set(stage::LOCALISE, t);

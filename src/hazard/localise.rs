@@ -137,6 +137,27 @@ impl Hazard {
         self.rejudge(params);
     }
 
+    /// A box that the frame's left or right edge cuts holds only part of the rock's width, so its
+    /// width would call a large rock leaving the view small; its height in the image is whole.
+    /// Such a hazard's diameter is taken from the taller of its box's sides (at its range a rock
+    /// on the ground looks about as tall as it is wide, a little less: the estimate errs small),
+    /// its Golombek height follows, and it is judged again. Returns whether it was cut.
+    pub fn widen_if_cut(&mut self, frame_w: u32, params: &HazardParams) -> bool {
+        let [x, _, w, h] = self.bbox;
+        let cut = x == 0 || x + w >= frame_w;
+        let Some(d) = self.diameter_m else { return false };
+        if !cut || h <= w || w == 0 {
+            return false;
+        }
+        let widened = d * f64::from(h) / f64::from(w);
+        self.diameter_m = Some(widened);
+        if self.height_source == HeightSource::Golombek {
+            self.height_m = Some(widened * params.height_ratio);
+        }
+        self.rejudge(params);
+        true
+    }
+
     fn rejudge(&mut self, params: &HazardParams) {
         if let (Some(d), Some(r), Some(h)) = (self.diameter_m, self.range_m, self.height_m) {
             self.status = super::rock::judge(d, h, r, params);
@@ -285,6 +306,34 @@ mod tests {
         assert_eq!(at(10.0, 100), HazardStatus::TooFar);
         // 600 px at 3 m = 3.6 m wide: terrain.
         assert_eq!(at(20.0, 600), HazardStatus::TooLarge);
+    }
+
+    #[test]
+    fn a_rock_the_frames_edge_cuts_is_sized_by_its_height_not_its_cut_width() {
+        let p = HazardParams::default();
+        let r = rig();
+        // Z = 60/30 = 2 m: 40 px is 0.16 m (kept), 20 px 0.08 m (too small by width).
+        let disp = DisparityMap::from_vec(640, 480, vec![30.0; 640 * 480]).unwrap();
+        let place = |b: [u32; 4]| {
+            let mut h = localise(0, &blob(b), Some((&disp, &r)), &p, None);
+            let cut = h.widen_if_cut(640, &p);
+            (h, cut)
+        };
+        // Half of a 40 px rock out of view on the left, and on the right: widened and kept.
+        for b in [[0, 200, 20, 40], [620, 200, 20, 40]] {
+            let (h, cut) = place(b);
+            assert!(cut, "{b:?}");
+            assert!((h.diameter_m.unwrap() - 0.16).abs() < 1e-9, "{:?}", h.diameter_m);
+            assert!((h.height_m.unwrap() - 0.16 * p.height_ratio).abs() < 1e-9);
+            assert_eq!(h.status, HazardStatus::Kept);
+        }
+        // The same box inside the frame, or at the edge but wider than tall: as measured.
+        for b in [[300, 200, 20, 40], [0, 200, 40, 20]] {
+            let (h, cut) = place(b);
+            assert!(!cut, "{b:?}");
+            assert!((h.diameter_m.unwrap() - f64::from(b[2]) * 2.0 / r.fx).abs() < 1e-9);
+        }
+        assert_eq!(place([300, 200, 20, 40]).0.status, HazardStatus::TooSmall);
     }
 
     #[test]
