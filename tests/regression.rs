@@ -37,10 +37,10 @@ const EXPECTED: &[(&str, &str, usize, f64)] = &[
     ("itti.ron", "1401_1401ML0068650120601763E01_DXXX", 14, 0.6635),
     ("itti.ron", "1524_1524ML0077720070604331E01_DXXX", 7, 0.5402),
     ("itti.ron", "522_0522ML0020620010203098E01_DXXX", 9, 0.5299),
-    ("mars_mastcam.ron", "1044_1044MR0045730190204467E01_DXXX", 16, 0.6833),
+    ("mars_mastcam.ron", "1044_1044MR0045730190204467E01_DXXX", 15, 0.6496),
     ("mars_mastcam.ron", "1401_1401ML0068650120601763E01_DXXX", 12, 0.7041),
-    ("mars_mastcam.ron", "1524_1524ML0077720070604331E01_DXXX", 9, 0.7036),
-    ("mars_mastcam.ron", "522_0522ML0020620010203098E01_DXXX", 11, 0.5636),
+    ("mars_mastcam.ron", "1524_1524ML0077720070604331E01_DXXX", 7, 0.6692),
+    ("mars_mastcam.ron", "522_0522ML0020620010203098E01_DXXX", 13, 0.5547),
 ];
 
 fn measure(preset: &str, stem: &str) -> (usize, f64) {

@@ -1,11 +1,15 @@
 //! The learned candidate score: logistic regression over a candidate's features, stored in the
 //! preset, so an engineer can teach cairn a new object class from a few labelled frames.
 //!
-//! score = σ(b + Σ wᵢ (fᵢ − μᵢ) / sᵢ), the features standardised with the means and spreads of
-//! the training set. Training is Newton's method on the L2-penalised log-likelihood (iteratively
-//! reweighted least squares), with the two classes weighted to equal total weight, so a set with
-//! few rocks among many candidates does not learn to say "no rock" everywhere. The model is a
-//! dozen numbers: small enough to read in the preset, and cheap enough to score every candidate.
+//! score = σ(b + Σ wᵢ (fᵢ − μᵢ) / sᵢ + Σ stumps), the features standardised with the means and
+//! spreads of the training set. Training is Newton's method on the L2-penalised log-likelihood
+//! (iteratively reweighted least squares), with the two classes weighted to equal total weight,
+//! so a set with few rocks among many candidates does not learn to say "no rock" everywhere;
+//! then [`ScoreModel::train_boosted`] adds gradient-boosted stumps (one feature, one threshold,
+//! two values added to the logit) fitted to what the weighted sum leaves, which let one score
+//! hold rocks lit from behind (bright) and from the side (neither bright nor dark). The model is
+//! a dozen weights and a few dozen stumps: small enough to read in the preset, and cheap enough
+//! to score every candidate.
 
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
@@ -105,7 +109,31 @@ pub struct ScoreModel {
     pub weights: Vec<f32>,
     /// Intercept.
     pub bias: f32,
+    /// Boosted stumps added to the logistic logit (none: a plain logistic regression).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub stumps: Vec<Stump>,
 }
+
+/// One boosted stump: adds `below` to the score's logit when the feature is below `threshold`,
+/// else `above`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Stump {
+    /// The feature it reads, by name.
+    pub feature: String,
+    /// Where it splits.
+    pub threshold: f32,
+    /// Added below the threshold.
+    pub below: f32,
+    /// Added at or above it.
+    pub above: f32,
+}
+
+/// Gradient boosting on top of the logistic fit: rounds, shrinkage, candidate thresholds per
+/// feature (quantiles), and the least share of the total Hessian weight a side of a split holds.
+const BOOST_SHRINKAGE: f64 = 0.1;
+const BOOST_BINS: usize = 32;
+const BOOST_MIN_SIDE: f64 = 0.02;
 
 impl ScoreModel {
     /// Checks that the model reads features this cairn computes (any of them, each once), with
@@ -136,6 +164,15 @@ impl ScoreModel {
         if !self.scale.iter().all(|v| v.is_finite() && *v > 0.0) {
             return Err("score model scales must be finite and > 0".into());
         }
+        if let Some(s) = self.stumps.iter().find(|s| !FEATURE_NAMES.contains(&s.feature.as_str())) {
+            return Err(format!(
+                "score model has a stump on feature {} that this cairn does not compute; retrain it with cairn tune",
+                s.feature
+            ));
+        }
+        if !self.stumps.iter().all(|s| s.threshold.is_finite() && s.below.is_finite() && s.above.is_finite()) {
+            return Err("score model holds a stump with a number that is not finite".into());
+        }
         Ok(())
     }
 
@@ -143,7 +180,23 @@ impl ScoreModel {
     #[must_use]
     /// `f` holds every feature in the order of [`FEATURE_NAMES`]; the model reads its own.
     pub fn score(&self, f: &[f32]) -> f32 {
-        let t: f32 = self.bias
+        1.0 / (1.0 + (-self.logit(f)).exp())
+    }
+
+    /// The score's logit for features `f` (in the order of [`FEATURE_NAMES`]).
+    #[must_use]
+    pub fn logit(&self, f: &[f32]) -> f32 {
+        let at = |name: &str| FEATURE_NAMES.iter().position(|n| *n == name).and_then(|i| f.get(i)).copied();
+        let boost: f32 = self
+            .stumps
+            .iter()
+            .map(|s| match at(&s.feature) {
+                Some(x) if x < s.threshold => s.below,
+                Some(_) => s.above,
+                None => 0.0,
+            })
+            .sum();
+        boost + self.bias
             + self
                 .features
                 .iter()
@@ -154,8 +207,7 @@ impl ScoreModel {
                     let x = FEATURE_NAMES.iter().position(|n| n == name).and_then(|i| f.get(i)).copied().unwrap_or(*m);
                     w * (x - m) / s
                 })
-                .sum::<f32>();
-        1.0 / (1.0 + (-t).exp())
+                .sum::<f32>()
     }
 
     /// Fits a model to `samples` (features, is-of-the-class) with L2 penalty `lambda` on the
@@ -226,7 +278,95 @@ impl ScoreModel {
             scale: scale.iter().map(|&v| v as f32).collect(),
             weights: beta.iter().skip(1).map(|&v| v as f32).collect(),
             bias: beta[0] as f32,
+            stumps: Vec::new(),
         })
+    }
+
+    /// The logistic fit of [`Self::train`], then `rounds` of gradient boosting with stumps on
+    /// its logit: each round fits one split of one feature to the gradient of the (class-
+    /// weighted) log-likelihood by a Newton step, shrunk by a tenth. The stumps let the score
+    /// hold classes that no single weighted sum of the features separates (a rock lit from the
+    /// side is neither bright nor dark; one lit from behind is bright).
+    #[must_use]
+    pub fn train_boosted(samples: &[(Vec<f32>, bool)], lambda: f64, rounds: usize) -> Option<Self> {
+        let mut model = Self::train(samples, lambda)?;
+        let n = samples.len();
+        let d = FEATURE_NAMES.len();
+        let pos = samples.iter().filter(|s| s.1).count();
+        let (wp, wn) = (n as f64 / (2.0 * pos as f64), n as f64 / (2.0 * (n - pos) as f64));
+        let mut logit: Vec<f64> = samples.iter().map(|(f, _)| f64::from(model.logit(f))).collect();
+        // Candidate thresholds per feature: its quantiles; each sample's bin under them.
+        let mut cuts: Vec<Vec<f32>> = Vec::with_capacity(d);
+        let mut bins: Vec<Vec<u8>> = Vec::with_capacity(d);
+        for j in 0..d {
+            let mut v: Vec<f32> = samples.iter().map(|(f, _)| f[j]).collect();
+            v.sort_by(f32::total_cmp);
+            let mut c: Vec<f32> = (1..BOOST_BINS).map(|k| v[k * (n - 1) / BOOST_BINS]).collect();
+            c.dedup();
+            bins.push(samples.iter().map(|(f, _)| c.partition_point(|&t| t <= f[j]) as u8).collect());
+            cuts.push(c);
+        }
+        for _ in 0..rounds {
+            let (mut g, mut hs) = (vec![0.0f64; n], vec![0.0f64; n]);
+            for (i, (_, y)) in samples.iter().enumerate() {
+                let p = 1.0 / (1.0 + (-logit[i]).exp());
+                let w = if *y { wp } else { wn };
+                g[i] = w * (f64::from(u8::from(*y)) - p);
+                hs[i] = w * (p * (1.0 - p)).max(1e-9);
+            }
+            let (gt, ht): (f64, f64) = (g.iter().sum(), hs.iter().sum());
+            let mut best: Option<(f64, usize, usize, f64, f64)> = None;
+            for j in 0..d {
+                let m = cuts[j].len();
+                if m == 0 {
+                    continue;
+                }
+                let (mut gb, mut hb) = (vec![0.0f64; m + 1], vec![0.0f64; m + 1]);
+                for i in 0..n {
+                    let b = bins[j][i] as usize;
+                    gb[b] += g[i];
+                    hb[b] += hs[i];
+                }
+                let (mut gl, mut hl) = (0.0, 0.0);
+                // A split at cut k sends bins 0..=k below it (values below cuts[k]).
+                for k in 0..m {
+                    gl += gb[k];
+                    hl += hb[k];
+                    let (gr, hr) = (gt - gl, ht - hl);
+                    if hl < BOOST_MIN_SIDE * ht || hr < BOOST_MIN_SIDE * ht {
+                        continue;
+                    }
+                    let gain = gl * gl / (hl + lambda) + gr * gr / (hr + lambda) - gt * gt / (ht + lambda);
+                    if best.is_none_or(|b| gain > b.0) {
+                        best = Some((gain, j, k, gl / (hl + lambda), gr / (hr + lambda)));
+                    }
+                }
+            }
+            let Some((gain, j, k, below, above)) = best else { break };
+            if gain <= 1e-9 * ht {
+                break;
+            }
+            let (below, above) = (BOOST_SHRINKAGE * below, BOOST_SHRINKAGE * above);
+            for i in 0..n {
+                logit[i] += if (bins[j][i] as usize) <= k { below } else { above };
+            }
+            // Rounds that split where an earlier one did add to its stump: the same function,
+            // a few dozen lines in the preset instead of one per round.
+            let (feature, threshold) = (FEATURE_NAMES[j], cuts[j][k]);
+            match model.stumps.iter_mut().find(|s| s.feature == feature && s.threshold == threshold) {
+                Some(s) => {
+                    s.below += below as f32;
+                    s.above += above as f32;
+                }
+                None => model.stumps.push(Stump {
+                    feature: feature.to_string(),
+                    threshold,
+                    below: below as f32,
+                    above: above as f32,
+                }),
+            }
+        }
+        Some(model)
     }
 }
 
@@ -259,6 +399,41 @@ mod tests {
     }
 
     #[test]
+    fn boosted_stumps_learn_a_class_no_weighted_sum_separates() {
+        // The class is a band of one feature (|f0| < 1): no single weighted sum separates it, so
+        // the logistic fit alone is near chance; the stumps on top of it learn the band.
+        let mut seed = 7u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+            ((seed >> 33) as f64 / f64::from(1u32 << 31)) as f32
+        };
+        let samples: Vec<(Vec<f32>, bool)> = (0..600)
+            .map(|_| {
+                let mut f: Vec<f32> = (0..FEATURE_NAMES.len()).map(|_| rnd()).collect();
+                f[0] = -3.0 + 6.0 * rnd();
+                let class = f[0].abs() < 1.0;
+                (f, class)
+            })
+            .collect();
+        let right = |m: &ScoreModel| samples.iter().filter(|(f, c)| (m.score(f) >= 0.5) == *c).count() as f64 / 600.0;
+        let plain = ScoreModel::train(&samples, 1e-3).unwrap_or_else(|| panic!("no model"));
+        let boosted = ScoreModel::train_boosted(&samples, 1e-3, 300).unwrap_or_else(|| panic!("no model"));
+        assert!(boosted.validate().is_ok());
+        assert!(right(&plain) < 0.75, "the logistic fit alone: {}", right(&plain));
+        assert!(right(&boosted) > 0.95, "with stumps: {}", right(&boosted));
+        // Repeated splits are merged: one stump per (feature, threshold).
+        let mut keys: Vec<(String, u32)> = boosted.stumps.iter().map(|s| (s.feature.clone(), s.threshold.to_bits())).collect();
+        let n = keys.len();
+        keys.sort();
+        keys.dedup();
+        assert_eq!(keys.len(), n);
+        assert!(n < 300 && boosted.stumps.iter().any(|s| s.feature == FEATURE_NAMES[0]));
+        // It survives the preset's RON.
+        let back: ScoreModel = ron::from_str(&ron::to_string(&boosted).unwrap_or_default()).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(back, boosted);
+    }
+
+    #[test]
     fn one_class_alone_trains_no_model() {
         let samples = vec![(vec![0.0; FEATURE_NAMES.len()], true); 5];
         assert!(ScoreModel::train(&samples, 1e-3).is_none());
@@ -267,7 +442,14 @@ mod tests {
     #[test]
     fn a_model_for_other_features_is_refused_with_the_names() {
         let m =
-            ScoreModel { features: vec!["x".into()], mean: vec![0.0], scale: vec![1.0], weights: vec![1.0], bias: 0.0 };
+            ScoreModel {
+            features: vec!["x".into()],
+            mean: vec![0.0],
+            scale: vec![1.0],
+            weights: vec![1.0],
+            bias: 0.0,
+            stumps: Vec::new(),
+        };
         let e = m.validate().err().unwrap_or_default();
         assert!(e.contains("reads features [x]") && e.contains("retrain"), "{e}");
         let mut m = m;
