@@ -78,10 +78,11 @@ pub fn label_candidates_by_id(out: &FrameResult, ids: &IdImage) -> Vec<Example> 
         let b = boxes.entry(id).or_insert([x, y, x, y]);
         *b = [b[0].min(x), b[1].min(y), b[2].max(x), b[3].max(y)];
     }
-    let rocks: Vec<(u16, [u32; 4])> = boxes.into_iter().map(|(id, [x0, y0, x1, y1])| (id, [x0, y0, x1 - x0 + 1, y1 - y0 + 1])).collect();
+    let rocks: Vec<(u16, [u32; 4])> =
+        boxes.into_iter().map(|(id, [x0, y0, x1, y1])| (id, [x0, y0, x1 - x0 + 1, y1 - y0 + 1])).collect();
     let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
     for (ci, blob) in out.blobs.iter().take(n).enumerate() {
-        let [cu, cv] = blob.centre_px.map(|c| c.round());
+        let [cu, cv] = blob.centre_px.map(f32::round);
         let centre_id = if cu >= 0.0 && cv >= 0.0 { ids.get(cu as usize, cv as usize).unwrap_or(0) } else { 0 };
         for (ri, &(id, rb)) in rocks.iter().enumerate() {
             let iou = super::masks::box_iou(blob.bbox, rb);

@@ -196,7 +196,8 @@ impl ScoreModel {
                 None => 0.0,
             })
             .sum();
-        boost + self.bias
+        boost
+            + self.bias
             + self
                 .features
                 .iter()
@@ -422,14 +423,16 @@ mod tests {
         assert!(right(&plain) < 0.75, "the logistic fit alone: {}", right(&plain));
         assert!(right(&boosted) > 0.95, "with stumps: {}", right(&boosted));
         // Repeated splits are merged: one stump per (feature, threshold).
-        let mut keys: Vec<(String, u32)> = boosted.stumps.iter().map(|s| (s.feature.clone(), s.threshold.to_bits())).collect();
+        let mut keys: Vec<(String, u32)> =
+            boosted.stumps.iter().map(|s| (s.feature.clone(), s.threshold.to_bits())).collect();
         let n = keys.len();
         keys.sort();
         keys.dedup();
         assert_eq!(keys.len(), n);
         assert!(n < 300 && boosted.stumps.iter().any(|s| s.feature == FEATURE_NAMES[0]));
         // It survives the preset's RON.
-        let back: ScoreModel = ron::from_str(&ron::to_string(&boosted).unwrap_or_default()).unwrap_or_else(|e| panic!("{e}"));
+        let back: ScoreModel =
+            ron::from_str(&ron::to_string(&boosted).unwrap_or_default()).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(back, boosted);
     }
 
@@ -441,8 +444,7 @@ mod tests {
 
     #[test]
     fn a_model_for_other_features_is_refused_with_the_names() {
-        let m =
-            ScoreModel {
+        let m = ScoreModel {
             features: vec!["x".into()],
             mean: vec![0.0],
             scale: vec![1.0],
