@@ -5,7 +5,7 @@
 //! ([`saliency`]: Hou & Zhang spectral residual, Rudinac & Jonker), segmentation ([`segment`]:
 //! Otsu or hysteresis, 8-connected blobs), and beyond the paper the instance stage
 //! ([`segment::instances`]: one candidate per rock at full resolution, touching rocks split, a
-//! low-sun rock's lit and shaded faces joined, outlines) with its learnt candidate score ([`segment::score`], trained by [`eval::learn`]);
+//! low-sun rock's lit and shaded faces joined, outlines) with its learnt candidate score ([`segment::score`]: a logistic regression plus boosted stumps, trained by [`eval::learn`]);
 //! then stereo ([`stereo`]), the ground from stereo ([`ground`]: the surface fitted per frame, the
 //! height above it, the horizon, measured rock heights), placement and hazard rules ([`hazard`])
 //! and tracking ([`track`]).
