@@ -263,7 +263,19 @@ fn tune_learns_a_candidate_score_from_a_sequence_and_cross_checks_it() {
         assert!(f1 > 0.6, "{r}");
     }
     let p = cairn::Preset::load(&out).unwrap();
-    assert!(p.instances.enabled && p.instances.score.is_some());
+    assert!(p.instances.enabled && p.instances.score.as_ref().is_some_and(|m| !m.stumps.is_empty()));
+    // With no boosting rounds the score is the logistic regression alone.
+    let plain = dir.path().join("plain.ron");
+    let st = cairn()
+        .args(["tune", "--score", "--boost-rounds", "0", "--input"])
+        .arg(demo_dir().join("sequence"))
+        .arg("--out")
+        .arg(&plain)
+        .output()
+        .unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let p = cairn::Preset::load(&plain).unwrap();
+    assert!(p.instances.score.as_ref().is_some_and(|m| m.stumps.is_empty() && !m.weights.is_empty()));
     // It never overwrites without --force.
     let again = cairn()
         .args(["tune", "--score", "--input"])

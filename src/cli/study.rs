@@ -57,6 +57,10 @@ pub struct TuneArgs {
     /// carries over to images it has not seen.
     #[arg(long)]
     pub cross_check: bool,
+    /// With `--score`: rounds of boosted stumps on top of the logistic score (0: the logistic
+    /// score alone, for a few labelled frames that more rounds would learn by heart).
+    #[arg(long, default_value_t = cairn::eval::learn::BOOST_ROUNDS)]
+    pub boost_rounds: usize,
 }
 
 fn row(name: &str, ev: &MaskEval) -> String {
@@ -344,7 +348,7 @@ fn tune_score(args: &TuneArgs) -> anyhow::Result<ExitCode> {
         println!("| trained on | scored on | cut | P cand | R cand | F1 cand |\n|---|---|---:|---:|---:|---:|");
         let mut rows = Vec::new();
         for (name, train, test, test_set) in [("even", &a, &b, &set_b), ("odd", &b, &a, &set_a)] {
-            let Some((model, cut)) = fit(&train.concat()) else {
+            let Some((model, cut)) = fit(&train.concat(), args.boost_rounds) else {
                 anyhow::bail!("the {name} half holds only one class of candidate: label more frames");
             };
             let train_set = if name == "even" { &set_a } else { &set_b };
@@ -362,7 +366,7 @@ fn tune_score(args: &TuneArgs) -> anyhow::Result<ExitCode> {
             }
         }
     }
-    let Some((model, cut)) = fit(&all) else {
+    let Some((model, cut)) = fit(&all, args.boost_rounds) else {
         anyhow::bail!("the labelled frames hold only one class of candidate: label more frames");
     };
     let cut = if args.input.is_empty() { best_cut_on_images(&base, &model, cut, &set)? } else { cut };

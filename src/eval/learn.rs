@@ -176,15 +176,16 @@ pub fn candidate_scores(model: &ScoreModel, cut: f32, examples: &[Example]) -> (
 /// nearly separable set.
 pub const PENALTY: f64 = 1e-3;
 
-/// Rounds of boosted stumps on top of the logistic fit (README, "Boosted stumps": 300 against
-/// 0 and 100 on the generated sequences, and on Rock-B's held-back halves).
+/// Rounds of boosted stumps on top of the logistic fit, `cairn tune --boost-rounds`' default
+/// (README, "Boosted stumps": 300 against 0 and 100 on the generated sequences, and on Rock-B's
+/// held-back halves).
 pub const BOOST_ROUNDS: usize = 300;
 
-/// Fits the score to `examples` and picks the cut with the best F1 (cuts 0.05 … 0.95); `None`
-/// when the examples hold only one class.
+/// Fits the score to `examples` (the logistic fit, then `boost_rounds` of boosted stumps) and
+/// picks the cut with the best F1 (cuts 0.05 … 0.95); `None` when the examples hold one class.
 #[must_use]
-pub fn fit(examples: &[Example]) -> Option<(ScoreModel, f32)> {
-    let model = ScoreModel::train_boosted(examples, PENALTY, BOOST_ROUNDS)?;
+pub fn fit(examples: &[Example], boost_rounds: usize) -> Option<(ScoreModel, f32)> {
+    let model = ScoreModel::train_boosted(examples, PENALTY, boost_rounds)?;
     let cut = (1..20)
         .map(|k| k as f32 * 0.05)
         .map(|c| (c, candidate_scores(&model, c, examples).2))
