@@ -208,6 +208,18 @@ pub struct InstanceFinder {
     up: Option<BilinearResizer>,
     weights: Vec<f32>,
     labels: Vec<u32>,
+    join: JoinScratch,
+}
+
+/// The shade join's per-pixel tables, kept between frames (a frame's worth of ids, owners and
+/// distances would otherwise be allocated and zeroed on every call).
+#[derive(Clone, Debug, Default)]
+struct JoinScratch {
+    slot: Vec<u32>,
+    owner: Vec<u32>,
+    d: Vec<u8>,
+    queue: std::collections::VecDeque<u32>,
+    claimed: Vec<u32>,
 }
 
 /// Residual spread floor: 1/255, the quantisation of an 8-bit image, so flat synthetic sand does
@@ -375,7 +387,16 @@ impl InstanceFinder {
         let dist = chamfer_distance(&fg, w, h);
         let mut basins = watershed_split(&dist, &fg, w, h, params.split_depth);
         if params.shade_join > 0.0 && matches!(params.regions, RegionSource::Contrast | RegionSource::Both) {
-            join_shaded(&mut basins, &dist, maps.signed.data(), w, h, params.shade_join, params.shade_lit_z);
+            join_shaded(
+                &mut basins,
+                &dist,
+                maps.signed.data(),
+                w,
+                h,
+                params.shade_join,
+                params.shade_lit_z,
+                &mut self.join,
+            );
         }
         if params.regions == RegionSource::Both && has_salient {
             add_uncovered(&mut basins, &split(&salient_fg()), w * h);
@@ -402,7 +423,17 @@ const SHADE_GAP_MAX: u32 = 4;
 /// cast shadow beyond the rock, and is dropped (measured: precision under a low sun 0.87 → 0.90
 /// with stereo, 0.73 → 0.76 from the left image alone, README); a dark basin no bright one
 /// reached stays a candidate of its own (a dark rock).
-fn join_shaded(basins: &mut [u32], dist: &[u32], signed: &[f32], w: usize, h: usize, reach: f32, lit_z: f32) {
+#[allow(clippy::too_many_arguments)]
+fn join_shaded(
+    basins: &mut [u32],
+    dist: &[u32],
+    signed: &[f32],
+    w: usize,
+    h: usize,
+    reach: f32,
+    lit_z: f32,
+    scratch: &mut JoinScratch,
+) {
     const NONE: u32 = u32::MAX;
     #[derive(Clone, Copy)]
     struct Basin {
@@ -416,9 +447,11 @@ fn join_shaded(basins: &mut [u32], dist: &[u32], signed: &[f32], w: usize, h: us
     if signed.len() != n || basins.len() != n || dist.len() != n {
         return;
     }
+    let JoinScratch { slot, owner, d, queue, claimed } = scratch;
     // Dense ids of the basins (labels are pixel indices), with their signed sum and peak and
     // their largest chamfer distance.
-    let mut slot = vec![NONE; n];
+    slot.clear();
+    slot.resize(n, NONE);
     let mut all: Vec<Basin> = Vec::new();
     for i in 0..n {
         let b = basins[i];
@@ -447,8 +480,10 @@ fn join_shaded(basins: &mut [u32], dist: &[u32], signed: &[f32], w: usize, h: us
         })
         .collect();
     // The owner (a bright basin's dense id) of each pixel reached, and its distance.
-    let mut owner = vec![NONE; n];
-    let mut d = vec![0u8; n];
+    owner.clear();
+    owner.resize(n, NONE);
+    d.clear();
+    d.resize(n, 0);
     for i in 0..n {
         let k = id(basins[i]);
         if bright(k) {
@@ -456,11 +491,11 @@ fn join_shaded(basins: &mut [u32], dist: &[u32], signed: &[f32], w: usize, h: us
         }
     }
     // Only a bright basin's edge pixels can reach beyond it.
-    let mut queue: std::collections::VecDeque<u32> = (0..n)
-        .filter(|&i| owner[i] != NONE && neighbours(i, w, h).any(|q| owner[q] == NONE))
-        .map(|i| i as u32)
-        .collect();
-    let mut claimed: Vec<u32> = Vec::new();
+    queue.clear();
+    queue.extend(
+        (0..n).filter(|&i| owner[i] != NONE && neighbours(i, w, h).any(|q| owner[q] == NONE)).map(|i| i as u32),
+    );
+    claimed.clear();
     while let Some(p) = queue.pop_front() {
         let p = p as usize;
         let o = owner[p];
@@ -489,11 +524,11 @@ fn join_shaded(basins: &mut [u32], dist: &[u32], signed: &[f32], w: usize, h: us
         }
     }
     // What a lit face left of a dark basin it claimed from is that rock's cast shadow: dropped.
-    for &q in &claimed {
+    for &q in claimed.iter() {
         let k = id(basins[q as usize]);
         all[k as usize].lost = true;
     }
-    for &q in &claimed {
+    for &q in claimed.iter() {
         basins[q as usize] = all[owner[q as usize] as usize].label;
     }
     // (Only dark basins lose pixels: a bright label is never marked.)
