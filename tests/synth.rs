@@ -246,13 +246,18 @@ fn the_hazard_camera_preset_boxes_rocks_one_each_with_outlines_and_an_instance_m
 fn tune_learns_a_candidate_score_from_a_sequence_and_cross_checks_it() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("learnt.ron");
-    let st = cairn()
-        .args(["tune", "--score", "--cross-check", "--input"])
-        .arg(demo_dir().join("sequence"))
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
+    let tune = |flags: &[&str], out: &Path| {
+        cairn()
+            .arg("tune")
+            .args(flags)
+            .arg("--input")
+            .arg(demo_dir().join("sequence"))
+            .arg("--out")
+            .arg(out)
+            .output()
+            .unwrap()
+    };
+    let st = tune(&["--score", "--cross-check"], &out);
     let stdout = String::from_utf8_lossy(&st.stdout);
     assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
     // Both held-back halves are scored, candidate by candidate.
@@ -266,24 +271,12 @@ fn tune_learns_a_candidate_score_from_a_sequence_and_cross_checks_it() {
     assert!(p.instances.enabled && p.instances.score.as_ref().is_some_and(|m| !m.stumps.is_empty()));
     // With no boosting rounds the score is the logistic regression alone.
     let plain = dir.path().join("plain.ron");
-    let st = cairn()
-        .args(["tune", "--score", "--boost-rounds", "0", "--input"])
-        .arg(demo_dir().join("sequence"))
-        .arg("--out")
-        .arg(&plain)
-        .output()
-        .unwrap();
+    let st = tune(&["--score", "--boost-rounds", "0"], &plain);
     assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
     let p = cairn::Preset::load(&plain).unwrap();
     assert!(p.instances.score.as_ref().is_some_and(|m| m.stumps.is_empty() && !m.weights.is_empty()));
     // It never overwrites without --force.
-    let again = cairn()
-        .args(["tune", "--score", "--input"])
-        .arg(demo_dir().join("sequence"))
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
+    let again = tune(&["--score"], &out);
     assert!(!again.status.success());
     assert!(String::from_utf8_lossy(&again.stderr).contains("exists"));
 }

@@ -78,27 +78,13 @@ pub fn label_candidates_by_id(out: &FrameResult, ids: &IdImage) -> Vec<Example> 
         let b = boxes.entry(id).or_insert([x, y, x, y]);
         *b = [b[0].min(x), b[1].min(y), b[2].max(x), b[3].max(y)];
     }
-    let rocks: Vec<(u16, [u32; 4])> =
-        boxes.into_iter().map(|(id, [x0, y0, x1, y1])| (id, [x0, y0, x1 - x0 + 1, y1 - y0 + 1])).collect();
-    let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
-    for (ci, blob) in out.blobs.iter().take(n).enumerate() {
-        let [cu, cv] = blob.centre_px.map(f32::round);
-        let centre_id = if cu >= 0.0 && cv >= 0.0 { ids.get(cu as usize, cv as usize).unwrap_or(0) } else { 0 };
-        for (ri, &(id, rb)) in rocks.iter().enumerate() {
-            let iou = super::masks::box_iou(blob.bbox, rb);
-            let on_rock = centre_id == id;
-            if iou >= 0.3 || on_rock {
-                pairs.push((iou + if on_rock { 1.0 } else { 0.0 }, ci, ri));
-            }
-        }
-    }
-    pairs.sort_by(|a, b| b.0.total_cmp(&a.0));
-    let (mut rockish, mut taken) = (vec![false; n], vec![false; rocks.len()]);
-    for (_, ci, ri) in pairs {
-        if !rockish[ci] && !taken[ri] {
-            rockish[ci] = true;
-            taken[ri] = true;
-        }
+    let rocks: Vec<(u32, [u32; 4])> =
+        boxes.into_iter().map(|(id, [x0, y0, x1, y1])| (u32::from(id), [x0, y0, x1 - x0 + 1, y1 - y0 + 1])).collect();
+    let candidates: Vec<Option<([u32; 4], [f64; 2])>> =
+        out.blobs.iter().take(n).map(|b| Some((b.bbox, b.centre_px.map(f64::from)))).collect();
+    let mut rockish = vec![false; n];
+    for (ci, _) in super::sequence::match_to_rocks(&candidates, &rocks, ids) {
+        rockish[ci] = true;
     }
     out.candidate_features.iter().take(n).cloned().zip(rockish).collect()
 }

@@ -207,29 +207,17 @@ pub fn evaluate_sequence(seq: &Path, hazards: &Path, maps: Option<&Path>, target
                 && hgt >= targets.min_height_m
                 && v.range_m <= targets.max_range_m
         };
-        // Candidate pairs, best first.
-        let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
-        for (pi, h) in preds.iter().enumerate() {
-            let Some(pb) = bbox(&h["bbox"]) else { continue };
-            let c = &h["centre_px"];
-            let (cu, cv) = (c[0].as_f64().unwrap_or(-1.0).round(), c[1].as_f64().unwrap_or(-1.0).round());
-            for (ti, v) in ft.rocks.iter().enumerate() {
-                let iou = box_iou(pb, v.bbox);
-                let on_rock =
-                    cu >= 0.0 && cv >= 0.0 && ids.get(cu as usize, cv as usize).is_some_and(|id| u32::from(id) == v.id);
-                if iou >= 0.3 || on_rock {
-                    pairs.push((iou + if on_rock { 1.0 } else { 0.0 }, pi, ti));
-                }
-            }
-        }
-        pairs.sort_by(|a, b| b.0.total_cmp(&a.0));
-        let (mut pred_used, mut truth_used) = (vec![false; preds.len()], vec![false; ft.rocks.len()]);
-        for (_, pi, ti) in pairs {
-            if pred_used[pi] || truth_used[ti] {
-                continue;
-            }
+        let boxes: Vec<Option<([u32; 4], [f64; 2])>> = preds
+            .iter()
+            .map(|h| {
+                let c = &h["centre_px"];
+                bbox(&h["bbox"]).map(|b| (b, [c[0].as_f64().unwrap_or(-1.0), c[1].as_f64().unwrap_or(-1.0)]))
+            })
+            .collect();
+        let truth_boxes: Vec<(u32, [u32; 4])> = ft.rocks.iter().map(|v| (v.id, v.bbox)).collect();
+        let mut pred_used = vec![false; preds.len()];
+        for (pi, ti) in match_to_rocks(&boxes, &truth_boxes, &ids) {
             pred_used[pi] = true;
-            truth_used[ti] = true;
             let v = &ft.rocks[ti];
             if !is_target(v) {
                 continue; // a don't-care rock: neither right nor wrong
@@ -383,6 +371,44 @@ pub fn evaluate_sequence(seq: &Path, hazards: &Path, maps: Option<&Path>, target
         });
     }
     Ok(s)
+}
+
+/// Matches boxes (box, centre in pixels; `None`: no box) to rocks (id, box) one to one as the
+/// scorer counts: a pair when the boxes overlap at IoU ≥ 0.3 or the box centre lies on the rock's
+/// pixels in `ids`, best first, a centre on the rock before any overlap. Returns (box, rock)
+/// index pairs, best first.
+#[must_use]
+pub fn match_to_rocks(
+    boxes: &[Option<([u32; 4], [f64; 2])>],
+    rocks: &[(u32, [u32; 4])],
+    ids: &IdImage,
+) -> Vec<(usize, usize)> {
+    let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
+    for (pi, &(pb, [cu, cv])) in boxes.iter().enumerate().filter_map(|(i, b)| b.as_ref().map(|b| (i, b))) {
+        let (cu, cv) = (cu.round(), cv.round());
+        let centre_id = if cu >= 0.0 && cv >= 0.0 { ids.get(cu as usize, cv as usize) } else { None };
+        for (ti, &(id, tb)) in rocks.iter().enumerate() {
+            let iou = box_iou(pb, tb);
+            let on_rock = centre_id.is_some_and(|c| u32::from(c) == id);
+            if iou >= 0.3 || on_rock {
+                pairs.push((iou + if on_rock { 1.0 } else { 0.0 }, pi, ti));
+            }
+        }
+    }
+    pairs.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let (mut box_used, mut rock_used) = (vec![false; boxes.len()], vec![false; rocks.len()]);
+    pairs
+        .into_iter()
+        .filter(|&(_, pi, ti)| {
+            let free = !box_used[pi] && !rock_used[ti];
+            if free {
+                box_used[pi] = true;
+                rock_used[ti] = true;
+            }
+            free
+        })
+        .map(|(_, pi, ti)| (pi, ti))
+        .collect()
 }
 
 fn bbox(v: &serde_json::Value) -> Option<[u32; 4]> {

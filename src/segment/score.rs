@@ -204,10 +204,7 @@ impl ScoreModel {
                 .zip(&self.mean)
                 .zip(&self.scale)
                 .zip(&self.weights)
-                .map(|(((name, m), s), w)| {
-                    let x = FEATURE_NAMES.iter().position(|n| n == name).and_then(|i| f.get(i)).copied().unwrap_or(*m);
-                    w * (x - m) / s
-                })
+                .map(|(((name, m), s), w)| w * (at(name).unwrap_or(*m) - m) / s)
                 .sum::<f32>()
     }
 
