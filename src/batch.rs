@@ -6,10 +6,9 @@
 //! range and diameter rounded to the millimetre, as the JSONL records them, so a replay gives it
 //! exactly what the uninterrupted run gave it.
 
+use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Mutex, PoisonError};
-
-use rayon::prelude::*;
+use std::sync::{Mutex, PoisonError, mpsc};
 use std::time::Instant;
 
 use crate::error::{Error, Result};
@@ -145,9 +144,10 @@ pub struct RunOptions<'a> {
     /// The frames an earlier run recorded, in order: replayed into the tracker (not detected
     /// again), and the run continues after the last of them.
     pub resume: Option<&'a [RecordedFrame]>,
-    /// Frames detected at once (0 or 1: one after the other). Detection runs on a pool of this
-    /// many threads, a pipeline each, two frames per thread at a time; tracking, notices and
-    /// `on_frame` stay in frame order, so the output is the same as with one job.
+    /// Frames detected at once (0 or 1: one after the other). Detection runs on this many
+    /// threads, a pipeline each, each taking the next frame when it is free (at most two frames
+    /// per thread ahead of the one recorded next); tracking, notices and `on_frame` stay in frame
+    /// order, so the output is the same as with one job.
     pub jobs: usize,
 }
 
@@ -201,7 +201,6 @@ pub fn run_source(
     on_notice: &mut dyn FnMut(Notice),
 ) -> Summary {
     let mut tracker = Tracker::new(preset.track.clone());
-    let mut result = FrameResult::default();
     let mut sum = Summary { frames: source.len(), ..Summary::default() };
     if let Some(seq) = source.stereo()
         && seq.has_poses
@@ -223,76 +222,122 @@ pub fn run_source(
         first = rec.index + 1;
     }
     let mut told_grey = false;
+    let mut cancelled = false;
     let start = Instant::now();
-    let jobs = opts.jobs.max(1);
-    let pool = if jobs > 1 { rayon::ThreadPoolBuilder::new().num_threads(jobs).build().ok() } else { None };
-    // A pipeline per worker thread (one without a pool), kept from frame to frame.
-    let mut pipelines: Vec<Mutex<Pipeline>> =
-        (0..if pool.is_some() { jobs } else { 1 }).map(|_| Mutex::new(Pipeline::new(preset.clone()))).collect();
-    let mut i = first;
-    'run: while i < source.len() {
-        if opts.cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
-            sum.cancelled = true;
-            break;
-        }
-        let end = if pool.is_some() { (i + 2 * jobs).min(source.len()) } else { i + 1 };
-        let detected: Vec<(Result<Frame>, FrameResult)> = if let Some(pool) = &pool {
-            pool.install(|| {
-                (i..end)
-                    .into_par_iter()
-                    .map(|k| {
-                        let t = rayon::current_thread_index().unwrap_or(0) % jobs;
-                        let mut pl = pipelines[t].lock().unwrap_or_else(PoisonError::into_inner);
-                        detect_frame(source, k, opts.limits, &mut pl, FrameResult::default())
-                    })
-                    .collect()
-            })
-        } else {
-            let pl = pipelines[0].get_mut().unwrap_or_else(PoisonError::into_inner);
-            vec![detect_frame(source, i, opts.limits, pl, std::mem::take(&mut result))]
+    let cancel_asked = || opts.cancel.is_some_and(|c| c.load(Ordering::Relaxed));
+    // Tracks, reports and records frame `k`, in frame order; true when the run must stop there.
+    let mut record = |k: usize, frame: Result<Frame>, r: &mut FrameResult| -> bool {
+        let step = || -> Result<()> {
+            let frame = frame?;
+            if frame.pose_missing
+                && let Some(poses) = source.poses_path()
+            {
+                on_notice(Notice::PoseMissing { index: k, name: frame.name.clone(), poses });
+            }
+            if let Some((path, damage)) = frame.damage() {
+                on_notice(Notice::Damaged { index: k, path, damage });
+            }
+            if frame.image.is_grey && !told_grey && preset.model != ModelKind::SpectralResidual {
+                told_grey = true;
+                on_notice(Notice::Grey { path: frame.path.clone(), model: preset.model });
+            }
+            sum.depth |= !matches!(frame.kind, FrameKind::Image);
+            to_millimetres(&mut r.hazards);
+            tracker.update(&mut r.hazards);
+            on_frame(&frame, r, &tracker)?;
+            count_hazards(&mut sum, &r.hazards);
+            Ok(())
         };
-        for (k, (frame, mut r)) in (i..end).zip(detected) {
-            let step = || -> Result<()> {
-                let frame = frame?;
-                if frame.pose_missing
-                    && let Some(poses) = source.poses_path()
-                {
-                    on_notice(Notice::PoseMissing { index: k, name: frame.name.clone(), poses });
-                }
-                if let Some((path, damage)) = frame.damage() {
-                    on_notice(Notice::Damaged { index: k, path, damage });
-                }
-                if frame.image.is_grey && !told_grey && preset.model != ModelKind::SpectralResidual {
-                    told_grey = true;
-                    on_notice(Notice::Grey { path: frame.path.clone(), model: preset.model });
-                }
-                sum.depth |= !matches!(frame.kind, FrameKind::Image);
-                to_millimetres(&mut r.hazards);
-                tracker.update(&mut r.hazards);
-                on_frame(&frame, &r, &tracker)?;
-                count_hazards(&mut sum, &r.hazards);
-                Ok(())
-            };
-            let outcome = step();
-            if pool.is_none() {
-                result = r;
+        match step() {
+            Ok(()) => {}
+            Err(error) if is_write_failure(&error) => {
+                sum.stopped = Some((k, error.to_string()));
+                return true;
             }
-            match outcome {
-                Ok(()) => {}
-                Err(error) if is_write_failure(&error) => {
-                    sum.stopped = Some((k, error.to_string()));
-                    break 'run;
-                }
-                Err(error) => {
-                    sum.failed += 1;
-                    on_notice(Notice::Skipped { index: k, error });
-                }
+            Err(error) => {
+                sum.failed += 1;
+                on_notice(Notice::Skipped { index: k, error });
             }
-            sum.done += 1;
-            sum.last_frame = Some(k);
         }
-        i = end;
+        sum.done += 1;
+        sum.last_frame = Some(k);
+        false
+    };
+    let jobs = opts.jobs.max(1);
+    if jobs == 1 {
+        let mut pipeline = Pipeline::new(preset.clone());
+        let mut result = FrameResult::default();
+        for k in first..source.len() {
+            if cancel_asked() {
+                cancelled = true;
+                break;
+            }
+            let (frame, mut r) = detect_frame(source, k, opts.limits, &mut pipeline, std::mem::take(&mut result));
+            let stop = record(k, frame, &mut r);
+            result = r;
+            if stop {
+                break;
+            }
+        }
+    } else {
+        // `jobs` threads, a pipeline each, take frame numbers from a queue that holds at most
+        // `2 × jobs` frames ahead of the one recorded next: no thread waits for a batch to end,
+        // and the frames come back in any order, to be recorded in frame order here.
+        let (task_tx, task_rx) = mpsc::channel::<(usize, FrameResult)>();
+        let task_rx = Mutex::new(task_rx);
+        let (done_tx, done_rx) = mpsc::channel();
+        std::thread::scope(|s| {
+            for _ in 0..jobs {
+                let (task_rx, done_tx) = (&task_rx, done_tx.clone());
+                s.spawn(move || {
+                    let mut pipeline = Pipeline::new(preset.clone());
+                    loop {
+                        let task = task_rx.lock().unwrap_or_else(PoisonError::into_inner).recv();
+                        let Ok((k, out)) = task else { break };
+                        if done_tx.send((k, detect_frame(source, k, opts.limits, &mut pipeline, out))).is_err() {
+                            break;
+                        }
+                    }
+                });
+            }
+            drop(done_tx);
+            let mut task_tx = Some(task_tx);
+            let (mut next, mut sent) = (first, first);
+            let mut arrived = BTreeMap::new();
+            let mut spare: Vec<FrameResult> = Vec::new();
+            'run: loop {
+                while sent < source.len() && sent < next + 2 * jobs {
+                    let Some(tx) = &task_tx else { break };
+                    if cancel_asked() {
+                        cancelled = true;
+                        task_tx = None;
+                        break;
+                    }
+                    if tx.send((sent, spare.pop().unwrap_or_default())).is_err() {
+                        task_tx = None;
+                        break;
+                    }
+                    sent += 1;
+                }
+                if next == sent {
+                    break;
+                }
+                let Ok((k, detected)) = done_rx.recv() else { break };
+                arrived.insert(k, detected);
+                while let Some((frame, mut r)) = arrived.remove(&next) {
+                    let stop = record(next, frame, &mut r);
+                    spare.push(r);
+                    next += 1;
+                    if stop {
+                        break 'run;
+                    }
+                }
+            }
+            // Dropping the queue ends the threads once each has finished the frame in hand.
+            drop(task_tx);
+        });
     }
+    sum.cancelled = cancelled;
     sum.seconds = start.elapsed().as_secs_f64();
     sum.tracks = tracker.finish();
     sum
