@@ -2,6 +2,12 @@
 
 mod cli;
 
+/// mimalloc instead of the system allocator: with `--jobs 2` glibc's malloc mapped and unmapped
+/// each frame's large buffers (the kernel's time went from 1 % to 8 % of the run) and two jobs
+/// ran at 1.72-1.82× one; see README, `--jobs`.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 use std::path::PathBuf;
 use std::process::ExitCode;
 
