@@ -7,6 +7,7 @@
 //! exactly what the uninterrupted run gave it.
 
 use std::collections::BTreeMap;
+use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Mutex, PoisonError, mpsc};
 use std::time::Instant;
@@ -151,16 +152,32 @@ pub struct RunOptions<'a> {
     pub jobs: usize,
 }
 
-/// Loads and detects frame `i` into `out`.
+/// Loads and detects frame `i` into `out`. A panic in the engine (a bug) fails this frame alone,
+/// with a message naming it, and the pipeline is made afresh: the run goes on, and with several
+/// jobs no thread is lost while the others wait for its frame.
 fn detect_frame(
     source: &FrameSource,
     i: usize,
     limits: LoadLimits,
     pipeline: &mut Pipeline,
-    mut out: FrameResult,
+    out: FrameResult,
 ) -> (Result<Frame>, FrameResult) {
-    let frame = source.load(i, limits).and_then(|f| f.run(pipeline, &mut out).map(|()| f));
-    (frame, out)
+    let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        let mut out = out;
+        let frame = source.load(i, limits).and_then(|f| f.run(pipeline, &mut out).map(|()| f));
+        (frame, out)
+    }));
+    run.unwrap_or_else(|payload| {
+        let what = payload
+            .downcast_ref::<&str>()
+            .map(|s| (*s).to_owned())
+            .or_else(|| payload.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "no message".to_owned());
+        *pipeline = Pipeline::new(pipeline.preset().clone());
+        let path = source.path(i).map_or_else(|| std::path::PathBuf::from(source.name(i)), Path::to_path_buf);
+        let message = format!("internal error while detecting (a bug in cairn, please report it): {what}");
+        (Err(Error::Frame { path, message }), FrameResult::default())
+    })
 }
 
 /// True when the error is a failed write of the run's output: the run stops there.
