@@ -177,6 +177,7 @@ proptest! {
         regions in 0usize..3,
         join in prop_oneof![Just(0.0f32), 0.0f32..4.0],
         lit_z in 0.0f32..10.0,
+        shadow in prop_oneof![Just(0.0f32), 0.0f32..4.0],
     ) {
         let img = if flat { image(w, h, Content::Max) } else { rocks(w, h, seed) };
         let mut preset = Preset::default();
@@ -185,6 +186,7 @@ proptest! {
         preset.instances.edge_share = edge;
         preset.instances.shade_join = join;
         preset.instances.shade_lit_z = lit_z;
+        preset.instances.shadow_cut = shadow;
         preset.instances.min_area_px = 1;
         preset.instances.regions = [cairn::segment::RegionSource::Contrast, cairn::segment::RegionSource::Saliency, cairn::segment::RegionSource::Both][regions];
         if salient {
@@ -217,7 +219,7 @@ proptest! {
         edge in 0.0f32..0.9,
         cut in 0.0f32..1.0,
         join in 0.0f32..4.0,
-        change in 0usize..4,
+        change in 0usize..5,
     ) {
         let img = rocks(160, 120, seed);
         let hazcam = Preset::load(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/presets/faster_hazcam.ron"))).unwrap();
@@ -227,6 +229,7 @@ proptest! {
             0 => { after.instances.split_depth = split; Reentry::Instances }
             1 => { after.instances.edge_share = edge; Reentry::Instances }
             2 => { after.instances.shade_join = join; Reentry::Instances }
+            3 => { after.instances.shadow_cut = join; Reentry::Instances }
             _ => { after.instances.min_score = cut; Reentry::Score }
         };
         let mut cached = Pipeline::new(before.clone());

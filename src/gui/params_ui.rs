@@ -228,6 +228,15 @@ impl Workbench {
             );
             slider(
                 ui,
+                "shadow cut",
+                &mut ins.shadow_cut,
+                0.0..=4.0,
+                " × width",
+                s.shadow_cut,
+                "A dark region wide at one end and tapering away (a rock run into its cast shadow) keeps this many times its greatest width from the wide end (0: off)",
+            );
+            slider(
+                ui,
                 "min area",
                 &mut ins.min_area_px,
                 1..=5000,

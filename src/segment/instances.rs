@@ -102,6 +102,11 @@ pub struct InstanceParams {
     /// a low sun stands out by several local deviations, a brighter patch of sand beside a dark
     /// rock by little more than `seed_z`.
     pub shade_lit_z: f32,
+    /// A dark candidate shaped like a rock and its cast shadow (elongated, wide at one end and
+    /// tapering to the other) keeps its wide end only, this many times its greatest width long
+    /// along its axis (0: off). A rock backlit or lit from the side runs into its own shadow as
+    /// one dark region whose box is three to five times the rock's.
+    pub shadow_cut: f32,
     /// Candidates with fewer pixels are dropped.
     pub min_area_px: u32,
     /// Candidates covering more than this share of the image are dropped (ground, sky).
@@ -126,6 +131,7 @@ impl Default for InstanceParams {
             split_depth: 0.5,
             shade_join: 0.0,
             shade_lit_z: 5.0,
+            shadow_cut: 0.0,
             min_area_px: 30,
             max_area_frac: 0.1,
             min_score: 0.5,
@@ -152,6 +158,7 @@ impl InstanceParams {
         unit("edge_share", self.edge_share, 0.0, 1.0)?;
         unit("shade_join", self.shade_join, 0.0, 4.0)?;
         unit("shade_lit_z", self.shade_lit_z, 0.0, 100.0)?;
+        unit("shadow_cut", self.shadow_cut, 0.0, 4.0)?;
         unit("max_area_frac", self.max_area_frac, 0.0, 1.0)?;
         unit("min_score", self.min_score, 0.0, 1.0)?;
         if self.grow_z > self.seed_z {
@@ -386,6 +393,9 @@ impl InstanceFinder {
         let split = |fg: &[bool]| watershed_split(&chamfer_distance(fg, w, h), fg, w, h, params.split_depth);
         let dist = chamfer_distance(&fg, w, h);
         let mut basins = watershed_split(&dist, &fg, w, h, params.split_depth);
+        if params.shadow_cut > 0.0 {
+            cut_shadow_tails(&mut basins, maps.signed.data(), w, params.shadow_cut);
+        }
         if params.shade_join > 0.0 && matches!(params.regions, RegionSource::Contrast | RegionSource::Both) {
             join_shaded(
                 &mut basins,
@@ -535,6 +545,101 @@ fn join_shaded(
     for b in basins.iter_mut() {
         if *b != NONE && all[slot[*b as usize] as usize].lost {
             *b = NONE;
+        }
+    }
+}
+
+/// [`cut_shadow_tails`] looks at candidates of at least this many pixels ...
+const SHADOW_CUT_MIN_PX: usize = 60;
+/// ... at least this elongated (the square root of the ratio of their principal moments) ...
+const SHADOW_CUT_MIN_ELONGATION: f32 = 1.8;
+/// ... with at least this share of their pixels darker than their surroundings ...
+const SHADOW_CUT_MIN_DARK: f32 = 0.6;
+/// ... and one end this many times as wide as the other (mean widths of the end thirds along
+/// the axis): an ellipse or a rock lying long is as wide at both ends and keeps every pixel.
+const SHADOW_CUT_MIN_TAPER: f32 = 1.5;
+
+/// Cuts each dark basin shaped like a rock and its cast shadow to the rock (see
+/// [`InstanceParams::shadow_cut`]): along its principal axis the pixels beyond `length` × its
+/// greatest width from the wide end are dropped, when that is at least a fifth of them.
+fn cut_shadow_tails(basins: &mut [u32], signed: &[f32], w: usize, length: f32) {
+    const NONE: u32 = u32::MAX;
+    let mut per: std::collections::HashMap<u32, Vec<usize>> = std::collections::HashMap::new();
+    for (i, &b) in basins.iter().enumerate() {
+        if b != NONE {
+            per.entry(b).or_default().push(i);
+        }
+    }
+    for px in per.values() {
+        let n = px.len();
+        if n < SHADOW_CUT_MIN_PX {
+            continue;
+        }
+        let dark = px.iter().filter(|&&i| signed[i] < 0.0).count();
+        if (dark as f32) < SHADOW_CUT_MIN_DARK * n as f32 {
+            continue;
+        }
+        let pos = |i: usize| ((i % w) as f32, (i / w) as f32);
+        let (mut mx, mut my) = (0.0f32, 0.0f32);
+        for &i in px {
+            let (x, y) = pos(i);
+            mx += x;
+            my += y;
+        }
+        let (mx, my) = (mx / n as f32, my / n as f32);
+        let (mut sxx, mut syy, mut sxy) = (0.0f32, 0.0f32, 0.0f32);
+        for &i in px {
+            let (x, y) = pos(i);
+            let (dx, dy) = (x - mx, y - my);
+            sxx += dx * dx;
+            syy += dy * dy;
+            sxy += dx * dy;
+        }
+        let (a, d, b) = (sxx / n as f32, syy / n as f32, sxy / n as f32);
+        let half_gap = (((a - d) / 2.0).powi(2) + b * b).sqrt();
+        let (l1, l2) = ((a + d) / 2.0 + half_gap, ((a + d) / 2.0 - half_gap).max(1e-3));
+        if (l1 / l2).sqrt() < SHADOW_CUT_MIN_ELONGATION {
+            continue;
+        }
+        let theta = 0.5 * (2.0 * b).atan2(a - d);
+        let (ex, ey) = (theta.cos(), theta.sin());
+        let ts: Vec<f32> = px
+            .iter()
+            .map(|&i| {
+                let (x, y) = pos(i);
+                (x - mx) * ex + (y - my) * ey
+            })
+            .collect();
+        let t0 = ts.iter().copied().fold(f32::INFINITY, f32::min);
+        let bins = (ts.iter().copied().fold(f32::NEG_INFINITY, f32::max) - t0).floor() as usize + 1;
+        if bins < 6 {
+            continue;
+        }
+        // Pixels per unit of length along the axis: the width across it.
+        let mut width = vec![0.0f32; bins];
+        for &t in &ts {
+            width[((t - t0).floor() as usize).min(bins - 1)] += 1.0;
+        }
+        let third = bins / 3;
+        let mean = |r: std::ops::Range<usize>| width[r.clone()].iter().sum::<f32>() / r.len().max(1) as f32;
+        let (head, tail) = (mean(0..third), mean(bins - third..bins));
+        let wide_first = head >= tail;
+        let (wide, narrow) = if wide_first { (head, tail) } else { (tail, head) };
+        if wide < SHADOW_CUT_MIN_TAPER * narrow.max(1e-3) {
+            continue;
+        }
+        let greatest = width.iter().copied().fold(0.0f32, f32::max);
+        let keep = length * greatest;
+        let t1 = ts.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+        let beyond = |t: f32| if wide_first { t - t0 > keep } else { t1 - t > keep };
+        let dropped = ts.iter().filter(|&&t| beyond(t)).count();
+        if 5 * dropped < n {
+            continue;
+        }
+        for (&i, &t) in px.iter().zip(&ts) {
+            if beyond(t) {
+                basins[i] = NONE;
+            }
         }
     }
 }
@@ -1194,6 +1299,48 @@ mod tests {
         let shadow = lit_only.iter().any(|c| c.bbox[0] as f32 >= cx && c.bbox[2] as f32 > 2.0 * r);
         assert!(shadow, "without the join the cast shadow is a candidate of its own: {lit_only:?}");
         assert_eq!(joined.len(), 1, "with it, what is left of the shadow is dropped: {joined:?}");
+    }
+
+    #[test]
+    fn a_dark_rock_and_its_tapering_shadow_keep_the_rock_and_an_ellipse_stays_whole() {
+        // Basin 0: a disc of radius 10 at x = 20 and, from it, a shadow that tapers from the
+        // disc's width to a point at x = 90, all dark. Basin 1: a dark ellipse 60 × 20 (as wide
+        // at both ends). Basin 2: the same tapering shape, lit.
+        let (w, h) = (200, 120);
+        let mut basins = vec![u32::MAX; w * h];
+        let mut signed = vec![0.0f32; w * h];
+        let teardrop = |x: f32, y: f32, cy: f32| {
+            let disc = (x - 20.0).powi(2) + (y - cy).powi(2) <= 100.0;
+            let half = 10.0 * (1.0 - (x - 20.0) / 70.0);
+            disc || ((20.0..=90.0).contains(&x) && (y - cy).abs() <= half)
+        };
+        for y in 0..h {
+            for x in 0..w {
+                let (xf, yf, i) = (x as f32, y as f32, y * w + x);
+                if yf < 40.0 && teardrop(xf, yf, 20.0) {
+                    basins[i] = 0;
+                    signed[i] = -3.0;
+                } else if ((xf - 130.0) / 30.0).powi(2) + ((yf - 20.0) / 10.0).powi(2) <= 1.0 {
+                    basins[i] = 1;
+                    signed[i] = -3.0;
+                } else if yf >= 60.0 && teardrop(xf, yf, 90.0) {
+                    basins[i] = 2;
+                    signed[i] = 3.0;
+                }
+            }
+        }
+        let before = basins.clone();
+        cut_shadow_tails(&mut basins, &signed, w, 1.2);
+        let xs: Vec<usize> = (0..w * h).filter(|&i| basins[i] == 0).map(|i| i % w).collect();
+        let (x0, x1) = (xs.iter().min().copied(), xs.iter().max().copied());
+        assert_eq!(x0, Some(10), "the rock's far edge stays");
+        let x1 = x1.unwrap_or(0);
+        assert!((30..=40).contains(&x1), "cut about 1.2 widths (24 px) from the wide end, at {x1}");
+        for i in 0..w * h {
+            if before[i] == 1 || before[i] == 2 {
+                assert_eq!(basins[i], before[i], "the ellipse and the lit shape keep every pixel");
+            }
+        }
     }
 
     #[test]
