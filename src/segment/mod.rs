@@ -1,7 +1,7 @@
 //! From saliency map to objects: Otsu's threshold (or hysteresis), the binary map, 8-connected
 //! blobs (`blobs.rs`); and, when a preset switches it on, the instance stage (`instances.rs`:
-//! full-resolution contrast, one candidate per rock, touching rocks split, a low-sun rock's lit
-//! and shaded faces joined, outlines) with its learned candidate score
+//! full-resolution contrast, one candidate per rock, touching rocks split, a dark rock cut from
+//! the cast shadow it runs into, a low-sun rock's lit and shaded faces joined, outlines) with its learned candidate score
 //! (`score.rs`).
 
 pub mod blobs;
