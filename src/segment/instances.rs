@@ -18,9 +18,9 @@
 //!    lower peak (the dynamics criterion), so two touching rocks give two candidates and one
 //!    elongated rock stays one. With `shadow_cut`, a dark basin that tapers away from a wide end
 //!    (a rock backlit or lit from the side, run into its cast shadow) keeps its wide end, about
-//!    as long as it is wide (`cut_shadow_tails`). With `shade_join`, a lit basin then claims the shaded face beyond
-//!    its terminator (a low sun splits a rock into a bright and a dark half), and the rest of that
-//!    dark region, the rock's cast shadow, is dropped.
+//!    as long as it is wide (`cut_shadow_tails`). With `shade_join`, a lit basin then claims the
+//!    shaded face beyond its terminator (a low sun splits a rock into a bright and a dark half),
+//!    and the rest of that dark region, the rock's cast shadow, is dropped.
 //! 4. **Candidates.** Each piece gets its box, area, outline (the convex hull of its pixels) and
 //!    the features the candidate score reads (see [`super::score::FEATURE_NAMES`]).
 
