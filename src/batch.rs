@@ -168,10 +168,8 @@ fn detect_frame(
         (frame, out)
     }));
     run.unwrap_or_else(|payload| {
-        let what = payload
-            .downcast_ref::<&str>()
-            .map(|s| (*s).to_owned())
-            .or_else(|| payload.downcast_ref::<String>().cloned())
+        let what = Some(crate::error::panic_message(payload.as_ref()))
+            .filter(|m| !m.is_empty())
             .unwrap_or_else(|| "no message".to_owned());
         *pipeline = Pipeline::new(pipeline.preset().clone());
         let path = source.path(i).map_or_else(|| std::path::PathBuf::from(source.name(i)), Path::to_path_buf);

@@ -51,11 +51,7 @@ fn engine<T>(r: cairn::Result<T>) -> PyResult<T> {
 fn without_gil<T: Send>(py: Python<'_>, what: &str, f: impl FnOnce() -> PyResult<T> + Send) -> PyResult<T> {
     py.detach(|| {
         catch_unwind(AssertUnwindSafe(f)).unwrap_or_else(|panic| {
-            let why = panic
-                .downcast_ref::<&str>()
-                .map(ToString::to_string)
-                .or_else(|| panic.downcast_ref::<String>().cloned())
-                .unwrap_or_default();
+            let why = cairn::error::panic_message(panic.as_ref());
             Err(err(format!("internal error in {what} (please report it): {why}")))
         })
     })

@@ -612,8 +612,8 @@ fn cut_shadow_tails(basins: &mut [u32], signed: &[f32], w: usize, length: f32) {
                 (x - mx) * ex + (y - my) * ey
             })
             .collect();
-        let t0 = ts.iter().copied().fold(f32::INFINITY, f32::min);
-        let bins = (ts.iter().copied().fold(f32::NEG_INFINITY, f32::max) - t0).floor() as usize + 1;
+        let (t0, t1) = ts.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &t| (lo.min(t), hi.max(t)));
+        let bins = (t1 - t0).floor() as usize + 1;
         if bins < 6 {
             continue;
         }
@@ -623,7 +623,10 @@ fn cut_shadow_tails(basins: &mut [u32], signed: &[f32], w: usize, length: f32) {
             width[((t - t0).floor() as usize).min(bins - 1)] += 1.0;
         }
         let third = bins / 3;
-        let mean = |r: std::ops::Range<usize>| width[r.clone()].iter().sum::<f32>() / r.len().max(1) as f32;
+        let mean = |r: std::ops::Range<usize>| {
+            let n = r.len().max(1) as f32;
+            width[r].iter().sum::<f32>() / n
+        };
         let (head, tail) = (mean(0..third), mean(bins - third..bins));
         let wide_first = head >= tail;
         let (wide, narrow) = if wide_first { (head, tail) } else { (tail, head) };
@@ -632,7 +635,6 @@ fn cut_shadow_tails(basins: &mut [u32], signed: &[f32], w: usize, length: f32) {
         }
         let greatest = width.iter().copied().fold(0.0f32, f32::max);
         let keep = length * greatest;
-        let t1 = ts.iter().copied().fold(f32::NEG_INFINITY, f32::max);
         let beyond = |t: f32| if wide_first { t - t0 > keep } else { t1 - t > keep };
         let dropped = ts.iter().filter(|&&t| beyond(t)).count();
         if 5 * dropped < n {
