@@ -54,6 +54,8 @@ pub mod stage {
     pub const GROUND_FIT: &str = "ground_fit";
     /// The height map and the pixels beyond the horizon.
     pub const GROUND_HEIGHT: &str = "ground_height";
+    /// One camera with the ground stage on: the sky and far terrain from the mount's plane.
+    pub const GROUND_HORIZON_MONO: &str = "ground_horizon_mono";
     /// Semi-global matching (regions of interest or the full frame), or reading a given map.
     pub const DISPARITY: &str = "disparity";
     /// Disparity at each blob, 3D position, size (measured heights with the ground), filters.
@@ -376,6 +378,12 @@ impl Pipeline {
     /// Runs every stage on a single image (no depth); the error says what in the preset does
     /// not fit the frame.
     pub fn run(&mut self, img: &dyn RgbSource, is_grey: bool, out: &mut FrameResult) -> Result<(), String> {
+        self.forget_depth(out);
+        self.detect(img, is_grey, out)
+    }
+
+    /// Forgets the previous frame's stereo, camera and ground.
+    fn forget_depth(&mut self, out: &mut FrameResult) {
         self.stereo = None;
         self.mono = None;
         clear_ground(out);
@@ -384,7 +392,6 @@ impl Pipeline {
         out.disparity_source = None;
         out.matched_px = 0;
         out.world_from_camera = None;
-        self.detect(img, is_grey, out)
     }
 
     /// Runs every stage on a single image whose camera model and mount are known: the blobs are
@@ -396,7 +403,23 @@ impl Pipeline {
         camera: &MonoCamera,
         out: &mut FrameResult,
     ) -> Result<(), String> {
-        self.run(img, is_grey, out)?;
+        self.forget_depth(out);
+        let gp = &self.preset.ground;
+        if gp.enabled && gp.exclude_beyond_m > 0.0 {
+            // No disparity to fit a ground to: the mount's plane says where the sky and the far
+            // terrain are, as the fitted ground does on a stereo frame.
+            let t = Instant::now();
+            let (w, h) = img.size();
+            let mut ex = camera.beyond(w, h, gp.exclude_beyond_m);
+            if let Some(fixed) = self.fixed_mask_for(w, h) {
+                for (e, &f) in ex.iter_mut().zip(fixed.excluded()) {
+                    *e |= f;
+                }
+            }
+            out.excluded = Mask::from_excluded(w, h, ex).map(Arc::new);
+            out.timings.set(stage::GROUND_HORIZON_MONO, t);
+        }
+        self.detect(img, is_grey, out)?;
         self.mono = Some(camera.clone());
         out.world_from_camera = camera.world_from_rover.map(|wr| {
             wr * nalgebra::Isometry3::from_parts(
@@ -1141,6 +1164,32 @@ mod tests {
         assert_eq!(out.ground.status, crate::ground::GroundStatus::TooFewPoints);
         assert!(out.ground.message.is_some() && out.height_above_ground.is_empty());
         assert!(out.hazards.iter().all(|h| h.height_source == crate::hazard::HeightSource::Golombek));
+    }
+
+    #[test]
+    fn one_camera_with_the_ground_stage_excludes_the_sky_by_the_mount() {
+        let rig = Rig::pinhole(320, 240, 250.0, 159.5, 119.5, 0.16).with_mount(crate::stereo::Mount {
+            height_m: 1.2,
+            tilt_deg: 20.0,
+            forward_m: 0.0,
+            left_m: 0.0,
+        });
+        let cam = MonoCamera::of_rig(&rig, None).unwrap_or_else(|| panic!("a mounted rig"));
+        let mut preset = Preset { equalise: false, ..Preset::default() };
+        preset.ground.enabled = true;
+        let mut p = Pipeline::new(preset.clone());
+        let mut out = FrameResult::default();
+        assert!(p.run_mono(&rock_scene(), false, &cam, &mut out).is_ok());
+        // 10 m from a camera 1.2 m up is 6.8° down, 13.2° above the axis: row 119.5 − 250 tan 13.2° = 61.3.
+        let ex = out.excluded.as_ref().map(|m| m.excluded().to_vec()).unwrap_or_default();
+        let first_kept = (0..240).find(|&v| !ex[v * 320 + 160]);
+        assert_eq!(first_kept, Some(62), "{first_kept:?}");
+        assert!(out.timings.0.iter().any(|(s, _)| *s == stage::GROUND_HORIZON_MONO));
+        assert_eq!(out.ground.status, crate::ground::GroundStatus::Off);
+        // Without the ground stage, nothing is excluded.
+        preset.ground.enabled = false;
+        assert!(Pipeline::new(preset).run_mono(&rock_scene(), false, &cam, &mut out).is_ok());
+        assert!(out.excluded.is_none());
     }
 
     #[test]

@@ -322,3 +322,57 @@ fn the_bundled_bag_gives_the_sequence_hazards_and_an_mcap_out() {
         assert_eq!(per_topic.get(topic), Some(&want), "{topic}");
     }
 }
+
+/// `--left-only` detects from the left camera alone (the right images are not read) and places
+/// the hazards on the ground under the rover through the rig's mount; the demo's rocks are
+/// still found and placed within a few percent of their range. An input with one camera is
+/// refused in one line.
+#[test]
+fn left_only_detects_from_one_camera_and_places_on_the_mounts_ground() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let seq = root.join("assets/demo/sequence");
+    let out = dir.path().join("l.jsonl");
+    let r = cairn()
+        .args(["run", "--left-only", "--jobs", "1", "--preset"])
+        .arg(root.join("presets/faster_hazcam.ron"))
+        .arg("--input")
+        .arg(&seq)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let text = std::fs::read_to_string(&out).unwrap();
+    let mut kept = 0;
+    for line in text.lines() {
+        let v: serde_json::Value = serde_json::from_str(line).unwrap();
+        assert!(v.get("disparity_source").is_none_or(serde_json::Value::is_null), "{line}");
+        for h in v["hazards"].as_array().unwrap().iter().filter(|h| h["status"] == "kept") {
+            assert_eq!(h["depth_source"], "ground_plane", "{h}");
+            assert!(h["range_m"].as_f64().unwrap() < 5.5, "{h}");
+            kept += 1;
+        }
+    }
+    assert!(kept > 100, "{kept} hazards kept");
+    let e = cairn()
+        .args(["eval", "--input"])
+        .arg(&seq)
+        .arg("--hazards")
+        .arg(&out)
+        .arg("--preset")
+        .arg(root.join("presets/faster_hazcam.ron"))
+        .output()
+        .unwrap();
+    let summary = String::from_utf8_lossy(&e.stdout);
+    let last = summary.lines().last().unwrap_or_default();
+    let field = |k: &str| -> f64 {
+        last.split_whitespace().find_map(|t| t.strip_prefix(k)).and_then(|v| v.parse().ok()).unwrap_or(f64::NAN)
+    };
+    // Measured: P 0.993, R 0.811, median position error 2.3 % of range (stereo: 0.99 / 0.82).
+    assert!(field("P=") >= 0.95 && field("R=") >= 0.75 && field("rel_loc_err=") <= 0.05, "{last}");
+    let r = cairn().args(["run", "--left-only", "--input"]).arg(assets().join("images")).output().unwrap();
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(!r.status.success() && err.contains("--left-only reads the left images of a stereo sequence"), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+}

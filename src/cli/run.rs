@@ -83,6 +83,11 @@ pub struct RunArgs {
     /// ends as an uninterrupted run's would.
     #[arg(long, requires = "out")]
     pub resume: bool,
+    /// Detect from a stereo sequence's (or pair's) left images alone, as on a rover whose right
+    /// camera is lost: the right images are not read, and hazards are placed on the ground
+    /// under the rover through the rig's mount (range, size and tracks without disparity).
+    #[arg(long, conflicts_with = "match_pairs")]
+    pub left_only: bool,
     /// Frames detected at once (default: one per core). Tracking and the output stay in frame
     /// order: the JSONL is the same as with `--jobs 1`, apart from timings.
     #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
@@ -242,6 +247,13 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let mut frames = open_frames(args)?;
     if args.match_pairs {
         frames.match_pairs();
+    }
+    if args.left_only {
+        anyhow::ensure!(
+            frames.left_only(),
+            "{}: --left-only reads the left images of a stereo sequence or pair; this input has one camera already",
+            frames.root().display()
+        );
     }
     #[cfg(feature = "rerun")]
     let target = match (&args.rrd, args.spawn, &args.connect) {

@@ -71,6 +71,59 @@ pub fn place_on_ground(index: usize, blob: &Blob, cam: &MonoCamera, params: &Haz
     h
 }
 
+impl MonoCamera {
+    /// The left camera of a stereo rig with a mount, as one camera: its frames placed on the
+    /// ground under the rover when the right image is not used. `None` without a mount.
+    #[must_use]
+    pub fn of_rig(rig: &Rig, world_from_rover: Option<Isometry3<f64>>) -> Option<Self> {
+        let pose = rig.rover_from_camera?;
+        Some(Self {
+            model: Cahvor::from_pinhole(rig.fx, rig.fy, rig.cx, rig.cy, &pose),
+            world_from_rover,
+            ground_z_m: 0.0,
+        })
+    }
+
+    /// Per pixel of a `width`×`height` frame, `true` where the viewing ray meets the ground under
+    /// the rover farther than `beyond_m` from the camera, or not at all: the sky and far terrain,
+    /// as the ground stage excludes them on a stereo frame, from the mount alone. Each column's
+    /// boundary is found by bisection (the ground's range grows up the image), so a frame costs
+    /// a dozen rays a column.
+    #[must_use]
+    pub fn beyond(&self, width: usize, height: usize, beyond_m: f64) -> Vec<bool> {
+        let mut out = vec![false; width * height];
+        if beyond_m <= 0.0 || height == 0 {
+            return out;
+        }
+        let m = &self.model;
+        let far = |u: usize, v: usize| {
+            let d = m.ray(u as f64, v as f64);
+            d.z >= -1e-9 || (self.ground_z_m - m.c.z) / d.z > beyond_m
+        };
+        for u in 0..width {
+            // The first row (from the top) whose ground lies within range.
+            let first_near = if !far(u, height - 1) {
+                let (mut lo, mut hi) = (0, height - 1); // far(lo) unknown, !far(hi)
+                if !far(u, 0) {
+                    0
+                } else {
+                    while hi - lo > 1 {
+                        let mid = lo + (hi - lo) / 2;
+                        if far(u, mid) { lo = mid } else { hi = mid }
+                    }
+                    hi
+                }
+            } else {
+                height
+            };
+            for v in 0..first_near {
+                out[v * width + u] = true;
+            }
+        }
+        out
+    }
+}
+
 /// Places a hazard with no disparity on the ground stage's fitted plane: the ray through the
 /// middle of its box's bottom row meets the plane there; the box width at that depth is its
 /// diameter, its height the Golombek one. Left unplaced when the ray does not meet the ground.
@@ -110,6 +163,28 @@ mod tests {
             r: [0.0; 3],
         };
         MonoCamera { model, world_from_rover: Some(Isometry3::translation(10.0, 0.0, 0.0)), ground_z_m: 0.0 }
+    }
+
+    #[test]
+    fn one_camera_excludes_what_the_ground_stage_excludes_on_the_mounts_plane() {
+        let rig = Rig::pinhole(640, 480, 492.76, 319.5, 239.5, 0.12).with_mount(crate::stereo::Mount {
+            height_m: 2.0,
+            tilt_deg: 22.0,
+            forward_m: 0.0,
+            left_m: 0.0,
+        });
+        let cam = MonoCamera::of_rig(&rig, None).unwrap();
+        assert!(MonoCamera::of_rig(&Rig::pinhole(640, 480, 492.76, 319.5, 239.5, 0.12), None).is_none());
+        let mono = cam.beyond(640, 480, 10.0);
+        let plane = GroundModel::from_mount(rig.rover_from_camera.as_ref().unwrap());
+        let stereo = crate::ground::exclusion_mask(&plane, &rig, 640, 480, 10.0);
+        let differ = mono.iter().zip(&stereo).filter(|(a, b)| a != b).count();
+        assert!(differ <= 640, "{differ} pixels differ");
+        // By hand at the middle column: 10 m from a camera 2 m up is 11.5° down, 10.5° above the
+        // axis of a camera tilted 22°: row 239.5 − 492.76 tan 10.46° = 148.5.
+        let first_kept = (0..480).find(|&v| !mono[v * 640 + 320]).unwrap();
+        assert!((148..=149).contains(&first_kept), "{first_kept}");
+        assert!(cam.beyond(640, 480, 0.0).iter().all(|&e| !e));
     }
 
     #[test]

@@ -214,6 +214,21 @@ impl FrameSource {
         }
     }
 
+    /// Reads a stereo sequence's left images alone: each frame is one camera's, placed on the
+    /// ground under the rover through the rig's mount (without a mount, detection alone). Only
+    /// stereo sequence folders and pairs have a left camera to single out; `false` otherwise.
+    pub fn left_only(&mut self) -> bool {
+        if let FrameSource::Stereo(s) = self {
+            s.left_only = true;
+            for f in &mut s.frames {
+                f.disparity = None;
+            }
+            true
+        } else {
+            false
+        }
+    }
+
     /// The folder the source was opened from (the image's folder for a single image).
     #[must_use]
     pub fn root(&self) -> PathBuf {
@@ -306,6 +321,33 @@ impl FrameSource {
                 })
             }
             FrameSource::Bag(_) => unreachable!("bag frames are loaded above"),
+            FrameSource::Stereo(seq) if seq.left_only => {
+                let f = &seq.frames[i];
+                let cam = MonoCamera::of_rig(&seq.rig, f.world_from_rover);
+                let camera = cam.as_ref().map(|c| {
+                    let (fx, fy, cx, cy) = c.model.pinhole();
+                    CameraInfo {
+                        fx,
+                        fy,
+                        cx,
+                        cy,
+                        baseline_m: 0.0,
+                        world_from_rover: f.world_from_rover,
+                        time_secs: None,
+                    }
+                });
+                Ok(Frame {
+                    index: i,
+                    name,
+                    path,
+                    image,
+                    kind: cam.map_or(FrameKind::Image, FrameKind::Mono),
+                    camera,
+                    world_from_rover: f.world_from_rover,
+                    pose_missing: seq.has_poses && f.world_from_rover.is_none(),
+                    stamp_ns: None,
+                })
+            }
             FrameSource::Stereo(seq) => {
                 let f = &seq.frames[i];
                 let right = load_rgb(&f.right, limits).map_err(|e| match e {

@@ -39,6 +39,9 @@ pub struct StereoSequence {
     pub frames: Vec<StereoFrame>,
     /// True when the sequence has `poses.csv`.
     pub has_poses: bool,
+    /// The left camera alone: the right images are not read, and frames are placed on the
+    /// ground under the rover through the rig's mount (`cairn run --left-only`).
+    pub left_only: bool,
 }
 
 /// True when `path` is a folder laid out as a stereo sequence.
@@ -80,7 +83,7 @@ impl StereoSequence {
             });
             frames.push(StereoFrame { right: right_dir.join(&name), name, left, disparity, world_from_rover });
         }
-        Ok(Self { root: root.to_path_buf(), rig, frames, has_poses: poses.is_some() })
+        Ok(Self { root: root.to_path_buf(), rig, frames, has_poses: poses.is_some(), left_only: false })
     }
 
     /// A one-frame sequence from a pair and a rig file.
@@ -95,7 +98,7 @@ impl StereoSequence {
             world_from_rover: None,
         };
         let root = left.parent().map(Path::to_path_buf).unwrap_or_default();
-        Ok(Self { root, rig, frames: vec![frame], has_poses: false })
+        Ok(Self { root, rig, frames: vec![frame], has_poses: false, left_only: false })
     }
 }
 

@@ -26,6 +26,15 @@ pub struct Cahvor {
 }
 
 impl Cahvor {
+    /// The CAHV model of an undistorted pinhole camera (fx, fy, cx, cy) whose axes (x right,
+    /// y down, z forward) sit at `pose` in some frame: a rig's left camera in the rover frame.
+    #[must_use]
+    pub fn from_pinhole(fx: f64, fy: f64, cx: f64, cy: f64, pose: &nalgebra::Isometry3<f64>) -> Self {
+        let r = pose.rotation.to_rotation_matrix();
+        let (x, y, a) = (r * Vector3::x(), r * Vector3::y(), r * Vector3::z());
+        Self { c: pose.translation.vector, a, h: x * fx + a * cx, v: y * fy + a * cy, o: a, r: [0.0; 3] }
+    }
+
     /// The same model with every vector mapped by `m` (an orthogonal change of frame).
     #[must_use]
     pub fn transformed(&self, m: &Matrix3<f64>) -> Self {
@@ -126,5 +135,25 @@ mod tests {
         }
         // The principal point looks along A.
         assert!((m.ray(m.pinhole().2, m.pinhole().3) - m.a.normalize()).norm() < 1e-3);
+    }
+
+    #[test]
+    fn a_pinhole_on_a_mount_projects_as_the_pinhole_does() {
+        let mount = crate::stereo::Mount { height_m: 2.0, tilt_deg: 22.0, forward_m: 0.3, left_m: 0.1 };
+        let pose = mount.rover_from_camera();
+        let (fx, fy, cx, cy) = (492.76, 490.0, 319.5, 239.5);
+        let m = Cahvor::from_pinhole(fx, fy, cx, cy, &pose);
+        let (gx, gy, gcx, gcy) = m.pinhole();
+        assert!((gx - fx).abs() < 1e-9 && (gy - fy).abs() < 1e-9 && (gcx - cx).abs() < 1e-9 && (gcy - cy).abs() < 1e-9);
+        // A point 4 m ahead on the ground, seen through the camera frame and through the model.
+        let p = Point3::new(4.0, -0.5, 0.0);
+        let q = pose.inverse() * p;
+        let (u, v) = m.project(&p).unwrap();
+        assert!((u - (fx * q.x / q.z + cx)).abs() < 1e-9 && (v - (fy * q.y / q.z + cy)).abs() < 1e-9);
+        // Rays go back through the pixel; the horizon row of a 22° tilt lies above the middle.
+        let d = m.ray(u, v);
+        assert!((d - (p.coords - m.c).normalize()).norm() < 1e-9);
+        assert!(m.ray(cx, cy - fy * 22f64.to_radians().tan() + 1.0).z < 0.0);
+        assert!(m.ray(cx, cy - fy * 22f64.to_radians().tan() - 1.0).z > 0.0);
     }
 }
