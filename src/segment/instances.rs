@@ -240,19 +240,6 @@ const BACKGROUND_EXCLUDE_Z: f32 = 1.0;
 /// The background is estimated on a grid this many times coarser than the image.
 const BACKGROUND_DECIMATION: usize = 4;
 
-/// Pixel `i`'s contrast per channel: (smoothed − background) / spread; zero where excluded.
-// Measured (callgrind): with a plain #[inline] the call stays out of line and the detector takes
-// 7 % more instructions per frame with the instance stage on.
-#[allow(clippy::inline_always)]
-#[inline(always)]
-fn zscore(i: usize, excluded: &[bool], sm: &[&[f32]; 3], bg: &[&[f32]; 3], sp: &[&[f32]; 3]) -> [f32; 3] {
-    if excluded[i] {
-        [0.0; 3]
-    } else {
-        [(sm[0][i] - bg[0][i]) / sp[0][i], (sm[1][i] - bg[1][i]) / sp[1][i], (sm[2][i] - bg[2][i]) / sp[2][i]]
-    }
-}
-
 impl InstanceFinder {
     /// The contrast maps of `img` (masked pixels get zero contrast).
     pub fn contrast(
@@ -338,21 +325,31 @@ impl InstanceFinder {
         let bg = [0, 1, 2].map(|c| &self.background[c].data()[..n]);
         let sp = [0, 1, 2].map(|c| &self.spread[c].data()[..n]);
         let excluded = &excluded[..n];
-        let z = |i: usize| zscore(i, excluded, &sm, &bg, &sp);
+        // No branch in the loop (an excluded pixel's value is multiplied away, not skipped) and
+        // every slice cut to the same length, so the divisions and roots vectorise.
+        let keep: Vec<f32> = excluded.iter().map(|&e| f32::from(u8::from(!e))).collect();
+        let keep = &keep[..n];
+        let (s0, s1, s2) = (sm[0], sm[1], sm[2]);
+        let (b0, b1, b2) = (bg[0], bg[1], bg[2]);
+        let (p0, p1, p2) = (sp[0], sp[1], sp[2]);
         let contrast = &mut out.contrast.data_mut()[..n];
         if all {
             let signed = &mut out.signed.data_mut()[..n];
             let chroma = &mut out.chroma.data_mut()[..n];
-            for (i, ((c, sg), ch)) in contrast.iter_mut().zip(signed.iter_mut()).zip(chroma.iter_mut()).enumerate() {
-                let [z0, z1, z2] = z(i);
-                *c = ((z0 * z0 + z1 * z1 + z2 * z2) / 3.0).sqrt();
-                *sg = (z0 + z1 + z2) / 3.0;
-                *ch = (z0 - z2).abs();
+            for i in 0..n {
+                let k = keep[i];
+                let (z0, z1, z2) =
+                    ((s0[i] - b0[i]) / p0[i] * k, (s1[i] - b1[i]) / p1[i] * k, (s2[i] - b2[i]) / p2[i] * k);
+                contrast[i] = ((z0 * z0 + z1 * z1 + z2 * z2) / 3.0).sqrt();
+                signed[i] = (z0 + z1 + z2) / 3.0;
+                chroma[i] = (z0 - z2).abs();
             }
         } else {
-            for (i, c) in contrast.iter_mut().enumerate() {
-                let [z0, z1, z2] = z(i);
-                *c = ((z0 * z0 + z1 * z1 + z2 * z2) / 3.0).sqrt();
+            for i in 0..n {
+                let k = keep[i];
+                let (z0, z1, z2) =
+                    ((s0[i] - b0[i]) / p0[i] * k, (s1[i] - b1[i]) / p1[i] * k, (s2[i] - b2[i]) / p2[i] * k);
+                contrast[i] = ((z0 * z0 + z1 * z1 + z2 * z2) / 3.0).sqrt();
             }
         }
     }
