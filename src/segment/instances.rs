@@ -769,47 +769,64 @@ pub fn hysteresis(z: &[f32], w: usize, h: usize, high: f32, low: f32) -> Vec<boo
 /// Fills holes (background regions, 4-connected, not reaching the border) of at most
 /// `max_hole` pixels.
 fn fill_holes(fg: &[bool], w: usize, h: usize, max_hole: usize) -> Vec<bool> {
-    // On a grid padded by one pixel all round, so a pixel's four neighbours need no bounds
-    // checks and a region reaches the border when it meets the padding.
-    const OPEN: u8 = 0;
-    const TAKEN: u8 = 1;
-    const PAD: u8 = 2;
+    // The background's 4-connected regions, found on runs (a row's stretches of background) with
+    // a union-find, not pixel by pixel: a frame is a few thousand runs where it is 300 000 pixels.
     let mut out = fg.to_vec();
-    let pw = w + 2;
-    let mut state = vec![PAD; pw * (h + 2)];
+    if w == 0 || h == 0 {
+        return out;
+    }
+    // Runs: (row, first x, one past the last x); each row's runs are contiguous in `runs`.
+    let mut runs: Vec<(u32, u32, u32)> = Vec::new();
+    let mut row_start = Vec::with_capacity(h + 1);
     for y in 0..h {
-        for (s, &f) in state[(y + 1) * pw + 1..(y + 1) * pw + 1 + w].iter_mut().zip(&fg[y * w..(y + 1) * w]) {
-            *s = if f { TAKEN } else { OPEN };
+        row_start.push(runs.len());
+        let row = &fg[y * w..(y + 1) * w];
+        let mut x = 0;
+        while x < w {
+            if row[x] {
+                x += 1;
+                continue;
+            }
+            let x0 = x;
+            while x < w && !row[x] {
+                x += 1;
+            }
+            runs.push((y as u32, x0 as u32, x as u32));
         }
     }
-    let mut region: Vec<usize> = Vec::new();
-    for start in 0..state.len() {
-        if state[start] != OPEN {
-            continue;
-        }
-        region.clear();
-        region.push(start);
-        state[start] = TAKEN;
-        let mut k = 0;
-        let mut touches_border = false;
-        while k < region.len() {
-            let p = region[k];
-            k += 1;
-            for q in [p - 1, p + 1, p - pw, p + pw] {
-                match state[q] {
-                    OPEN => {
-                        state[q] = TAKEN;
-                        region.push(q);
-                    }
-                    PAD => touches_border = true,
-                    _ => {}
+    row_start.push(runs.len());
+    let mut parent: Vec<u32> = (0..runs.len() as u32).collect();
+    // Runs in consecutive rows that share a column are 4-connected.
+    for y in 1..h {
+        let (above, here) = (row_start[y - 1]..row_start[y], row_start[y]..row_start[y + 1]);
+        let mut j = above.start;
+        for i in here {
+            let (_, x0, x1) = runs[i];
+            while j < above.end && runs[j].2 <= x0 {
+                j += 1;
+            }
+            let mut k = j;
+            while k < above.end && runs[k].1 < x1 {
+                let (a, b) = (root(&mut parent, i as u32), root(&mut parent, k as u32));
+                if a != b {
+                    parent[a.max(b) as usize] = a.min(b);
                 }
+                k += 1;
             }
         }
-        if !touches_border && region.len() <= max_hole {
-            for &p in &region {
-                out[(p / pw - 1) * w + p % pw - 1] = true;
-            }
+    }
+    let mut size = vec![0usize; runs.len()];
+    let mut border = vec![false; runs.len()];
+    for (i, &(y, x0, x1)) in runs.iter().enumerate() {
+        let r = root(&mut parent, i as u32) as usize;
+        size[r] += (x1 - x0) as usize;
+        border[r] |= y == 0 || y as usize == h - 1 || x0 == 0 || x1 as usize == w;
+    }
+    for (i, &(y, x0, x1)) in runs.iter().enumerate() {
+        let r = root(&mut parent, i as u32) as usize;
+        if !border[r] && size[r] <= max_hole {
+            let o = y as usize * w;
+            out[o + x0 as usize..o + x1 as usize].fill(true);
         }
     }
     out
@@ -1236,6 +1253,76 @@ pub fn convex_hull(mut pts: Vec<[u32; 2]>) -> Vec<[u32; 2]> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The pixel-by-pixel flood fill that [`fill_holes`] replaced, as the reference.
+    fn fill_holes_by_pixels(fg: &[bool], w: usize, h: usize, max_hole: usize) -> Vec<bool> {
+        // On a grid padded by one pixel all round, so a pixel's four neighbours need no bounds
+        // checks and a region reaches the border when it meets the padding.
+        const OPEN: u8 = 0;
+        const TAKEN: u8 = 1;
+        const PAD: u8 = 2;
+        let mut out = fg.to_vec();
+        let pw = w + 2;
+        let mut state = vec![PAD; pw * (h + 2)];
+        for y in 0..h {
+            for (s, &f) in state[(y + 1) * pw + 1..(y + 1) * pw + 1 + w].iter_mut().zip(&fg[y * w..(y + 1) * w]) {
+                *s = if f { TAKEN } else { OPEN };
+            }
+        }
+        let mut region: Vec<usize> = Vec::new();
+        for start in 0..state.len() {
+            if state[start] != OPEN {
+                continue;
+            }
+            region.clear();
+            region.push(start);
+            state[start] = TAKEN;
+            let mut k = 0;
+            let mut touches_border = false;
+            while k < region.len() {
+                let p = region[k];
+                k += 1;
+                for q in [p - 1, p + 1, p - pw, p + pw] {
+                    match state[q] {
+                        OPEN => {
+                            state[q] = TAKEN;
+                            region.push(q);
+                        }
+                        PAD => touches_border = true,
+                        _ => {}
+                    }
+                }
+            }
+            if !touches_border && region.len() <= max_hole {
+                for &p in &region {
+                    out[(p / pw - 1) * w + p % pw - 1] = true;
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn holes_are_filled_as_the_flood_fill_fills_them() {
+        let mut seed = 12345u64;
+        for case in 0..200 {
+            let (w, h) = (1 + case % 37, 1 + (case * 7) % 29);
+            let density = [0.2, 0.45, 0.6, 0.8][case % 4];
+            let fg: Vec<bool> = (0..w * h)
+                .map(|_| {
+                    seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                    ((seed >> 33) as f64 / f64::from(1u32 << 31)) < density
+                })
+                .collect();
+            for max_hole in [0, 1, 3, 10, w * h] {
+                assert_eq!(
+                    fill_holes(&fg, w, h, max_hole),
+                    fill_holes_by_pixels(&fg, w, h, max_hole),
+                    "{w}x{h} {max_hole}"
+                );
+            }
+        }
+    }
 
     fn disc(x: f32, y: f32, cx: f32, cy: f32, r: f32) -> bool {
         (x - cx).powi(2) + (y - cy).powi(2) <= r * r
