@@ -382,8 +382,7 @@ impl InstanceFinder {
         } else if params.regions == RegionSource::Saliency && has_salient {
             salient_fg()
         } else {
-            let mut fg = hysteresis(z, w, h, params.seed_z, params.grow_z);
-            trim_to_edge(&mut fg, z, w, h, params.edge_share, &mut self.labels);
+            let fg = hysteresis_trimmed(z, w, h, params.seed_z, params.grow_z, params.edge_share);
             fill_holes(&fg, w, h, (w * h) / 400)
         };
         if params.search == SearchRegion::Salient && has_salient {
@@ -750,81 +749,117 @@ fn neighbours(i: usize, w: usize, h: usize) -> impl Iterator<Item = usize> {
 /// Pixels with `z ≥ low` 8-connected to a pixel with `z ≥ high`.
 #[must_use]
 pub fn hysteresis(z: &[f32], w: usize, h: usize, high: f32, low: f32) -> Vec<bool> {
+    hysteresis_trimmed(z, w, h, high, low, 0.0)
+}
+
+/// [`hysteresis`], and with `share` > 0 each region trimmed to its pixels of at least `share` of
+/// its peak contrast (the rock's own boundary at its half-contrast level, not where the light
+/// smoothing and the sand's calm let a faint halo pass the growing threshold). The regions are
+/// the 8-connected runs of `z ≥ low` joined by a union-find: one pass over the pixels.
+fn hysteresis_trimmed(z: &[f32], w: usize, h: usize, high: f32, low: f32, share: f32) -> Vec<bool> {
     let mut out = vec![false; w * h];
-    let mut stack: Vec<usize> = (0..w * h).filter(|&i| z[i] >= high).collect();
-    for &i in &stack {
-        out[i] = true;
+    let mut r = Runs::of(w, h, |i| z[i] >= low, true);
+    let n = r.runs.len();
+    let (mut seeded, mut peak) = (vec![false; n], vec![0.0f32; n]);
+    for i in 0..n {
+        let (y, x0, x1) = r.runs[i];
+        let o = y as usize * w;
+        let top = z[o + x0 as usize..o + x1 as usize].iter().copied().fold(0.0f32, f32::max);
+        let k = r.root(i) as usize;
+        seeded[k] |= top >= high;
+        peak[k] = peak[k].max(top);
     }
-    while let Some(i) = stack.pop() {
-        for n in neighbours(i, w, h) {
-            if !out[n] && z[n] >= low {
-                out[n] = true;
-                stack.push(n);
+    for i in 0..n {
+        let (y, x0, x1) = r.runs[i];
+        let k = r.root(i) as usize;
+        if seeded[k] {
+            let o = y as usize * w;
+            let cut = share * peak[k];
+            for (d, &v) in out[o + x0 as usize..o + x1 as usize].iter_mut().zip(&z[o + x0 as usize..o + x1 as usize]) {
+                *d = share <= 0.0 || v >= cut;
             }
         }
     }
     out
 }
 
+/// The runs of a mask (a row's stretches of `inside` pixels: row, first x, one past the last),
+/// in raster order, with a union-find that joins the runs of consecutive rows that touch (share
+/// a column, or with `eight` a corner too): connected regions at a few thousand runs a frame
+/// where a flood fill visits every pixel.
+struct Runs {
+    runs: Vec<(u32, u32, u32)>,
+    parent: Vec<u32>,
+}
+
+impl Runs {
+    fn of(w: usize, h: usize, inside: impl Fn(usize) -> bool, eight: bool) -> Self {
+        let mut runs: Vec<(u32, u32, u32)> = Vec::new();
+        let mut row_start = Vec::with_capacity(h + 1);
+        for y in 0..h {
+            row_start.push(runs.len());
+            let o = y * w;
+            let mut x = 0;
+            while x < w {
+                if !inside(o + x) {
+                    x += 1;
+                    continue;
+                }
+                let x0 = x;
+                while x < w && inside(o + x) {
+                    x += 1;
+                }
+                runs.push((y as u32, x0 as u32, x as u32));
+            }
+        }
+        row_start.push(runs.len());
+        let mut parent: Vec<u32> = (0..runs.len() as u32).collect();
+        let reach = u32::from(eight);
+        for y in 1..h {
+            let (above, here) = (row_start[y - 1]..row_start[y], row_start[y]..row_start[y + 1]);
+            let mut j = above.start;
+            for i in here {
+                let (_, x0, x1) = runs[i];
+                // Runs above that end before this one starts (less the corner) touch no later run.
+                while j < above.end && runs[j].2 + reach <= x0 {
+                    j += 1;
+                }
+                let mut k = j;
+                while k < above.end && runs[k].1 < x1 + reach {
+                    let (a, b) = (root(&mut parent, i as u32), root(&mut parent, k as u32));
+                    if a != b {
+                        parent[a.max(b) as usize] = a.min(b);
+                    }
+                    k += 1;
+                }
+            }
+        }
+        Self { runs, parent }
+    }
+
+    /// The region of run `i` (its root run).
+    fn root(&mut self, i: usize) -> u32 {
+        root(&mut self.parent, i as u32)
+    }
+}
+
 /// Fills holes (background regions, 4-connected, not reaching the border) of at most
 /// `max_hole` pixels.
 fn fill_holes(fg: &[bool], w: usize, h: usize, max_hole: usize) -> Vec<bool> {
-    // The background's 4-connected regions, found on runs (a row's stretches of background) with
-    // a union-find, not pixel by pixel: a frame is a few thousand runs where it is 300 000 pixels.
     let mut out = fg.to_vec();
-    if w == 0 || h == 0 {
-        return out;
+    let mut r = Runs::of(w, h, |i| !fg[i], false);
+    let n = r.runs.len();
+    let (mut size, mut border) = (vec![0usize; n], vec![false; n]);
+    for i in 0..n {
+        let (y, x0, x1) = r.runs[i];
+        let k = r.root(i) as usize;
+        size[k] += (x1 - x0) as usize;
+        border[k] |= y == 0 || y as usize + 1 == h || x0 == 0 || x1 as usize == w;
     }
-    // Runs: (row, first x, one past the last x); each row's runs are contiguous in `runs`.
-    let mut runs: Vec<(u32, u32, u32)> = Vec::new();
-    let mut row_start = Vec::with_capacity(h + 1);
-    for y in 0..h {
-        row_start.push(runs.len());
-        let row = &fg[y * w..(y + 1) * w];
-        let mut x = 0;
-        while x < w {
-            if row[x] {
-                x += 1;
-                continue;
-            }
-            let x0 = x;
-            while x < w && !row[x] {
-                x += 1;
-            }
-            runs.push((y as u32, x0 as u32, x as u32));
-        }
-    }
-    row_start.push(runs.len());
-    let mut parent: Vec<u32> = (0..runs.len() as u32).collect();
-    // Runs in consecutive rows that share a column are 4-connected.
-    for y in 1..h {
-        let (above, here) = (row_start[y - 1]..row_start[y], row_start[y]..row_start[y + 1]);
-        let mut j = above.start;
-        for i in here {
-            let (_, x0, x1) = runs[i];
-            while j < above.end && runs[j].2 <= x0 {
-                j += 1;
-            }
-            let mut k = j;
-            while k < above.end && runs[k].1 < x1 {
-                let (a, b) = (root(&mut parent, i as u32), root(&mut parent, k as u32));
-                if a != b {
-                    parent[a.max(b) as usize] = a.min(b);
-                }
-                k += 1;
-            }
-        }
-    }
-    let mut size = vec![0usize; runs.len()];
-    let mut border = vec![false; runs.len()];
-    for (i, &(y, x0, x1)) in runs.iter().enumerate() {
-        let r = root(&mut parent, i as u32) as usize;
-        size[r] += (x1 - x0) as usize;
-        border[r] |= y == 0 || y as usize == h - 1 || x0 == 0 || x1 as usize == w;
-    }
-    for (i, &(y, x0, x1)) in runs.iter().enumerate() {
-        let r = root(&mut parent, i as u32) as usize;
-        if !border[r] && size[r] <= max_hole {
+    for i in 0..n {
+        let (y, x0, x1) = r.runs[i];
+        let k = r.root(i) as usize;
+        if !border[k] && size[k] <= max_hole {
             let o = y as usize * w;
             out[o + x0 as usize..o + x1 as usize].fill(true);
         }
@@ -859,23 +894,6 @@ fn regions(fg: &[bool], w: usize, h: usize, labels: &mut Vec<u32>) -> Vec<Vec<us
         out.push(region);
     }
     out
-}
-
-/// Keeps, in each region, the pixels whose contrast is at least `share` of the region's peak:
-/// the rock's own boundary at its half-contrast level, not where the light smoothing and the
-/// sand's calm let a faint halo pass the growing threshold.
-fn trim_to_edge(fg: &mut [bool], z: &[f32], w: usize, h: usize, share: f32, labels: &mut Vec<u32>) {
-    if share <= 0.0 {
-        return;
-    }
-    for region in regions(fg, w, h, labels) {
-        let peak = region.iter().map(|&i| z[i]).fold(0.0f32, f32::max);
-        for i in region {
-            if z[i] < share * peak {
-                fg[i] = false;
-            }
-        }
-    }
 }
 
 /// Clears the 8-connected regions of `fg` that share no pixel with `salient`.
@@ -1300,6 +1318,64 @@ mod tests {
             }
         }
         out
+    }
+
+    /// Hysteresis and the trim to the region's edge as they were, pixel by pixel: the
+    /// reference for [`hysteresis_trimmed`].
+    fn hysteresis_by_pixels(z: &[f32], w: usize, h: usize, high: f32, low: f32, share: f32) -> Vec<bool> {
+        let mut out = vec![false; w * h];
+        let mut stack: Vec<usize> = (0..w * h).filter(|&i| z[i] >= high).collect();
+        for &i in &stack {
+            out[i] = true;
+        }
+        while let Some(i) = stack.pop() {
+            for n in neighbours(i, w, h) {
+                if !out[n] && z[n] >= low {
+                    out[n] = true;
+                    stack.push(n);
+                }
+            }
+        }
+        trim_to_edge(&mut out, z, w, h, share, &mut Vec::new());
+        out
+    }
+
+    /// Keeps, in each region, the pixels whose contrast is at least `share` of the region's peak:
+    /// the rock's own boundary at its half-contrast level, not where the light smoothing and the
+    /// sand's calm let a faint halo pass the growing threshold.
+    fn trim_to_edge(fg: &mut [bool], z: &[f32], w: usize, h: usize, share: f32, labels: &mut Vec<u32>) {
+        if share <= 0.0 {
+            return;
+        }
+        for region in regions(fg, w, h, labels) {
+            let peak = region.iter().map(|&i| z[i]).fold(0.0f32, f32::max);
+            for i in region {
+                if z[i] < share * peak {
+                    fg[i] = false;
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn hysteresis_on_runs_grows_and_trims_as_the_flood_fill_did() {
+        let mut seed = 777u64;
+        for case in 0..200 {
+            let (w, h) = (1 + case % 41, 1 + (case * 5) % 31);
+            let z: Vec<f32> = (0..w * h)
+                .map(|_| {
+                    seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                    (seed >> 40) as f32 / (1u64 << 24) as f32 * 6.0
+                })
+                .collect();
+            for (high, low, share) in [(4.0, 2.0, 0.0), (4.0, 2.0, 0.3), (5.5, 1.0, 0.5), (3.0, 3.0, 0.9)] {
+                assert_eq!(
+                    hysteresis_trimmed(&z, w, h, high, low, share),
+                    hysteresis_by_pixels(&z, w, h, high, low, share),
+                    "{w}x{h} {high} {low} {share}"
+                );
+            }
+        }
     }
 
     #[test]
