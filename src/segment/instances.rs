@@ -674,26 +674,20 @@ fn decimate(src: &[f32], w: usize, h: usize, f: usize, weights: Option<&[f32]>, 
         let row = &src[y * w..(y + 1) * w];
         let out = dst.row_mut(y / f);
         match weights {
-            Some(wt) => block_sums(out, row, f, |j, _| row[j] * wt[y * w + j]),
-            None => block_sums(out, row, f, |j, _| row[j]),
+            Some(wt) => {
+                let wt = &wt[y * w..(y + 1) * w];
+                for ((o, r), k) in out.iter_mut().zip(row.chunks(f)).zip(wt.chunks(f)) {
+                    *o += r.iter().zip(k).fold(0.0f32, |acc, (&v, &k)| acc + v * k);
+                }
+            }
+            None => {
+                for (o, r) in out.iter_mut().zip(row.chunks(f)) {
+                    *o += r.iter().fold(0.0f32, |acc, &v| acc + v);
+                }
+            }
         }
     }
     divide_by_block_area(dst, w, h, f);
-}
-
-/// Adds to each `out[b]` the sum of `term(j, b)` over the row's block `b` of `f` pixels (the
-/// last block may be shorter), summing from the block's first pixel on.
-#[inline]
-fn block_sums(out: &mut [f32], row: &[f32], f: usize, term: impl Fn(usize, usize) -> f32) {
-    let w = row.len();
-    for (b, o) in out.iter_mut().enumerate() {
-        let (j0, j1) = (b * f, ((b + 1) * f).min(w));
-        let mut acc = 0.0f32;
-        for j in j0..j1 {
-            acc += term(j, b);
-        }
-        *o += acc;
-    }
 }
 
 /// Turns block sums into block means: blocks are f × f inside, smaller along the right and
@@ -716,10 +710,12 @@ fn decimate_sq_residual(src: &[f32], weights: &[f32], w: usize, h: usize, f: usi
         let wt = &weights[y * w..(y + 1) * w];
         let b = bg.row(y / f);
         let out = dst.row_mut(y / f);
-        block_sums(out, row, f, |j, blk| {
-            let d = row[j] - b[blk];
-            wt[j] * d * d
-        });
+        for (((o, r), k), &bv) in out.iter_mut().zip(row.chunks(f)).zip(wt.chunks(f)).zip(b) {
+            *o += r.iter().zip(k).fold(0.0f32, |acc, (&v, &k)| {
+                let d = v - bv;
+                acc + k * d * d
+            });
+        }
     }
     divide_by_block_area(dst, w, h, f);
 }
