@@ -92,11 +92,15 @@ pub fn height_map(
         }
     }
     let data = out.data_mut();
-    for y in 0..height {
-        let sy = (y / scale).min(dh.saturating_sub(1));
-        for x in 0..width {
-            let sx = (x / scale).min(dw.saturating_sub(1));
-            data[y * width + x] = if dw == 0 || dh == 0 { f32::NAN } else { small[sy * dw + sx] };
+    if dw == 0 || dh == 0 {
+        data.fill(f32::NAN);
+        return;
+    }
+    let sx: Vec<usize> = (0..width).map(|x| (x / scale).min(dw - 1)).collect();
+    for (y, row) in data.chunks_exact_mut(width.max(1)).enumerate().take(height) {
+        let small_row = &small[(y / scale).min(dh - 1) * dw..][..dw];
+        for (d, &x) in row.iter_mut().zip(&sx) {
+            *d = small_row[x];
         }
     }
 }
@@ -234,18 +238,24 @@ pub fn keep_matched_within(excluded: &mut [bool], disp: &DisparityMap, scale: us
         return;
     }
     let w = rig.width as usize;
+    if w == 0 {
+        return;
+    }
     // Z ≤ range is necessary for range ≤ range_m: d ≥ f·B / range (full-resolution pixels).
     let d_min = (rig.fx * rig.baseline_m / range_m) as f32 / scale as f32;
-    for (i, e) in excluded.iter_mut().enumerate() {
-        if !*e {
-            continue;
-        }
-        let (x, y) = (i % w, i / w);
-        let d = disp.row((y / scale).min(dh - 1))[(x / scale).min(dw - 1)];
-        if crate::stereo::is_valid(d) && d >= d_min {
-            let (u, v, d) = (x as f64, y as f64, f64::from(d) * scale as f64);
-            if rig.triangulate(u, v, d).is_some_and(|p| p.coords.norm() <= range_m) {
-                *e = false;
+    let sx: Vec<usize> = (0..w).map(|x| (x / scale).min(dw - 1)).collect();
+    for (y, row) in excluded.chunks_exact_mut(w).enumerate() {
+        let drow = disp.row((y / scale).min(dh - 1));
+        for (x, (e, &s)) in row.iter_mut().zip(&sx).enumerate() {
+            if !*e {
+                continue;
+            }
+            let d = drow[s];
+            if crate::stereo::is_valid(d) && d >= d_min {
+                let (u, v, d) = (x as f64, y as f64, f64::from(d) * scale as f64);
+                if rig.triangulate(u, v, d).is_some_and(|p| p.coords.norm() <= range_m) {
+                    *e = false;
+                }
             }
         }
     }
