@@ -102,19 +102,17 @@ impl MonoCamera {
         };
         for u in 0..width {
             // The first row (from the top) whose ground lies within range.
-            let first_near = if !far(u, height - 1) {
-                let (mut lo, mut hi) = (0, height - 1); // far(lo) unknown, !far(hi)
-                if !far(u, 0) {
-                    0
-                } else {
-                    while hi - lo > 1 {
-                        let mid = lo + (hi - lo) / 2;
-                        if far(u, mid) { lo = mid } else { hi = mid }
-                    }
-                    hi
-                }
-            } else {
+            let first_near = if far(u, height - 1) {
                 height
+            } else if far(u, 0) {
+                let (mut lo, mut hi) = (0, height - 1); // far(lo), not far(hi)
+                while hi - lo > 1 {
+                    let mid = lo + (hi - lo) / 2;
+                    if far(u, mid) { lo = mid } else { hi = mid }
+                }
+                hi
+            } else {
+                0
             };
             for v in 0..first_near {
                 out[v * width + u] = true;

@@ -1360,7 +1360,7 @@ mod tests {
             let (w, h) = (1 + case % 41, 1 + (case * 5) % 31);
             let z: Vec<f32> = (0..w * h)
                 .map(|_| {
-                    seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                    seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
                     (seed >> 40) as f32 / (1u64 << 24) as f32 * 6.0
                 })
                 .collect();
@@ -1382,7 +1382,7 @@ mod tests {
             let density = [0.2, 0.45, 0.6, 0.8][case % 4];
             let fg: Vec<bool> = (0..w * h)
                 .map(|_| {
-                    seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                    seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
                     ((seed >> 33) as f64 / f64::from(1u32 << 31)) < density
                 })
                 .collect();
