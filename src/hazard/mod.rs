@@ -5,7 +5,10 @@
 //! With the ground stage (`crate::ground`) the pipeline replaces the Golombek height and the
 //! face-plus-dome position with the measured ones, and places rocks without disparity on the
 //! fitted ground. `ground.rs` here places a blob by its ground contact: one camera's CAHVOR ray onto
-//! the flat ground under the rover, or a stereo blob without disparity onto the fitted plane.
+//! the flat ground under the rover, or a stereo blob without disparity onto the fitted plane; it
+//! also makes one camera of a stereo rig's left camera and mount (`MonoCamera::of_rig`, for
+//! `cairn run --left-only`) and excludes what lies beyond the ground's range from one camera's
+//! view by the mount (`MonoCamera::beyond`: the sky and far terrain without disparity).
 
 pub mod ground;
 pub mod localise;

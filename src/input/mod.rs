@@ -1,5 +1,6 @@
 //! Where frames come from: an image file, a folder of images in file-name order, a stereo
-//! sequence folder ([`sequence`]), or a ROS 2 bag in MCAP ([`bag`]).
+//! sequence folder ([`sequence`]; or its left camera alone, `FrameSource::left_only`), or a ROS 2
+//! bag in MCAP ([`bag`]).
 
 pub mod bag;
 pub mod frames;

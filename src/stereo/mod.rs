@@ -1,5 +1,6 @@
 //! Stereo: the rig, 8-bit grey pairs, the census transform, semi-global matching over the frame
-//! or over regions of interest, and disparity files.
+//! or over regions of interest, and disparity files; `cahvor.rs` holds the CAHVOR camera model
+//! of the PDS labels (and the CAHV of a rig's pinhole camera on its mount).
 
 pub mod cahvor;
 pub mod census;
