@@ -747,18 +747,7 @@ impl Pipeline {
                     st.full_done = Some(p.clone());
                 }
                 DisparityMode::Roi => {
-                    // With a ground, a candidate whose ground contact (the middle of its box's
-                    // bottom row) lies well beyond the range rule is not matched: it would be
-                    // `too_far` either way, and the fitted ground places it (on the generated
-                    // drives seven in ten candidates are that far, most of the matching).
-                    let far = self.preset.hazard.max_range_m * FAR_UNMATCHED_SHARE;
-                    let beyond = |b: &[u32; 4]| {
-                        out.ground.model.as_ref().is_some_and(|m| {
-                            let [x, y, w, h] = b.map(f64::from);
-                            m.ray_distance(&st.rig.ray(x + (w - 1.0) / 2.0, y + h - 1.0)).is_some_and(|t| t > far)
-                        })
-                    };
-                    let boxes: Vec<[u32; 4]> = out.kept_blobs().map(|b| b.bbox).filter(|b| !beyond(b)).collect();
+                    let boxes: Vec<[u32; 4]> = out.kept_blobs().map(|b| b.bbox).collect();
                     let windows = windows_for_boxes(
                         &boxes,
                         out.width,
@@ -906,11 +895,6 @@ fn grown_extent(
         .map(|b| shrink(b, rx as u32, ry as u32))
         .filter(|b| b[2] > hz.bbox[2])
 }
-
-/// Candidates whose ground contact lies beyond this share of `max_range_m` are not matched in
-/// ROI mode (the fitted ground places them, `too_far`): a margin for a box whose bottom row is
-/// a few pixels off the rock's foot.
-const FAR_UNMATCHED_SHARE: f64 = 1.5;
 
 /// `b` shrunk by `rx` on the left and right and `ry` at the top and bottom, keeping a pixel.
 fn shrink([x, y, w, h]: [u32; 4], rx: u32, ry: u32) -> [u32; 4] {
@@ -1170,62 +1154,6 @@ mod tests {
         for id in [stage::GROUND_DISPARITY, stage::GROUND_FIT, stage::GROUND_HEIGHT] {
             assert!(out.timings.0.iter().any(|(s, _)| *s == id), "{id}");
         }
-    }
-
-    #[test]
-    fn a_candidate_far_beyond_the_range_rule_is_placed_on_the_ground_not_matched() {
-        // The box scene's flat ground (camera 1.2 m up, tilted 30°): the right image is the left
-        // shifted by the ground's disparity, row by row. A dark disc 3 m ahead and one near the
-        // top of the frame, 8.6 m away (the range rule: 5 m).
-        let (rig, disp, _) = crate::ground::height::box_scene();
-        let tex = |x: f32, y: usize| (((x as usize) * 7919 + y * 104_729) % 97) as f32 / 97.0 * 0.3;
-        let disc = |x: f32, y: usize, cx: f32, cy: f32, r: f32| (x - cx).powi(2) + (y as f32 - cy).powi(2) < r * r;
-        let colour = |x: f32, y: usize| {
-            let n = tex(x, y);
-            if disc(x, y, 150.0, 380.0, 25.0) || disc(x, y, 320.0, 30.0, 9.0) {
-                [0.15 + n, 0.1 + n, 0.08 + n]
-            } else {
-                [0.5 + n, 0.4 + n, 0.3 + n]
-            }
-        };
-        let left = RgbPlanes::from_fn(640, 480, |x, y| colour(x as f32, y));
-        // The ground's disparity on this row (the box aside: its columns are the middle ones).
-        let row_disp = |y: usize| disp.get(20, y).unwrap_or(0.0);
-        let right = RgbPlanes::from_fn(640, 480, |x, y| colour(x as f32 + row_disp(y).round(), y));
-        let mut preset = Preset { equalise: false, ..Preset::default() };
-        preset.ground.enabled = true;
-        preset.instances.enabled = true;
-        let input = StereoInput { right: &right, rig: &rig, world_from_rover: None, precomputed: None };
-        let run = |preset: &Preset| {
-            let mut out = FrameResult::default();
-            assert!(Pipeline::new(preset.clone()).run_stereo(&left, false, &input, &mut out).is_ok());
-            out
-        };
-        let out = run(&preset);
-        assert_eq!(out.ground.status, crate::ground::GroundStatus::Fitted, "{:?}", out.ground);
-        let at = |out: &FrameResult, x: u32, y: u32| {
-            out.hazards
-                .iter()
-                .find(|h| {
-                    let [bx, by, bw, bh] = h.bbox;
-                    (bx..bx + bw).contains(&x) && (by..by + bh).contains(&y)
-                })
-                .cloned()
-        };
-        let far = at(&out, 320, 30).unwrap_or_else(|| panic!("no hazard on the far disc: {:?}", out.hazards));
-        assert_eq!(
-            (far.depth_source, far.status),
-            (crate::hazard::DepthSource::GroundPlane, crate::hazard::HazardStatus::TooFar)
-        );
-        assert!(far.range_m.is_some_and(|r| r > 7.5), "{far:?}");
-        let near = at(&out, 150, 380).unwrap_or_else(|| panic!("no hazard on the near disc: {:?}", out.hazards));
-        assert_ne!(near.depth_source, crate::hazard::DepthSource::GroundPlane, "{near:?}");
-        // With a range rule that reaches it, the far disc is matched too: more pixels.
-        preset.hazard.max_range_m = 20.0;
-        let wide = run(&preset);
-        let far = at(&wide, 320, 30).unwrap_or_else(|| panic!("no hazard on the far disc: {:?}", wide.hazards));
-        assert_ne!(far.depth_source, crate::hazard::DepthSource::GroundPlane, "{far:?}");
-        assert!(wide.matched_px > out.matched_px, "{} {}", wide.matched_px, out.matched_px);
     }
 
     #[test]
