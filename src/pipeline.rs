@@ -4,9 +4,7 @@
 //! The stages can also be re-entered part way: `recombine` after a weight change reuses the
 //! feature maps, `rethreshold` after a threshold or blob-limit change reuses the final map.
 //!
-//! `run_stereo` adds the ground stage and matching where the candidates need depth (not for a
-//! candidate whose ground contact lies far beyond the range rule: the fitted ground places it);
-//! `run_mono` places one camera's candidates on the ground under the rover, and with the ground
+//! `run_stereo` adds the ground stage and matching where the candidates need depth; `run_mono` places one camera's candidates on the ground under the rover, and with the ground
 //! stage on excludes the sky and far terrain by the mount's plane.
 
 use std::sync::Arc;
