@@ -373,6 +373,6 @@ fn left_only_detects_from_one_camera_and_places_on_the_mounts_ground() {
     assert!(field("P=") >= 0.95 && field("R=") >= 0.75 && field("rel_loc_err=") <= 0.05, "{last}");
     let r = cairn().args(["run", "--left-only", "--input"]).arg(assets().join("images")).output().unwrap();
     let err = String::from_utf8_lossy(&r.stderr);
-    assert!(!r.status.success() && err.contains("--left-only reads the left images of a stereo sequence"), "{err}");
+    assert!(!r.status.success() && err.contains("--left-only reads the left images of a stereo sequence folder or pair; this input has one camera already"), "{err}");
     assert_eq!(err.trim().lines().count(), 1, "{err}");
 }

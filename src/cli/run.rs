@@ -248,10 +248,14 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     if args.match_pairs {
         frames.match_pairs();
     }
-    if args.left_only {
-        anyhow::ensure!(
-            frames.left_only(),
-            "{}: --left-only reads the left images of a stereo sequence or pair; this input has one camera already",
+    if args.left_only && !frames.left_only() {
+        let what = if frames.bag().is_some() {
+            "for a bag, --right-topic '' reads its left camera alone"
+        } else {
+            "this input has one camera already"
+        };
+        anyhow::bail!(
+            "{}: --left-only reads the left images of a stereo sequence folder or pair; {what}",
             frames.root().display()
         );
     }
