@@ -14,9 +14,9 @@
 //! a cancel, resumes from an earlier run's records); [`image`] decodes with limits and tells a
 //! damaged file from a whole one; [`input`] reads the sources (image folders, PDS-labelled
 //! images, stereo sequences, or their left camera alone, ROS 2 bags in MCAP) and [`output`]
-//! writes the results (JSONL, maps,
-//! MCAP with Foxglove schemas). Nothing here depends on a GUI, nor on Python: the Python
-//! package (`python/`, cairn-hazards) is its own crate that binds this one.
+//! writes the results (JSONL, maps, MCAP with Foxglove schemas). Nothing here depends on a GUI,
+//! nor on Python: the Python package (`python/`, cairn-hazards) is its own crate that binds
+//! this one.
 
 pub mod batch;
 pub mod error;

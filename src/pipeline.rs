@@ -4,8 +4,9 @@
 //! The stages can also be re-entered part way: `recombine` after a weight change reuses the
 //! feature maps, `rethreshold` after a threshold or blob-limit change reuses the final map.
 //!
-//! `run_stereo` adds the ground stage and matching where the candidates need depth; `run_mono` places one camera's candidates on the ground under the rover, and with the ground
-//! stage on excludes the sky and far terrain by the mount's plane.
+//! `run_stereo` adds the ground stage and matching where the candidates need depth; `run_mono`
+//! places one camera's candidates on the ground under the rover, and with the ground stage on
+//! excludes the sky and far terrain by the mount's plane.
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -414,11 +415,7 @@ impl Pipeline {
             let t = Instant::now();
             let (w, h) = img.size();
             let mut ex = camera.beyond(w, h, gp.exclude_beyond_m);
-            if let Some(fixed) = self.fixed_mask_for(w, h) {
-                for (e, &f) in ex.iter_mut().zip(fixed.excluded()) {
-                    *e |= f;
-                }
-            }
+            exclude_also(&mut ex, self.fixed_mask_for(w, h).as_deref());
             out.excluded = Mask::from_excluded(w, h, ex).map(Arc::new);
             out.timings.set(stage::GROUND_HORIZON_MONO, t);
         }
@@ -526,11 +523,7 @@ impl Pipeline {
             if gp.exclude_beyond_m > 0.0 {
                 let mut ex = exclusion_mask(&model, rig, w, h, gp.exclude_beyond_m);
                 keep_matched_within(&mut ex, disp, scale, rig, gp.exclude_beyond_m);
-                if let Some(fixed) = &fixed {
-                    for (e, &f) in ex.iter_mut().zip(fixed.excluded()) {
-                        *e |= f;
-                    }
-                }
+                exclude_also(&mut ex, fixed.as_deref());
                 for (v, &e) in out.height_above_ground.data_mut().iter_mut().zip(&ex) {
                     if e {
                         *v = f32::NAN;
@@ -898,6 +891,15 @@ fn grown_extent(
 fn shrink([x, y, w, h]: [u32; 4], rx: u32, ry: u32) -> [u32; 4] {
     let (dx, dy) = (rx.min(w.saturating_sub(1) / 2), ry.min(h.saturating_sub(1) / 2));
     [x + dx, y + dy, w - 2 * dx, h - 2 * dy]
+}
+
+/// Adds the pixels `fixed` excludes (the preset's masks, a damaged file's lost rows) to `ex`.
+fn exclude_also(ex: &mut [bool], fixed: Option<&Mask>) {
+    if let Some(fixed) = fixed {
+        for (e, &f) in ex.iter_mut().zip(fixed.excluded()) {
+            *e |= f;
+        }
+    }
 }
 
 /// Forgets the previous frame's ground: status off, no height map, no frame mask.

@@ -324,18 +324,9 @@ impl FrameSource {
             FrameSource::Stereo(seq) if seq.left_only => {
                 let f = &seq.frames[i];
                 let cam = MonoCamera::of_rig(&seq.rig, f.world_from_rover);
-                let camera = cam.as_ref().map(|c| {
-                    let (fx, fy, cx, cy) = c.model.pinhole();
-                    CameraInfo {
-                        fx,
-                        fy,
-                        cx,
-                        cy,
-                        baseline_m: 0.0,
-                        world_from_rover: f.world_from_rover,
-                        time_secs: None,
-                    }
-                });
+                let camera = cam
+                    .as_ref()
+                    .map(|_| CameraInfo { baseline_m: 0.0, ..CameraInfo::of_rig(&seq.rig, f.world_from_rover, None) });
                 Ok(Frame {
                     index: i,
                     name,

@@ -216,7 +216,6 @@ pub struct InstanceFinder {
     spread: [Plane; 3],
     up: Option<BilinearResizer>,
     weights: Vec<f32>,
-    labels: Vec<u32>,
     join: JoinScratch,
 }
 
@@ -255,6 +254,8 @@ impl InstanceFinder {
             self.blur.apply(p, params.smooth_px);
         }
         let excluded: Vec<bool> = mask.map_or_else(|| vec![false; w * h], |m| m.excluded().to_vec());
+        // 1 on the pixels that count, 0 on the masked ones: the contrast is multiplied by it.
+        let keep: Vec<f32> = excluded.iter().map(|&e| f32::from(u8::from(!e))).collect();
         // Pass 1: background and spread from every unmasked pixel; pass 2 leaves out the pixels
         // pass 1 found, so rocks do not lift their own background and spread.
         self.weights.clear();
@@ -263,7 +264,7 @@ impl InstanceFinder {
         for pass in 0..2 {
             self.estimate_background(w, h, sigma);
             // The first pass only decides what to leave out: its contrast alone is needed.
-            self.combine(w, h, &excluded, pass == 1, out);
+            self.combine(w, h, &keep, pass == 1, out);
             if pass == 0 {
                 // Leave out whatever stands out at all, and the inside of it (a large rock's
                 // middle is pulled towards its own colour by the background blur).
@@ -313,7 +314,7 @@ impl InstanceFinder {
     }
 
     /// The contrast map, and with `all` the signed and chroma maps too.
-    fn combine(&self, w: usize, h: usize, excluded: &[bool], all: bool, out: &mut InstanceMaps) {
+    fn combine(&self, w: usize, h: usize, keep: &[f32], all: bool, out: &mut InstanceMaps) {
         out.contrast.reshape(w, h);
         if all {
             out.signed.reshape(w, h);
@@ -324,10 +325,8 @@ impl InstanceFinder {
         let sm = self.smooth.planes().map(|p| &p.data()[..n]);
         let bg = [0, 1, 2].map(|c| &self.background[c].data()[..n]);
         let sp = [0, 1, 2].map(|c| &self.spread[c].data()[..n]);
-        let excluded = &excluded[..n];
         // No branch in the loop (an excluded pixel's value is multiplied away, not skipped) and
         // every slice cut to the same length, so the divisions and roots vectorise.
-        let keep: Vec<f32> = excluded.iter().map(|&e| f32::from(u8::from(!e))).collect();
         let keep = &keep[..n];
         let (s0, s1, s2) = (sm[0], sm[1], sm[2]);
         let (b0, b1, b2) = (bg[0], bg[1], bg[2]);
@@ -386,7 +385,7 @@ impl InstanceFinder {
             fill_holes(&fg, w, h, (w * h) / 400)
         };
         if params.search == SearchRegion::Salient && has_salient {
-            keep_touching(&mut fg, salient.data(), w, h, &mut self.labels);
+            keep_touching(&mut fg, salient.data(), w, h);
         }
         let split = |fg: &[bool]| watershed_split(&chamfer_distance(fg, w, h), fg, w, h, params.split_depth);
         let dist = chamfer_distance(&fg, w, h);
@@ -863,42 +862,22 @@ fn fill_holes(fg: &[bool], w: usize, h: usize, max_hole: usize) -> Vec<bool> {
     out
 }
 
-/// Labels the 8-connected regions of `fg` into `labels` (1, 2, …; 0 = background) and returns
-/// each region's pixels, in order of their first pixel.
-fn regions(fg: &[bool], w: usize, h: usize, labels: &mut Vec<u32>) -> Vec<Vec<usize>> {
-    labels.clear();
-    labels.resize(w * h, 0);
-    let mut out = Vec::new();
-    for start in 0..w * h {
-        if !fg[start] || labels[start] != 0 {
-            continue;
-        }
-        let id = out.len() as u32 + 1;
-        let mut region = vec![start];
-        labels[start] = id;
-        let mut k = 0;
-        while k < region.len() {
-            let i = region[k];
-            k += 1;
-            for n in neighbours(i, w, h) {
-                if fg[n] && labels[n] == 0 {
-                    labels[n] = id;
-                    region.push(n);
-                }
-            }
-        }
-        out.push(region);
-    }
-    out
-}
-
 /// Clears the 8-connected regions of `fg` that share no pixel with `salient`.
-fn keep_touching(fg: &mut [bool], salient: &[u8], w: usize, h: usize, labels: &mut Vec<u32>) {
-    for region in regions(fg, w, h, labels) {
-        if !region.iter().any(|&i| salient[i] != 0) {
-            for i in region {
-                fg[i] = false;
-            }
+fn keep_touching(fg: &mut [bool], salient: &[u8], w: usize, h: usize) {
+    let mut r = Runs::of(w, h, |i| fg[i], true);
+    let n = r.runs.len();
+    let mut touched = vec![false; n];
+    for i in 0..n {
+        let (y, x0, x1) = r.runs[i];
+        let o = y as usize * w;
+        let k = r.root(i) as usize;
+        touched[k] |= salient[o + x0 as usize..o + x1 as usize].iter().any(|&v| v != 0);
+    }
+    for i in 0..n {
+        let (y, x0, x1) = r.runs[i];
+        if !touched[r.root(i) as usize] {
+            let o = y as usize * w;
+            fg[o + x0 as usize..o + x1 as usize].fill(false);
         }
     }
 }
@@ -1267,6 +1246,60 @@ pub fn convex_hull(mut pts: Vec<[u32; 2]>) -> Vec<[u32; 2]> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Labels the 8-connected regions of `fg` into `labels` (1, 2, …; 0 = background) and returns
+    /// each region's pixels, in order of their first pixel.
+    fn regions(fg: &[bool], w: usize, h: usize, labels: &mut Vec<u32>) -> Vec<Vec<usize>> {
+        labels.clear();
+        labels.resize(w * h, 0);
+        let mut out = Vec::new();
+        for start in 0..w * h {
+            if !fg[start] || labels[start] != 0 {
+                continue;
+            }
+            let id = out.len() as u32 + 1;
+            let mut region = vec![start];
+            labels[start] = id;
+            let mut k = 0;
+            while k < region.len() {
+                let i = region[k];
+                k += 1;
+                for n in neighbours(i, w, h) {
+                    if fg[n] && labels[n] == 0 {
+                        labels[n] = id;
+                        region.push(n);
+                    }
+                }
+            }
+            out.push(region);
+        }
+        out
+    }
+
+    #[test]
+    fn regions_touching_the_salient_pixels_are_kept_as_the_flood_fill_kept_them() {
+        let mut seed = 99u64;
+        let mut next = || {
+            seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+            (seed >> 33) as f64 / f64::from(1u32 << 31)
+        };
+        for case in 0..200 {
+            let (w, h) = (1 + case % 41, 1 + (case * 5) % 31);
+            let fg: Vec<bool> = (0..w * h).map(|_| next() < 0.45).collect();
+            let salient: Vec<u8> = (0..w * h).map(|_| u8::from(next() < 0.03)).collect();
+            let mut runs = fg.clone();
+            keep_touching(&mut runs, &salient, w, h);
+            let mut flood = fg.clone();
+            for region in regions(&fg, w, h, &mut Vec::new()) {
+                if !region.iter().any(|&i| salient[i] != 0) {
+                    for i in region {
+                        flood[i] = false;
+                    }
+                }
+            }
+            assert_eq!(runs, flood, "{w}x{h}");
+        }
+    }
 
     /// The pixel-by-pixel flood fill that [`fill_holes`] replaced, as the reference.
     fn fill_holes_by_pixels(fg: &[bool], w: usize, h: usize, max_hole: usize) -> Vec<bool> {
