@@ -134,7 +134,8 @@ impl Reentry {
             Some(Self::Instances)
         } else if bi != ai {
             Some(Self::Score)
-        } else if before.stereo != after.stereo {
+        } else if before.stereo != after.stereo || before.hazard.max_range_m != after.hazard.max_range_m {
+            // The range rule also decides which boxes are matched (`surely_beyond`).
             Some(Self::Depth)
         } else if before.hazard != after.hazard {
             Some(Self::Localise)
@@ -182,6 +183,8 @@ struct StereoState {
     /// The full-frame map is made once per frame; blobs do not change it.
     /// The parameters the full-frame map was matched with, once it has been.
     full_done: Option<crate::stereo::StereoParams>,
+    /// The ground stage matched this frame at half resolution (`Pipeline::ground_disp`).
+    ground_half: bool,
 }
 
 /// How long each stage took on one frame, in milliseconds, in pipeline order.
@@ -469,6 +472,7 @@ impl Pipeline {
             world_from_camera: out.world_from_camera,
             precomputed,
             full_done: None,
+            ground_half: false,
         });
         clear_ground(out);
         if self.preset.ground.enabled {
@@ -508,6 +512,9 @@ impl Pipeline {
             1
         };
         out.timings.set(stage::GROUND_DISPARITY, t);
+        if let Some(st) = &mut self.stereo {
+            st.ground_half = scale == 2;
+        }
         let disp = if scale == 2 { &self.ground_disp } else { &out.disparity };
 
         let t = Instant::now();
@@ -738,7 +745,17 @@ impl Pipeline {
                     st.full_done = Some(p.clone());
                 }
                 DisparityMode::Roi => {
-                    let boxes: Vec<[u32; 4]> = out.kept_blobs().map(|b| b.bbox).collect();
+                    // A box whose nearest half-resolution disparity already puts it well beyond
+                    // the range rule is not matched again: the fitted ground places it, and it is
+                    // filtered `too_far` all the same (a third to a half of a hazard camera's
+                    // candidates lie between the range rule and the far exclusion).
+                    let half = (st.ground_half && out.ground.model.is_some()).then_some(&self.ground_disp);
+                    let far = self.preset.hazard.max_range_m * FAR_SKIP_MARGIN;
+                    let boxes: Vec<[u32; 4]> = out
+                        .kept_blobs()
+                        .map(|b| b.bbox)
+                        .filter(|&b| !half.is_some_and(|d| surely_beyond(d, b, &st.rig, far)))
+                        .collect();
                     let windows = windows_for_boxes(
                         &boxes,
                         out.width,
@@ -822,6 +839,22 @@ impl Pipeline {
             out.timings.set(stage::LOCALISE, t);
         }
     }
+}
+
+/// How far beyond the range rule a box's nearest half-resolution depth must lie for the box not
+/// to be matched at full resolution: half-resolution disparities are a pixel coarser, and a rock's
+/// nearest face is nearer than the ground behind it.
+const FAR_SKIP_MARGIN: f64 = 1.25;
+
+/// Whether every valid disparity of the half-resolution map `half` in the middle half of `bbox`
+/// (full-resolution pixels) puts it at a depth beyond `depth_m`. False where none is valid.
+fn surely_beyond(half: &DisparityMap, bbox: [u32; 4], rig: &Rig, depth_m: f64) -> bool {
+    let r = crate::stereo::roi::middle_half(bbox);
+    let nearest = (r.y0 / 2..r.y1.div_ceil(2))
+        .flat_map(|y| (r.x0 / 2..r.x1.div_ceil(2)).map(move |x| (x, y)))
+        .filter_map(|(x, y)| half.get(x, y))
+        .fold(None, |m: Option<f32>, d| Some(m.map_or(d, |m| m.max(d))));
+    nearest.is_some_and(|d| rig.depth(2.0 * f64::from(d)).is_none_or(|z| z > depth_m))
 }
 
 /// Measures a placed hazard on the ground model: its height and centre from the full-resolution
@@ -937,6 +970,27 @@ mod tests {
     use crate::preprocess::Region;
 
     #[test]
+    fn a_box_is_surely_beyond_only_when_its_nearest_half_resolution_depth_is() {
+        // f·B = 60 px·m: a full-resolution disparity of 10 px is 6 m, so 5 px at half resolution.
+        let rig = Rig::pinhole(64, 48, 500.0, 31.5, 23.5, 0.12);
+        let mut half = DisparityMap::new(32, 24);
+        let bbox = [8, 8, 16, 16]; // middle half: x, y 12..20, half-resolution 6..10
+        assert!(!surely_beyond(&half, bbox, &rig, 5.0), "no valid disparity: matched");
+        for y in 6..10 {
+            half.row_mut(y)[6..10].fill(5.0);
+        }
+        assert!(surely_beyond(&half, bbox, &rig, 5.0));
+        assert!(!surely_beyond(&half, bbox, &rig, 6.5));
+        // One nearer pixel (a rock's face at 4 m) keeps the box.
+        half.row_mut(8)[7] = 7.5;
+        assert!(!surely_beyond(&half, bbox, &rig, 5.0));
+        // Disparities outside the middle half do not count.
+        half.row_mut(8)[7] = 5.0;
+        half.row_mut(2)[2] = 30.0;
+        assert!(surely_beyond(&half, bbox, &rig, 5.0));
+    }
+
+    #[test]
     fn each_change_re_enters_at_the_first_stage_it_reaches() {
         let base = Preset::default();
         let with = |f: &dyn Fn(&mut Preset)| {
@@ -953,7 +1007,8 @@ mod tests {
         assert_eq!(with(&|p| p.threshold = crate::segment::ThresholdMode::Manual(0.4)), Some(Reentry::Threshold));
         assert_eq!(with(&|p| p.blobs.min_area_px = 3), Some(Reentry::Threshold));
         assert_eq!(with(&|p| p.stereo.p2 = 200), Some(Reentry::Depth));
-        assert_eq!(with(&|p| p.hazard.max_range_m = 9.0), Some(Reentry::Localise));
+        assert_eq!(with(&|p| p.hazard.max_range_m = 9.0), Some(Reentry::Depth));
+        assert_eq!(with(&|p| p.hazard.min_diameter_m = 0.3), Some(Reentry::Localise));
         assert_eq!(with(&|p| p.track.gate_m = 2.0), None);
         assert_eq!(with(&|p| p.instances.enabled = true), Some(Reentry::Features));
         assert_eq!(with(&|p| p.instances.background_sigma = 0.2), Some(Reentry::Features));

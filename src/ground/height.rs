@@ -123,18 +123,16 @@ pub fn exclusion_mask(model: &GroundModel, rig: &Rig, width: usize, height: usiz
         return out;
     }
     let (n, h2) = (model.normal, beyond_m * beyond_m);
-    for y in 0..height {
+    let rxs: Vec<f64> = (0..width).map(|x| (x as f64 - rig.cx) / rig.fx).collect();
+    for (y, row) in out.chunks_exact_mut(width.max(1)).enumerate().take(height) {
         let ry = (y as f64 - rig.cy) / rig.fy;
-        for x in 0..width {
-            // The unnormalised ray r meets the plane at t·r, t = −h / (n·r), range t·|r|.
-            let rx = (x as f64 - rig.cx) / rig.fx;
-            let nd = n.x * rx + n.y * ry + n.z;
-            out[y * width + x] = if nd < -1e-12 {
-                let t = -model.offset_m / nd;
-                t * t * (rx * rx + ry * ry + 1.0) > h2
-            } else {
-                true
-            };
+        let (nyry, ryry) = (n.y * ry, ry * ry);
+        for (e, &rx) in row.iter_mut().zip(&rxs) {
+            // The unnormalised ray r meets the plane at t·r, t = −h / (n·r), range t·|r|; at or
+            // above the horizon (n·r ≥ 0) it never does. Without a branch, so it vectorises.
+            let nd = n.x * rx + nyry + n.z;
+            let t = -model.offset_m / nd;
+            *e = (nd >= -1e-12) | nd.is_nan() | (t * t * (rx * rx + ryry + 1.0) > h2);
         }
     }
     out
