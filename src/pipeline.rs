@@ -763,7 +763,18 @@ impl Pipeline {
                         p.roi_margin_px as usize,
                         p.num_disparities as usize,
                     );
-                    let stats = self.sgm.windows(&self.grey_left, &self.grey_right, p, &windows, &mut out.disparity);
+                    // Where the half-resolution map shows a window's scene to be far, it is searched
+                    // over fewer disparities.
+                    let searched: Vec<u32> = half
+                        .map_or_else(Vec::new, |d| windows.iter().map(|w| disparities_needed(d, w.crop, p)).collect());
+                    let stats = self.sgm.windows_searching(
+                        &self.grey_left,
+                        &self.grey_right,
+                        p,
+                        &windows,
+                        &searched,
+                        &mut out.disparity,
+                    );
                     out.matched_px = stats.matched_px;
                     out.disparity_source = Some(DisparitySource::SgmRoi);
                 }
@@ -855,6 +866,33 @@ fn surely_beyond(half: &DisparityMap, bbox: [u32; 4], rig: &Rig, depth_m: f64) -
         .filter_map(|(x, y)| half.get(x, y))
         .fold(None, |m: Option<f32>, d| Some(m.map_or(d, |m| m.max(d))));
     nearest.is_some_and(|d| rig.depth(2.0 * f64::from(d)).is_none_or(|z| z > depth_m))
+}
+
+/// The disparities a matching window needs (a multiple of 32, the wide kernels' lanes), from the
+/// nearest valid disparity of the half-resolution map `half` over its crop with a quarter and
+/// 4 px to spare; `p.num_disparities` where that is no fewer, where the crop reaches into the strip
+/// at the left edge (the search there is cut short by the edge, and the evidence rule reads the
+/// full strip), or where under half the crop's half-resolution pixels are valid.
+fn disparities_needed(half: &DisparityMap, crop: crate::stereo::Rect, p: &crate::stereo::StereoParams) -> u32 {
+    let full = p.num_disparities;
+    if crop.x0 + 1 < full as usize {
+        return full;
+    }
+    let (x0, x1, y0, y1) = (crop.x0 / 2, crop.x1.div_ceil(2), crop.y0 / 2, crop.y1.div_ceil(2));
+    let (mut valid, mut nearest) = (0usize, 0.0f32);
+    for y in y0..y1.min(half.height()) {
+        for x in x0..x1.min(half.width()) {
+            if let Some(d) = half.get(x, y) {
+                valid += 1;
+                nearest = nearest.max(d);
+            }
+        }
+    }
+    if 2 * valid < (x1 - x0) * (y1 - y0) {
+        return full;
+    }
+    let need = (2.0 * nearest * 1.25 + 4.0).ceil() as u32;
+    need.div_ceil(32).saturating_mul(32).min(full)
 }
 
 /// Measures a placed hazard on the ground model: its height and centre from the full-resolution
@@ -988,6 +1026,27 @@ mod tests {
         half.row_mut(8)[7] = 5.0;
         half.row_mut(2)[2] = 30.0;
         assert!(surely_beyond(&half, bbox, &rig, 5.0));
+    }
+
+    #[test]
+    fn a_window_needs_the_disparities_of_its_nearest_half_resolution_point() {
+        let p = crate::stereo::StereoParams::default(); // 64
+        let mut half = DisparityMap::new(160, 120);
+        let crop = crate::stereo::Rect { x0: 100, y0: 40, x1: 140, y1: 80 };
+        assert_eq!(disparities_needed(&half, crop, &p), 64, "nothing valid: the full search");
+        for y in 20..40 {
+            half.row_mut(y)[50..70].fill(8.0); // 16 px at full resolution: 16 × 1.25 + 4 = 24
+        }
+        assert_eq!(disparities_needed(&half, crop, &p), 32);
+        half.row_mut(30)[60] = 12.0; // 24 px: 34 → 64
+        assert_eq!(disparities_needed(&half, crop, &p), 64);
+        half.row_mut(30)[60] = 8.0;
+        let strip = crate::stereo::Rect { x0: 40, ..crop };
+        assert_eq!(disparities_needed(&half, strip, &p), 64, "the left edge's strip: the full search");
+        for y in 20..40 {
+            half.row_mut(y)[50..62].fill(f32::NAN); // 60 % invalid
+        }
+        assert_eq!(disparities_needed(&half, crop, &p), 64);
     }
 
     #[test]

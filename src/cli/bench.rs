@@ -16,7 +16,7 @@ use cairn::saliency::{
     FeatureMaps, IttiModel, ModelKind, RudinacModel, RudinacParams, SaliencyModel, SpectralModel, SpectralParams,
     WorkingWidth,
 };
-use cairn::segment::{BinaryMap, BlobFinder, BlobLimits, InstanceParams, ThresholdMode, threshold_into};
+use cairn::segment::{BinaryMap, BlobFinder, BlobLimits, ThresholdMode, threshold_into};
 use cairn::stereo::roi::windows_for_boxes;
 use cairn::stereo::{DisparityMap, DisparityMode, Grey8, Paths, Rig, Sgm, StereoParams};
 use cairn::{FrameResult, Pipeline, Preset};
@@ -258,7 +258,8 @@ fn bench_stereo(
     // `frame_total_ground` adds the ground stage to `frame_total` (half-resolution matching over
     // the frame, the fit, the height map and horizon, the excluded pixels filled, measured
     // heights), `frame_total_ground_zeroed` zeroes them instead; `frame_total_hazcam`
-    // is the hazard-camera detector: the instance stage and the ground stage.
+    // is the hazard-camera detector as shipped (`presets/faster_hazcam.ron`: the instance stage
+    // with its score, and the ground stage).
     let with_ground = Preset { ground: GroundParams { enabled: true, ..GroundParams::default() }, ..peer_like.clone() };
     // The same with the excluded pixels zeroed after saliency instead of filled (faster_hazcam's
     // setting).
@@ -266,11 +267,8 @@ fn bench_stereo(
         ground: GroundParams { enabled: true, fill_excluded: false, ..GroundParams::default() },
         ..peer_like.clone()
     };
-    let hazcam = Preset {
-        instances: InstanceParams { enabled: true, ..InstanceParams::default() },
-        ground: GroundParams { enabled: true, ..GroundParams::default() },
-        ..Preset::default()
-    };
+    let hazcam =
+        Preset::from_ron(include_str!("../../presets/faster_hazcam.ron"), std::path::Path::new("faster_hazcam.ron"))?;
     for (stage, preset) in [
         ("frame_total", peer_like),
         ("frame_total_default", Preset::default()),

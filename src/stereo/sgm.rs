@@ -262,6 +262,21 @@ impl Sgm {
         windows: &[Window],
         out: &mut DisparityMap,
     ) -> MatchStats {
+        self.windows_searching(left, right, p, windows, &[], out)
+    }
+
+    /// As [`Sgm::windows`], searching window `i` over `searched[i]` disparities instead of
+    /// `p.num_disparities` where one is given (a multiple of 16 no larger than it: a window
+    /// whose scene is known to be far needs fewer, and costs less).
+    pub fn windows_searching(
+        &mut self,
+        left: &Grey8,
+        right: &Grey8,
+        p: &StereoParams,
+        windows: &[Window],
+        searched: &[u32],
+        out: &mut DisparityMap,
+    ) -> MatchStats {
         out.reset(left.width(), left.height());
         let mut stats = MatchStats::default();
         if left.width() != right.width() || left.height() != right.height() || windows.is_empty() {
@@ -269,7 +284,17 @@ impl Sgm {
         }
         self.left.prepare(left, p.census);
         self.right.prepare(right, p.census);
-        for w in windows {
+        let mut narrowed = p.clone();
+        for (i, w) in windows.iter().enumerate() {
+            let nd = searched.get(i).copied().filter(|&n| n >= 16 && n % 16 == 0 && n < p.num_disparities);
+            let p = match nd {
+                Some(nd) => {
+                    narrowed.num_disparities = nd;
+                    narrowed.lr_max_diff_px = p.lr_max_diff_px.min(nd);
+                    &narrowed
+                }
+                None => p,
+            };
             let crop = Rect {
                 x0: w.crop.x0.min(left.width()),
                 y0: w.crop.y0.min(left.height()),
@@ -885,6 +910,34 @@ mod tests {
             if in_fg(x + fg_d, y) { tex(x + 1000, y, 7) } else { tex(x + 1000, y, 3) }
         });
         (left, right)
+    }
+
+    #[test]
+    fn a_window_searched_over_fewer_disparities_gives_the_same_map_when_its_scene_is_within_them() {
+        let fg = Rect { x0: 120, y0: 30, x1: 160, y1: 70 };
+        let (l, r) = pair(240, 100, 8, 20, fg);
+        let p = StereoParams::default(); // 64 disparities
+        let win = Window {
+            crop: Rect { x0: 90, y0: 10, x1: 200, y1: 90 },
+            target: Rect { x0: 110, y0: 25, x1: 170, y1: 75 },
+        };
+        let mut sgm = Sgm::default();
+        let (mut all, mut narrow) = (DisparityMap::new(0, 0), DisparityMap::new(0, 0));
+        sgm.windows(&l, &r, &p, &[win], &mut all);
+        let stats = sgm.windows_searching(&l, &r, &p, &[win], &[32], &mut narrow);
+        assert_eq!(stats.windows, 1);
+        let mut valid = 0;
+        for y in 25..75 {
+            for x in 110..170 {
+                assert_eq!(all.get(x, y), narrow.get(x, y), "({x}, {y})");
+                valid += usize::from(all.get(x, y).is_some());
+            }
+        }
+        assert!(valid > 2000, "{valid}");
+        // A count that is not a multiple of 16, or not fewer, is the full search.
+        let mut again = DisparityMap::new(0, 0);
+        sgm.windows_searching(&l, &r, &p, &[win], &[40], &mut again);
+        assert!((0..100).all(|y| (0..240).all(|x| again.get(x, y) == all.get(x, y))));
     }
 
     #[test]
