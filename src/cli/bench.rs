@@ -260,11 +260,15 @@ fn bench_stereo(
     // heights), `frame_total_ground_zeroed` zeroes them instead; `frame_total_hazcam`
     // is the hazard-camera detector as shipped (`presets/faster_hazcam.ron`: the instance stage
     // with its score, and the ground stage).
-    let with_ground = Preset { ground: GroundParams { enabled: true, ..GroundParams::default() }, ..peer_like.clone() };
+    // Both with the height channel on (w_G = 1 beside the saliency map).
+    let with_ground = Preset {
+        ground: GroundParams { enabled: true, height_weight: 1.0, ..GroundParams::default() },
+        ..peer_like.clone()
+    };
     // The same with the excluded pixels zeroed after saliency instead of filled (faster_hazcam's
     // setting).
     let zeroed = Preset {
-        ground: GroundParams { enabled: true, fill_excluded: false, ..GroundParams::default() },
+        ground: GroundParams { enabled: true, fill_excluded: false, height_weight: 1.0, ..GroundParams::default() },
         ..peer_like.clone()
     };
     let hazcam =
