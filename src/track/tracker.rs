@@ -4,7 +4,8 @@
 //! (P += q²; in the camera frame, where the rover's motion is unknown, x also moves by the
 //! median displacement of last frame's matches, since static rocks all move with the camera),
 //! gate each track–hazard pair by distance ≤ `gate_m` + `gate_diameters` · diameter, assign
-//! globally ([`super::assign`]), update matched tracks with the Kalman gain K = P / (P + R),
+//! globally ([`super::assign`]) in two rounds (a matching cascade: the tracks with two hits or
+//! more first, then the tracks born on the last frame from the hazards left), update matched tracks with the Kalman gain K = P / (P + R),
 //! R = (`measurement_noise_rel` · range)², start a tentative track for each unmatched hazard,
 //! confirm a track after `confirm_hits` hits and end it after more than `max_misses` misses in a
 //! row (a tentative track ends at its first miss).
@@ -211,7 +212,32 @@ impl Tracker {
                     .collect()
             })
             .collect();
-        let matched = if dets.is_empty() { vec![None; self.tracks.len()] } else { assign(&cost) };
+        // A matching cascade: the tracks seen twice or more take their detections first, then
+        // the tracks born on the last frame share what is left, so a spurious track born beside a
+        // rock (a second piece of it, a shadow) does not take the rock's detection from its track.
+        let matched = if dets.is_empty() {
+            vec![None; self.tracks.len()]
+        } else {
+            let (old, young): (Vec<usize>, Vec<usize>) =
+                (0..self.tracks.len()).partition(|&t| self.tracks[t].hits >= 2);
+            let mut matched = vec![None; self.tracks.len()];
+            let first: Vec<Vec<f64>> = old.iter().map(|&t| cost[t].clone()).collect();
+            let mut taken = vec![false; dets.len()];
+            for (&t, m) in old.iter().zip(assign(&first)) {
+                if let Some(d) = m {
+                    taken[d] = true;
+                }
+                matched[t] = m;
+            }
+            let second: Vec<Vec<f64>> = young
+                .iter()
+                .map(|&t| cost[t].iter().zip(&taken).map(|(&c, &used)| if used { FORBIDDEN } else { c }).collect())
+                .collect();
+            for (&t, m) in young.iter().zip(assign(&second)) {
+                matched[t] = m;
+            }
+            matched
+        };
         let mut det_used = vec![false; dets.len()];
         let mut shifts: Vec<Vector3<f64>> = Vec::new();
         let mut keep = vec![true; self.tracks.len()];
@@ -349,6 +375,30 @@ mod tests {
             status: HazardStatus::Kept,
             track_id: None,
         }
+    }
+
+    #[test]
+    fn an_established_track_keeps_its_rock_from_a_track_born_beside_it() {
+        let p = TrackParams { confirm_hits: 1, gate_m: 0.5, gate_diameters: 0.0, ..TrackParams::default() };
+        let mut t = Tracker::new(p);
+        // A rock seen three times at x = 3.0.
+        let mut first = None;
+        for _ in 0..3 {
+            let mut hs = vec![hz(3.0, 0.0, 0.2)];
+            t.update(&mut hs);
+            first = first.or(hs[0].track_id);
+            assert_eq!(hs[0].track_id, first);
+        }
+        // A spurious detection beside it (a second piece of it) starts a track of its own.
+        let mut hs = vec![hz(3.0, 0.0, 0.2), hz(3.25, 0.0, 0.2)];
+        t.update(&mut hs);
+        let young = hs[1].track_id;
+        assert!(young.is_some() && young != first);
+        // Next frame the rock is measured nearer the young track than its own: without the
+        // cascade the nearest-total assignment would give it to the young track.
+        let mut hs = vec![hz(3.2, 0.0, 0.2)];
+        t.update(&mut hs);
+        assert_eq!(hs[0].track_id, first);
     }
 
     #[test]
