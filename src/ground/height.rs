@@ -117,6 +117,7 @@ pub fn horizon_row(model: &GroundModel, rig: &Rig, u: f64) -> Option<f64> {
 /// within `beyond_m`: the sky, and terrain too far to matter. Rocks standing up near that range
 /// are seen against nearer ground, so are kept.
 #[must_use]
+#[allow(clippy::needless_bitwise_bool)] // `|` keeps the per-pixel loop free of branches, so it vectorises
 pub fn exclusion_mask(model: &GroundModel, rig: &Rig, width: usize, height: usize, beyond_m: f64) -> Vec<bool> {
     let mut out = vec![false; width * height];
     if beyond_m <= 0.0 {
