@@ -4,7 +4,9 @@
 //! The stages can also be re-entered part way: `recombine` after a weight change reuses the
 //! feature maps, `rethreshold` after a threshold or blob-limit change reuses the final map.
 //!
-//! `run_stereo` adds the ground stage and matching where the candidates need depth; `run_mono`
+//! `run_stereo` adds the ground stage and matching where the candidates need depth (with the
+//! ground stage's half-resolution map, not for boxes surely beyond the range rule, and over only
+//! the disparities each window needs: `surely_beyond`, `disparities_needed`); `run_mono`
 //! places one camera's candidates on the ground under the rover, and with the ground stage on
 //! excludes the sky and far terrain by the mount's plane.
 
