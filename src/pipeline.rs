@@ -860,14 +860,17 @@ impl Pipeline {
 const FAR_SKIP_MARGIN: f64 = 1.25;
 
 /// Whether every valid disparity of the half-resolution map `half` in the middle half of `bbox`
-/// (full-resolution pixels) puts it at a depth beyond `depth_m`. False where none is valid.
+/// (full-resolution pixels) puts it at a depth beyond `depth_m`. False where fewer than a quarter
+/// of those pixels are valid (a textureless rock's face unmatched, a few far pixels beside it).
 fn surely_beyond(half: &DisparityMap, bbox: [u32; 4], rig: &Rig, depth_m: f64) -> bool {
     let r = crate::stereo::roi::middle_half(bbox);
-    let nearest = (r.y0 / 2..r.y1.div_ceil(2))
-        .flat_map(|y| (r.x0 / 2..r.x1.div_ceil(2)).map(move |x| (x, y)))
+    let (xs, ys) = (r.x0 / 2..r.x1.div_ceil(2), r.y0 / 2..r.y1.div_ceil(2));
+    let total = xs.len() * ys.len();
+    let (valid, nearest) = ys
+        .flat_map(|y| xs.clone().map(move |x| (x, y)))
         .filter_map(|(x, y)| half.get(x, y))
-        .fold(None, |m: Option<f32>, d| Some(m.map_or(d, |m| m.max(d))));
-    nearest.is_some_and(|d| rig.depth(2.0 * f64::from(d)).is_none_or(|z| z > depth_m))
+        .fold((0usize, 0.0f32), |(n, m), d| (n + 1, m.max(d)));
+    4 * valid >= total && valid > 0 && rig.depth(2.0 * f64::from(nearest)).is_none_or(|z| z > depth_m)
 }
 
 /// The disparities a matching window needs (a multiple of 32, the wide kernels' lanes), from the
@@ -1028,6 +1031,14 @@ mod tests {
         half.row_mut(8)[7] = 5.0;
         half.row_mut(2)[2] = 30.0;
         assert!(surely_beyond(&half, bbox, &rig, 5.0));
+        // Three valid pixels of sixteen (a face left unmatched) are too few to judge by.
+        for y in 6..10 {
+            half.row_mut(y)[6..10].fill(f32::NAN);
+        }
+        half.row_mut(7)[6..9].fill(5.0);
+        assert!(!surely_beyond(&half, bbox, &rig, 5.0));
+        half.row_mut(8)[6] = 5.0;
+        assert!(surely_beyond(&half, bbox, &rig, 5.0), "four of sixteen");
     }
 
     #[test]
