@@ -277,6 +277,40 @@ impl BilinearResizer {
         self.src == src && self.dst == dst
     }
 
+    /// The first half of [`BilinearResizer::resize`]: every row of `src` expanded to the output
+    /// width, into `out` (`src.height()` rows of `dst_w`). Output row `o` is then
+    /// `ra + (rb − ra) · f` of the expanded rows `(a, b, f) =` [`BilinearResizer::row_source`]`(o)`,
+    /// the same arithmetic as `resize`, so a caller can blend rows as it reads them instead of
+    /// writing the whole output.
+    pub fn expand_rows(&self, src: &Plane, out: &mut Vec<f32>) {
+        let dw = self.dst.0;
+        out.resize(dw * src.height(), 0.0);
+        for y in 0..src.height() {
+            let row = src.row(y);
+            let out = &mut out[y * dw..(y + 1) * dw];
+            if self.x_runs.len() * 4 <= dw {
+                for &(start, end) in &self.x_runs {
+                    let (a, b) = (row[self.x0[start]], row[self.x1[start]]);
+                    let d = b - a;
+                    for (o, &f) in out[start..end].iter_mut().zip(&self.fx[start..end]) {
+                        *o = a + d * f;
+                    }
+                }
+            } else {
+                for (o, d) in out.iter_mut().enumerate() {
+                    let (a, b, f) = (row[self.x0[o]], row[self.x1[o]], self.fx[o]);
+                    *d = a + (b - a) * f;
+                }
+            }
+        }
+    }
+
+    /// The two expanded source rows output row `o` blends, and the weight of the second.
+    #[must_use]
+    pub fn row_source(&self, o: usize) -> (usize, usize, f32) {
+        (self.y0[o], self.y1[o], self.fy[o])
+    }
+
     /// Resamples `src` into `dst`.
     pub fn resize(&mut self, src: &Plane, dst: &mut Plane) {
         let (dw, dh) = self.dst;

@@ -212,8 +212,10 @@ pub struct InstanceFinder {
     small: Plane,
     small_w: Plane,
     small_sq: Plane,
-    background: [Plane; 3],
-    spread: [Plane; 3],
+    /// Background and spread per channel on the coarse grid, each row expanded to the frame's
+    /// width ([`BilinearResizer::expand_rows`]); `combine` blends the rows as it reads them.
+    background: [Vec<f32>; 3],
+    spread: [Vec<f32>; 3],
     up: Option<BilinearResizer>,
     weights: Vec<f32>,
     join: JoinScratch,
@@ -305,9 +307,9 @@ impl InstanceFinder {
             for (s, &ws) in sq.data_mut().iter_mut().zip(wsum.data()) {
                 *s = if ws > 1e-6 { (*s / ws).max(0.0).sqrt().max(SPREAD_FLOOR) } else { SPREAD_FLOOR };
             }
-            if let Some(up) = &mut self.up {
-                up.resize(&bg, &mut self.background[c]);
-                up.resize(&sq, &mut self.spread[c]);
+            if let Some(up) = &self.up {
+                up.expand_rows(&bg, &mut self.background[c]);
+                up.expand_rows(&sq, &mut self.spread[c]);
             }
             self.small_sq = sq;
         }
@@ -320,35 +322,50 @@ impl InstanceFinder {
             out.signed.reshape(w, h);
             out.chroma.reshape(w, h);
         }
-        let n = w * h;
-        // Every slice cut to the frame's length, so the per-pixel reads need no bounds checks.
-        let sm = self.smooth.planes().map(|p| &p.data()[..n]);
-        let bg = [0, 1, 2].map(|c| &self.background[c].data()[..n]);
-        let sp = [0, 1, 2].map(|c| &self.spread[c].data()[..n]);
-        // No branch in the loop (an excluded pixel's value is multiplied away, not skipped) and
-        // every slice cut to the same length, so the divisions and roots vectorise.
-        let keep = &keep[..n];
-        let (s0, s1, s2) = (sm[0], sm[1], sm[2]);
-        let (b0, b1, b2) = (bg[0], bg[1], bg[2]);
-        let (p0, p1, p2) = (sp[0], sp[1], sp[2]);
-        let contrast = &mut out.contrast.data_mut()[..n];
-        if all {
-            let signed = &mut out.signed.data_mut()[..n];
-            let chroma = &mut out.chroma.data_mut()[..n];
-            for i in 0..n {
-                let k = keep[i];
-                let (z0, z1, z2) =
-                    ((s0[i] - b0[i]) / p0[i] * k, (s1[i] - b1[i]) / p1[i] * k, (s2[i] - b2[i]) / p2[i] * k);
-                contrast[i] = ((z0 * z0 + z1 * z1 + z2 * z2) / 3.0).sqrt();
-                signed[i] = (z0 + z1 + z2) / 3.0;
-                chroma[i] = (z0 - z2).abs();
+        let Some(up) = &self.up else { return };
+        // Background and spread are blended from their two expanded coarse rows as each frame row
+        // is read (the arithmetic of `BilinearResizer::resize`, so the maps are the same as
+        // upsampling them first): six full-resolution planes are never written or read.
+        let blend = |rows: &[f32], (a, b, f): (usize, usize, f32), out: &mut [f32]| {
+            let (ra, rb) = (&rows[a * w..(a + 1) * w], &rows[b * w..(b + 1) * w]);
+            for ((d, &p), &q) in out.iter_mut().zip(ra).zip(rb) {
+                *d = p + (q - p) * f;
             }
-        } else {
-            for i in 0..n {
-                let k = keep[i];
-                let (z0, z1, z2) =
-                    ((s0[i] - b0[i]) / p0[i] * k, (s1[i] - b1[i]) / p1[i] * k, (s2[i] - b2[i]) / p2[i] * k);
-                contrast[i] = ((z0 * z0 + z1 * z1 + z2 * z2) / 3.0).sqrt();
+        };
+        let mut row_bufs = vec![0.0f32; 6 * w];
+        for y in 0..h {
+            let src = up.row_source(y);
+            for (c, out) in row_bufs.chunks_exact_mut(w).enumerate() {
+                let rows = if c < 3 { &self.background[c] } else { &self.spread[c - 3] };
+                blend(rows, src, out);
+            }
+            let [b0, b1, b2, p0, p1, p2]: [&[f32]; 6] = std::array::from_fn(|c| &row_bufs[c * w..(c + 1) * w]);
+            let r = y * w..(y + 1) * w;
+            // Every slice cut to the row's length, so the per-pixel reads need no bounds checks;
+            // no branch in the loop (an excluded pixel's value is multiplied away, not skipped),
+            // so the divisions and roots vectorise.
+            let sm = self.smooth.planes().map(|p| &p.data()[r.clone()]);
+            let (s0, s1, s2) = (sm[0], sm[1], sm[2]);
+            let keep = &keep[r.clone()];
+            let contrast = &mut out.contrast.data_mut()[r.clone()];
+            if all {
+                let signed = &mut out.signed.data_mut()[r.clone()];
+                let chroma = &mut out.chroma.data_mut()[r];
+                for i in 0..w {
+                    let k = keep[i];
+                    let (z0, z1, z2) =
+                        ((s0[i] - b0[i]) / p0[i] * k, (s1[i] - b1[i]) / p1[i] * k, (s2[i] - b2[i]) / p2[i] * k);
+                    contrast[i] = ((z0 * z0 + z1 * z1 + z2 * z2) / 3.0).sqrt();
+                    signed[i] = (z0 + z1 + z2) / 3.0;
+                    chroma[i] = (z0 - z2).abs();
+                }
+            } else {
+                for i in 0..w {
+                    let k = keep[i];
+                    let (z0, z1, z2) =
+                        ((s0[i] - b0[i]) / p0[i] * k, (s1[i] - b1[i]) / p1[i] * k, (s2[i] - b2[i]) / p2[i] * k);
+                    contrast[i] = ((z0 * z0 + z1 * z1 + z2 * z2) / 3.0).sqrt();
+                }
             }
         }
     }
@@ -673,10 +690,34 @@ fn decimate(src: &[f32], w: usize, h: usize, f: usize, weights: Option<&[f32]>, 
         let row = &src[y * w..(y + 1) * w];
         let out = dst.row_mut(y / f);
         match weights {
+            Some(wt) if f == 4 => {
+                // The decimation the contrast stage uses, in whole blocks of four (the same sums
+                // in the same order as below, without a loop per block).
+                let wt = &wt[y * w..(y + 1) * w];
+                let (rc, rr) = row.as_chunks::<4>();
+                let (kc, kr) = wt.as_chunks::<4>();
+                let (whole, edge) = out.split_at_mut(rc.len().min(out.len()));
+                for ((o, r), k) in whole.iter_mut().zip(rc).zip(kc) {
+                    *o += 0.0f32 + r[0] * k[0] + r[1] * k[1] + r[2] * k[2] + r[3] * k[3];
+                }
+                if let Some(o) = edge.first_mut() {
+                    *o += rr.iter().zip(kr).fold(0.0f32, |acc, (&v, &k)| acc + v * k);
+                }
+            }
             Some(wt) => {
                 let wt = &wt[y * w..(y + 1) * w];
                 for ((o, r), k) in out.iter_mut().zip(row.chunks(f)).zip(wt.chunks(f)) {
                     *o += r.iter().zip(k).fold(0.0f32, |acc, (&v, &k)| acc + v * k);
+                }
+            }
+            None if f == 4 => {
+                let (rc, rr) = row.as_chunks::<4>();
+                let (whole, edge) = out.split_at_mut(rc.len().min(out.len()));
+                for (o, r) in whole.iter_mut().zip(rc) {
+                    *o += 0.0f32 + r[0] + r[1] + r[2] + r[3];
+                }
+                if let Some(o) = edge.first_mut() {
+                    *o += rr.iter().fold(0.0f32, |acc, &v| acc + v);
                 }
             }
             None => {
@@ -709,6 +750,24 @@ fn decimate_sq_residual(src: &[f32], weights: &[f32], w: usize, h: usize, f: usi
         let wt = &weights[y * w..(y + 1) * w];
         let b = bg.row(y / f);
         let out = dst.row_mut(y / f);
+        if f == 4 {
+            // As below, in whole blocks of four.
+            let (rc, rr) = row.as_chunks::<4>();
+            let (kc, kr) = wt.as_chunks::<4>();
+            let n = rc.len().min(out.len());
+            let (whole, edge) = out.split_at_mut(n);
+            for (((o, r), k), &bv) in whole.iter_mut().zip(rc).zip(kc).zip(b) {
+                let d = [r[0] - bv, r[1] - bv, r[2] - bv, r[3] - bv];
+                *o += 0.0f32 + k[0] * d[0] * d[0] + k[1] * d[1] * d[1] + k[2] * d[2] * d[2] + k[3] * d[3] * d[3];
+            }
+            if let (Some(o), Some(&bv)) = (edge.first_mut(), b.get(n)) {
+                *o += rr.iter().zip(kr).fold(0.0f32, |acc, (&v, &k)| {
+                    let d = v - bv;
+                    acc + k * d * d
+                });
+            }
+            continue;
+        }
         for (((o, r), k), &bv) in out.iter_mut().zip(row.chunks(f)).zip(wt.chunks(f)).zip(b) {
             *o += r.iter().zip(k).fold(0.0f32, |acc, (&v, &k)| {
                 let d = v - bv;
@@ -1246,6 +1305,53 @@ pub fn convex_hull(mut pts: Vec<[u32; 2]>) -> Vec<[u32; 2]> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn block_sums_in_fours_equal_the_sums_a_block_at_a_time() {
+        // Sizes that leave partial blocks at the right and bottom edges.
+        for (w, h) in [(10usize, 7usize), (16, 8), (3, 5), (17, 1)] {
+            let v: Vec<f32> = (0..w * h).map(|i| ((i * 37) % 23) as f32 / 7.0).collect();
+            let k: Vec<f32> = (0..w * h).map(|i| f32::from(u8::from(i % 5 != 2))).collect();
+            // The reference: each block's sum in raster order within each of its rows, rows in
+            // order, then the mean over the block's area.
+            let reference = |f: &dyn Fn(usize) -> f32| -> Vec<f32> {
+                let (sw, sh) = (w.div_ceil(4), h.div_ceil(4));
+                let mut out = vec![0.0f32; sw * sh];
+                for y in 0..h {
+                    for bx in 0..sw {
+                        let acc = (bx * 4..(bx * 4 + 4).min(w)).fold(0.0f32, |a, x| a + f(y * w + x));
+                        out[(y / 4) * sw + bx] += acc;
+                    }
+                }
+                for by in 0..sh {
+                    for bx in 0..sw {
+                        out[by * sw + bx] /= (((h - by * 4).min(4)) * ((w - bx * 4).min(4))) as f32;
+                    }
+                }
+                out
+            };
+            let mut d = Plane::default();
+            decimate(&v, w, h, 4, Some(&k), &mut d);
+            assert_eq!(d.data(), reference(&|i| v[i] * k[i]).as_slice(), "{w}x{h} weighted");
+            decimate(&v, w, h, 4, None, &mut d);
+            assert_eq!(d.data(), reference(&|i| v[i]).as_slice(), "{w}x{h}");
+            let mut bg = Plane::default();
+            bg.reshape(w.div_ceil(4), h.div_ceil(4));
+            for (i, b) in bg.data_mut().iter_mut().enumerate() {
+                *b = i as f32 * 0.3;
+            }
+            let mut sq = Plane::default();
+            sq.reshape(w.div_ceil(4), h.div_ceil(4));
+            decimate_sq_residual(&v, &k, w, h, 4, &bg, &mut sq);
+            let sw = w.div_ceil(4);
+            let want = reference(&|i| {
+                let b = bg.data()[(i / w / 4) * sw + (i % w) / 4];
+                let dv = v[i] - b;
+                k[i] * dv * dv
+            });
+            assert_eq!(sq.data(), want.as_slice(), "{w}x{h} squared residual");
+        }
+    }
 
     /// Labels the 8-connected regions of `fg` into `labels` (1, 2, …; 0 = background) and returns
     /// each region's pixels, in order of their first pixel.
