@@ -58,24 +58,48 @@ impl GaussianBlur {
             self.padded[..r].fill(first);
             self.padded[r..r + w].copy_from_slice(row);
             self.padded[r + w..].fill(last);
-            row.fill(0.0);
-            for (j, &kj) in self.kernel.iter().enumerate() {
-                for (d, &s) in row.iter_mut().zip(&self.padded[j..j + w]) {
-                    *d += kj * s;
+            // Eight outputs at a time held in registers over all the taps; each output's sum is
+            // taken tap by tap from zero, in tap order, as a plain loop would.
+            let kernel = &self.kernel;
+            let padded = &self.padded;
+            let (chunks, rest) = row.as_chunks_mut::<8>();
+            for (c, out) in chunks.iter_mut().enumerate() {
+                let mut acc = [0.0f32; 8];
+                for (j, &kj) in kernel.iter().enumerate() {
+                    let src = &padded[c * 8 + j..c * 8 + j + 8];
+                    for i in 0..8 {
+                        acc[i] += kj * src[i];
+                    }
                 }
+                *out = acc;
+            }
+            let done = chunks.len() * 8;
+            for (i, d) in rest.iter_mut().enumerate() {
+                *d = kernel.iter().enumerate().fold(0.0f32, |a, (j, &kj)| a + kj * padded[done + i + j]);
             }
         }
 
         // Vertical: each output row is a weighted sum of clamped input rows.
         self.tmp.reshape(w, h);
+        let mut rows: Vec<&[f32]> = Vec::with_capacity(self.kernel.len());
         for y in 0..h {
+            rows.clear();
+            rows.extend((0..self.kernel.len()).map(|j| img.row((y + j).saturating_sub(r).min(h - 1))));
             let out = self.tmp.row_mut(y);
-            out.fill(0.0);
-            for (j, &kj) in self.kernel.iter().enumerate() {
-                let sy = (y + j).saturating_sub(r).min(h - 1);
-                for (d, &s) in out.iter_mut().zip(img.row(sy)) {
-                    *d += kj * s;
+            let (chunks, rest) = out.as_chunks_mut::<8>();
+            for (c, o) in chunks.iter_mut().enumerate() {
+                let mut acc = [0.0f32; 8];
+                for (&kj, src) in self.kernel.iter().zip(&rows) {
+                    let src = &src[c * 8..c * 8 + 8];
+                    for i in 0..8 {
+                        acc[i] += kj * src[i];
+                    }
                 }
+                *o = acc;
+            }
+            let done = chunks.len() * 8;
+            for (i, d) in rest.iter_mut().enumerate() {
+                *d = self.kernel.iter().zip(&rows).fold(0.0f32, |a, (&kj, src)| a + kj * src[done + i]);
             }
         }
         std::mem::swap(img, &mut self.tmp);
@@ -193,6 +217,39 @@ mod tests {
 
     fn impulse(w: usize, h: usize) -> Plane {
         Plane::from_fn(w, h, |x, y| if x == w / 2 && y == h / 2 { 1.0 } else { 0.0 })
+    }
+
+    #[test]
+    fn the_direct_blur_equals_a_plain_tap_by_tap_sum_to_the_bit() {
+        // Widths that leave a remainder after the blocks of eight, and one narrower than a block.
+        for (w, h, sigma) in [(21usize, 9usize, 1.0f32), (8, 3, 1.5), (5, 7, 0.7), (37, 2, 3.0)] {
+            let src = Plane::from_fn(w, h, |x, y| ((x * 31 + y * 17) % 13) as f32 / 5.0);
+            let mut got = src.clone();
+            let mut blur = GaussianBlur::default();
+            blur.apply(&mut got, sigma);
+            let k = blur.kernel.clone();
+            let r = k.len() / 2;
+            let clamp = |v: isize, n: usize| v.clamp(0, n as isize - 1) as usize;
+            let mut horiz = Plane::from_fn(w, h, |_, _| 0.0);
+            for y in 0..h {
+                for x in 0..w {
+                    let mut a = 0.0f32;
+                    for (j, &kj) in k.iter().enumerate() {
+                        a += kj * src.row(y)[clamp(x as isize + j as isize - r as isize, w)];
+                    }
+                    horiz.row_mut(y)[x] = a;
+                }
+            }
+            for y in 0..h {
+                for x in 0..w {
+                    let mut a = 0.0f32;
+                    for (j, &kj) in k.iter().enumerate() {
+                        a += kj * horiz.row(clamp(y as isize + j as isize - r as isize, h))[x];
+                    }
+                    assert_eq!(got.row(y)[x], a, "{w}x{h} sigma {sigma} at ({x}, {y})");
+                }
+            }
+        }
     }
 
     #[test]
