@@ -231,7 +231,9 @@ impl LevelGrid {
     pub fn level(&self, a: f64, b: f64) -> f64 {
         let fa = ((a - self.origin[0]) / self.cell_m - 0.5).clamp(0.0, (self.na - 1) as f64);
         let fb = ((b - self.origin[1]) / self.cell_m - 0.5).clamp(0.0, (self.nb - 1) as f64);
-        let (ia, ib) = (fa.floor() as usize, fb.floor() as usize);
+        // Both are clamped to ≥ 0 (or NaN, which casts to 0 as its floor does): truncation is
+        // their floor, without a call to libm's `floor` per point.
+        let (ia, ib) = (fa as usize, fb as usize);
         let (ja, jb) = ((ia + 1).min(self.na - 1), (ib + 1).min(self.nb - 1));
         let (ta, tb) = (fa - ia as f64, fb - ib as f64);
         let at = |i: usize, j: usize| self.levels[j * self.na + i];
