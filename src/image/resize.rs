@@ -321,26 +321,9 @@ impl BilinearResizer {
         }
         // Expand every source row to the output width once; each output row is then a
         // vectorisable blend of two expanded rows.
-        self.expanded.resize(dw * src.height(), 0.0);
-        for y in 0..src.height() {
-            let row = src.row(y);
-            let out = &mut self.expanded[y * dw..(y + 1) * dw];
-            if self.x_runs.len() * 4 <= dw {
-                // Long runs of outputs share their two source samples: no gather inside a run.
-                for &(start, end) in &self.x_runs {
-                    let (a, b) = (row[self.x0[start]], row[self.x1[start]]);
-                    let d = b - a;
-                    for (o, &f) in out[start..end].iter_mut().zip(&self.fx[start..end]) {
-                        *o = a + d * f;
-                    }
-                }
-            } else {
-                for (o, d) in out.iter_mut().enumerate() {
-                    let (a, b, f) = (row[self.x0[o]], row[self.x1[o]], self.fx[o]);
-                    *d = a + (b - a) * f;
-                }
-            }
-        }
+        let mut expanded = std::mem::take(&mut self.expanded);
+        self.expand_rows(src, &mut expanded);
+        self.expanded = expanded;
         for o in 0..dh {
             let (a, b, f) = (self.y0[o], self.y1[o], self.fy[o]);
             let ra = &self.expanded[a * dw..(a + 1) * dw];
