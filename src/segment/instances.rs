@@ -226,6 +226,10 @@ pub struct InstanceFinder {
 #[derive(Clone, Debug, Default)]
 struct JoinScratch {
     slot: Vec<u32>,
+    /// `gather`'s table from basin label to accumulator: all `u32::MAX` between calls.
+    gather_slot: Vec<u32>,
+    /// `gather_slot` is all `u32::MAX` (false before the first call, and if a call was cut short).
+    gather_clean: bool,
     owner: Vec<u32>,
     d: Vec<u8>,
     queue: std::collections::VecDeque<u32>,
@@ -430,7 +434,16 @@ impl InstanceFinder {
             add_uncovered(&mut basins, &split(hfg), 2 * w * h);
         }
         let max_area = (params.max_area_frac * (w * h) as f32) as u64;
-        gather(&basins, maps, saliency, height.map(|hr| hr.map), w, h, params.min_area_px, max_area, ids)
+        let (slot, clean) = (&mut self.join.gather_slot, &mut self.join.gather_clean);
+        if !*clean || slot.len() != 3 * w * h {
+            slot.clear();
+            slot.resize(3 * w * h, u32::MAX);
+        }
+        *clean = false;
+        let out =
+            gather(&basins, maps, saliency, height.map(|hr| hr.map), w, h, params.min_area_px, max_area, ids, slot);
+        *clean = true;
+        out
     }
 }
 
@@ -471,7 +484,7 @@ fn join_shaded(
     if signed.len() != n || basins.len() != n || dist.len() != n {
         return;
     }
-    let JoinScratch { slot, owner, d, queue, claimed } = scratch;
+    let JoinScratch { slot, owner, d, queue, claimed, .. } = scratch;
     // Dense ids of the basins (labels are pixel indices), with their signed sum and peak and
     // their largest chamfer distance.
     slot.clear();
@@ -1083,11 +1096,15 @@ fn gather(
     min_area: u32,
     max_area: u64,
     ids: &mut Vec<u32>,
+    slot: &mut Vec<u32>,
 ) -> Vec<Candidate> {
     const NONE: u32 = u32::MAX;
-    // Basin labels are pixel indices: a dense table maps each to its accumulator.
-    let mut slot: Vec<u32> = vec![NONE; 3 * w * h];
+    // Basin labels are pixel indices (below 3 w h: three label spaces): a dense table, `slot`
+    // (3 w h entries, all NONE on entry), maps each to its accumulator. It is kept between calls
+    // and left all NONE again at the end, so it is neither allocated nor cleared per frame.
     let mut accs: Vec<Acc> = Vec::new();
+    // The basin of each accumulator, in the order of their first pixels.
+    let mut labels: Vec<u32> = Vec::new();
     let mut heights: Vec<Vec<f32>> = Vec::new();
     let has_sal = saliency.width() == w && saliency.height() == h;
     let (z, sg, ch) = (maps.contrast.data(), maps.signed.data(), maps.chroma.data());
@@ -1098,6 +1115,7 @@ fn gather(
         }
         if slot[b as usize] == NONE {
             slot[b as usize] = accs.len() as u32;
+            labels.push(b);
             accs.push(Acc {
                 x0: u32::MAX,
                 y0: u32::MAX,
@@ -1157,9 +1175,7 @@ fn gather(
         a.halves[hy].1 += 1;
     }
     // Keep order stable: raster order of each basin's first pixel.
-    let mut order: Vec<(u32, usize)> =
-        slot.iter().enumerate().filter(|(_, k)| **k != NONE).map(|(b, &k)| (b as u32, k as usize)).collect();
-    order.sort_unstable_by_key(|&(_, k)| k);
+    let order: Vec<(u32, usize)> = labels.iter().enumerate().map(|(k, &b)| (b, k)).collect();
     let mut keep: Vec<Option<usize>> = vec![None; accs.len()];
     let mut out = Vec::new();
     for &(basin, k) in &order {
@@ -1232,6 +1248,9 @@ fn gather(
     }
     for (c, pts) in out.iter_mut().zip(points) {
         c.outline = convex_hull(pts);
+    }
+    for &b in &labels {
+        slot[b as usize] = NONE;
     }
     out
 }
