@@ -1096,7 +1096,7 @@ fn gather(
     min_area: u32,
     max_area: u64,
     ids: &mut Vec<u32>,
-    slot: &mut Vec<u32>,
+    slot: &mut [u32],
 ) -> Vec<Candidate> {
     const NONE: u32 = u32::MAX;
     // Basin labels are pixel indices (below 3 w h: three label spaces): a dense table, `slot`
