@@ -855,48 +855,48 @@ impl Pipeline {
 }
 
 /// How far beyond the range rule a box's nearest half-resolution depth must lie for the box not
-/// to be matched at full resolution: half-resolution disparities are a pixel coarser, and a rock's
+/// to be matched at full resolution, and the share of its nearest half-resolution disparity a
+/// window's search keeps to spare: half-resolution disparities are a pixel coarser, and a rock's
 /// nearest face is nearer than the ground behind it.
 const FAR_SKIP_MARGIN: f64 = 1.25;
 
-/// Whether every valid disparity of the half-resolution map `half` in the middle half of `bbox`
-/// (full-resolution pixels) puts it at a depth beyond `depth_m`. False where fewer than a quarter
-/// of those pixels are valid (a textureless rock's face unmatched, a few far pixels beside it).
-fn surely_beyond(half: &DisparityMap, bbox: [u32; 4], rig: &Rig, depth_m: f64) -> bool {
-    let r = crate::stereo::roi::middle_half(bbox);
-    let (xs, ys) = (r.x0 / 2..r.x1.div_ceil(2), r.y0 / 2..r.y1.div_ceil(2));
+/// Over the half-resolution pixels of `r` (full-resolution pixels) that lie in `half`: how many
+/// there are, how many are valid, and the largest valid disparity (the nearest point; 0 if none).
+fn nearest_at_half(half: &DisparityMap, r: crate::stereo::Rect) -> (usize, usize, f32) {
+    let xs = r.x0 / 2..r.x1.div_ceil(2).min(half.width());
+    let ys = r.y0 / 2..r.y1.div_ceil(2).min(half.height());
     let total = xs.len() * ys.len();
     let (valid, nearest) = ys
         .flat_map(|y| xs.clone().map(move |x| (x, y)))
         .filter_map(|(x, y)| half.get(x, y))
         .fold((0usize, 0.0f32), |(n, m), d| (n + 1, m.max(d)));
+    (total, valid, nearest)
+}
+
+/// Whether every valid disparity of the half-resolution map `half` in the middle half of `bbox`
+/// (full-resolution pixels) puts it at a depth beyond `depth_m`. False where fewer than a quarter
+/// of those pixels are valid (a textureless rock's face unmatched, a few far pixels beside it).
+fn surely_beyond(half: &DisparityMap, bbox: [u32; 4], rig: &Rig, depth_m: f64) -> bool {
+    let (total, valid, nearest) = nearest_at_half(half, crate::stereo::roi::middle_half(bbox));
     4 * valid >= total && valid > 0 && rig.depth(2.0 * f64::from(nearest)).is_none_or(|z| z > depth_m)
 }
 
 /// The disparities a matching window needs (a multiple of 32, the wide kernels' lanes), from the
-/// nearest valid disparity of the half-resolution map `half` over its crop with a quarter and
-/// 4 px to spare; `p.num_disparities` where that is no fewer, where the crop reaches into the strip
-/// at the left edge (the search there is cut short by the edge, and the evidence rule reads the
-/// full strip), or where under half the crop's half-resolution pixels are valid.
+/// nearest valid disparity of the half-resolution map `half` over its crop with a quarter
+/// ([`FAR_SKIP_MARGIN`]) and 4 px to spare; `p.num_disparities` where that is no fewer, where the
+/// crop reaches into the strip at the left edge (the search there is cut short by the edge, and
+/// the evidence rule reads the full strip), or where under half the crop's half-resolution pixels
+/// are valid.
 fn disparities_needed(half: &DisparityMap, crop: crate::stereo::Rect, p: &crate::stereo::StereoParams) -> u32 {
     let full = p.num_disparities;
     if crop.x0 + 1 < full as usize {
         return full;
     }
-    let (x0, x1, y0, y1) = (crop.x0 / 2, crop.x1.div_ceil(2), crop.y0 / 2, crop.y1.div_ceil(2));
-    let (mut valid, mut nearest) = (0usize, 0.0f32);
-    for y in y0..y1.min(half.height()) {
-        for x in x0..x1.min(half.width()) {
-            if let Some(d) = half.get(x, y) {
-                valid += 1;
-                nearest = nearest.max(d);
-            }
-        }
-    }
-    if 2 * valid < (x1 - x0) * (y1 - y0) {
+    let (total, valid, nearest) = nearest_at_half(half, crop);
+    if 2 * valid < total {
         return full;
     }
-    let need = (2.0 * nearest * 1.25 + 4.0).ceil() as u32;
+    let need = (2.0 * f64::from(nearest) * FAR_SKIP_MARGIN + 4.0).ceil() as u32;
     need.div_ceil(32).saturating_mul(32).min(full)
 }
 

@@ -291,13 +291,13 @@ impl InstanceFinder {
             self.up = Some(BilinearResizer::new(sw, sh, w, h));
         }
         let s_sigma = (sigma / f as f32).max(0.5);
-        decimate(&self.weights, w, h, f, None, &mut self.small_w);
+        decimate(&self.weights, w, h, None, &mut self.small_w);
         let mut wsum = self.small_w.clone();
         self.blur.apply(&mut wsum, s_sigma);
         for c in 0..3 {
             // Background: blur(I·w) / blur(w).
             let channel = self.smooth.planes()[c].data();
-            decimate(channel, w, h, f, Some(&self.weights), &mut self.small);
+            decimate(channel, w, h, Some(&self.weights), &mut self.small);
             self.blur.apply(&mut self.small, s_sigma);
             let mut bg = self.small.clone();
             for (b, &ws) in bg.data_mut().iter_mut().zip(wsum.data()) {
@@ -306,7 +306,7 @@ impl InstanceFinder {
             // Spread: blur(w·(I − B)²) / blur(w), with B taken on the coarse grid.
             let mut sq = std::mem::take(&mut self.small_sq);
             sq.reshape(sw, sh);
-            decimate_sq_residual(channel, &self.weights, w, h, f, &bg, &mut sq);
+            decimate_sq_residual(channel, &self.weights, w, h, &bg, &mut sq);
             self.blur.apply(&mut sq, s_sigma);
             for (s, &ws) in sq.data_mut().iter_mut().zip(wsum.data()) {
                 *s = if ws > 1e-6 { (*s / ws).max(0.0).sqrt().max(SPREAD_FLOOR) } else { SPREAD_FLOOR };
@@ -694,53 +694,40 @@ fn add_uncovered(basins: &mut [u32], extra: &[u32], offset: usize) {
     }
 }
 
-/// Block means of `src` (`w`×`h`) over `f`×`f` blocks, optionally weighted (sum of w·v / count).
-fn decimate(src: &[f32], w: usize, h: usize, f: usize, weights: Option<&[f32]>, dst: &mut Plane) {
-    let (sw, sh) = (w.div_ceil(f), h.div_ceil(f));
-    dst.reshape(sw, sh);
+/// Block means of `src` (`w`×`h`) over [`BACKGROUND_DECIMATION`]² blocks, optionally weighted
+/// (sum of w·v / count). Each block's sum runs from its first pixel on, row by row; the blocks
+/// are fixed-size chunks of the row (the last one shorter), so there is no loop per block.
+fn decimate(src: &[f32], w: usize, h: usize, weights: Option<&[f32]>, dst: &mut Plane) {
+    const F: usize = BACKGROUND_DECIMATION;
+    dst.reshape(w.div_ceil(F), h.div_ceil(F));
     dst.data_mut().fill(0.0);
     for y in 0..h {
         let row = &src[y * w..(y + 1) * w];
-        let out = dst.row_mut(y / f);
+        let out = dst.row_mut(y / F);
+        let (blocks, last) = row.as_chunks::<F>();
         match weights {
-            Some(wt) if f == 4 => {
-                // The decimation the contrast stage uses, in whole blocks of four (the same sums
-                // in the same order as below, without a loop per block).
-                let wt = &wt[y * w..(y + 1) * w];
-                let (rc, rr) = row.as_chunks::<4>();
-                let (kc, kr) = wt.as_chunks::<4>();
-                let (whole, edge) = out.split_at_mut(rc.len().min(out.len()));
-                for ((o, r), k) in whole.iter_mut().zip(rc).zip(kc) {
-                    *o += 0.0f32 + r[0] * k[0] + r[1] * k[1] + r[2] * k[2] + r[3] * k[3];
-                }
-                if let Some(o) = edge.first_mut() {
-                    *o += rr.iter().zip(kr).fold(0.0f32, |acc, (&v, &k)| acc + v * k);
-                }
-            }
             Some(wt) => {
-                let wt = &wt[y * w..(y + 1) * w];
-                for ((o, r), k) in out.iter_mut().zip(row.chunks(f)).zip(wt.chunks(f)) {
-                    *o += r.iter().zip(k).fold(0.0f32, |acc, (&v, &k)| acc + v * k);
+                let (wblocks, wlast) = wt[y * w..(y + 1) * w].as_chunks::<F>();
+                let dot = |r: &[f32], k: &[f32]| r.iter().zip(k).fold(0.0f32, |acc, (&v, &k)| acc + v * k);
+                for ((o, r), k) in out.iter_mut().zip(blocks).zip(wblocks) {
+                    *o += dot(r, k);
                 }
-            }
-            None if f == 4 => {
-                let (rc, rr) = row.as_chunks::<4>();
-                let (whole, edge) = out.split_at_mut(rc.len().min(out.len()));
-                for (o, r) in whole.iter_mut().zip(rc) {
-                    *o += 0.0f32 + r[0] + r[1] + r[2] + r[3];
-                }
-                if let Some(o) = edge.first_mut() {
-                    *o += rr.iter().fold(0.0f32, |acc, &v| acc + v);
+                if let Some(o) = out.get_mut(blocks.len()) {
+                    *o += dot(last, wlast);
                 }
             }
             None => {
-                for (o, r) in out.iter_mut().zip(row.chunks(f)) {
-                    *o += r.iter().fold(0.0f32, |acc, &v| acc + v);
+                let sum = |r: &[f32]| r.iter().fold(0.0f32, |acc, &v| acc + v);
+                for (o, r) in out.iter_mut().zip(blocks) {
+                    *o += sum(r);
+                }
+                if let Some(o) = out.get_mut(blocks.len()) {
+                    *o += sum(last);
                 }
             }
         }
     }
-    divide_by_block_area(dst, w, h, f);
+    divide_by_block_area(dst, w, h, F);
 }
 
 /// Turns block sums into block means: blocks are f × f inside, smaller along the right and
@@ -755,40 +742,29 @@ fn divide_by_block_area(dst: &mut Plane, w: usize, h: usize, f: usize) {
     }
 }
 
-/// Block means of w·(v − B)², B the coarse background at the block.
-fn decimate_sq_residual(src: &[f32], weights: &[f32], w: usize, h: usize, f: usize, bg: &Plane, dst: &mut Plane) {
+/// Block means of w·(v − B)², B the coarse background at the block (blocks as in [`decimate`]).
+fn decimate_sq_residual(src: &[f32], weights: &[f32], w: usize, h: usize, bg: &Plane, dst: &mut Plane) {
+    const F: usize = BACKGROUND_DECIMATION;
     dst.data_mut().fill(0.0);
+    let term = |r: &[f32], k: &[f32], bv: f32| {
+        r.iter().zip(k).fold(0.0f32, |acc, (&v, &k)| {
+            let d = v - bv;
+            acc + k * d * d
+        })
+    };
     for y in 0..h {
-        let row = &src[y * w..(y + 1) * w];
-        let wt = &weights[y * w..(y + 1) * w];
-        let b = bg.row(y / f);
-        let out = dst.row_mut(y / f);
-        if f == 4 {
-            // As below, in whole blocks of four.
-            let (rc, rr) = row.as_chunks::<4>();
-            let (kc, kr) = wt.as_chunks::<4>();
-            let n = rc.len().min(out.len());
-            let (whole, edge) = out.split_at_mut(n);
-            for (((o, r), k), &bv) in whole.iter_mut().zip(rc).zip(kc).zip(b) {
-                let d = [r[0] - bv, r[1] - bv, r[2] - bv, r[3] - bv];
-                *o += 0.0f32 + k[0] * d[0] * d[0] + k[1] * d[1] * d[1] + k[2] * d[2] * d[2] + k[3] * d[3] * d[3];
-            }
-            if let (Some(o), Some(&bv)) = (edge.first_mut(), b.get(n)) {
-                *o += rr.iter().zip(kr).fold(0.0f32, |acc, (&v, &k)| {
-                    let d = v - bv;
-                    acc + k * d * d
-                });
-            }
-            continue;
+        let (blocks, last) = src[y * w..(y + 1) * w].as_chunks::<F>();
+        let (wblocks, wlast) = weights[y * w..(y + 1) * w].as_chunks::<F>();
+        let b = bg.row(y / F);
+        let out = dst.row_mut(y / F);
+        for (((o, r), k), &bv) in out.iter_mut().zip(blocks).zip(wblocks).zip(b) {
+            *o += term(r, k, bv);
         }
-        for (((o, r), k), &bv) in out.iter_mut().zip(row.chunks(f)).zip(wt.chunks(f)).zip(b) {
-            *o += r.iter().zip(k).fold(0.0f32, |acc, (&v, &k)| {
-                let d = v - bv;
-                acc + k * d * d
-            });
+        if let (Some(o), Some(&bv)) = (out.get_mut(blocks.len()), b.get(blocks.len())) {
+            *o += term(last, wlast, bv);
         }
     }
-    divide_by_block_area(dst, w, h, f);
+    divide_by_block_area(dst, w, h, F);
 }
 
 const NEIGHBOURS8: [(isize, isize); 8] = [(-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1)];
@@ -1350,9 +1326,9 @@ mod tests {
                 out
             };
             let mut d = Plane::default();
-            decimate(&v, w, h, 4, Some(&k), &mut d);
+            decimate(&v, w, h, Some(&k), &mut d);
             assert_eq!(d.data(), reference(&|i| v[i] * k[i]).as_slice(), "{w}x{h} weighted");
-            decimate(&v, w, h, 4, None, &mut d);
+            decimate(&v, w, h, None, &mut d);
             assert_eq!(d.data(), reference(&|i| v[i]).as_slice(), "{w}x{h}");
             let mut bg = Plane::default();
             bg.reshape(w.div_ceil(4), h.div_ceil(4));
@@ -1361,7 +1337,7 @@ mod tests {
             }
             let mut sq = Plane::default();
             sq.reshape(w.div_ceil(4), h.div_ceil(4));
-            decimate_sq_residual(&v, &k, w, h, 4, &bg, &mut sq);
+            decimate_sq_residual(&v, &k, w, h, &bg, &mut sq);
             let sw = w.div_ceil(4);
             let want = reference(&|i| {
                 let b = bg.data()[(i / w / 4) * sw + (i % w) / 4];
