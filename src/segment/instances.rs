@@ -705,25 +705,22 @@ fn decimate(src: &[f32], w: usize, h: usize, weights: Option<&[f32]>, dst: &mut 
         let row = &src[y * w..(y + 1) * w];
         let out = dst.row_mut(y / F);
         let (blocks, last) = row.as_chunks::<F>();
-        match weights {
-            Some(wt) => {
-                let (wblocks, wlast) = wt[y * w..(y + 1) * w].as_chunks::<F>();
-                let dot = |r: &[f32], k: &[f32]| r.iter().zip(k).fold(0.0f32, |acc, (&v, &k)| acc + v * k);
-                for ((o, r), k) in out.iter_mut().zip(blocks).zip(wblocks) {
-                    *o += dot(r, k);
-                }
-                if let Some(o) = out.get_mut(blocks.len()) {
-                    *o += dot(last, wlast);
-                }
+        if let Some(wt) = weights {
+            let (wblocks, wlast) = wt[y * w..(y + 1) * w].as_chunks::<F>();
+            let dot = |r: &[f32], k: &[f32]| r.iter().zip(k).fold(0.0f32, |acc, (&v, &k)| acc + v * k);
+            for ((o, r), k) in out.iter_mut().zip(blocks).zip(wblocks) {
+                *o += dot(r, k);
             }
-            None => {
-                let sum = |r: &[f32]| r.iter().fold(0.0f32, |acc, &v| acc + v);
-                for (o, r) in out.iter_mut().zip(blocks) {
-                    *o += sum(r);
-                }
-                if let Some(o) = out.get_mut(blocks.len()) {
-                    *o += sum(last);
-                }
+            if let Some(o) = out.get_mut(blocks.len()) {
+                *o += dot(last, wlast);
+            }
+        } else {
+            let sum = |r: &[f32]| r.iter().fold(0.0f32, |acc, &v| acc + v);
+            for (o, r) in out.iter_mut().zip(blocks) {
+                *o += sum(r);
+            }
+            if let Some(o) = out.get_mut(blocks.len()) {
+                *o += sum(last);
             }
         }
     }
