@@ -5,10 +5,10 @@
 //! median displacement of last frame's matches, since static rocks all move with the camera),
 //! gate each track–hazard pair by distance ≤ `gate_m` + `gate_diameters` · diameter, assign
 //! globally ([`super::assign`]) in two rounds (a matching cascade: the tracks with two hits or
-//! more first, then the tracks born on the last frame from the hazards left), update matched tracks with the Kalman gain K = P / (P + R),
-//! R = (`measurement_noise_rel` · range)², start a tentative track for each unmatched hazard,
-//! confirm a track after `confirm_hits` hits and end it after more than `max_misses` misses in a
-//! row (a tentative track ends at its first miss).
+//! more first, then the tracks born on the last frame from the hazards left), update matched
+//! tracks with the Kalman gain K = P / (P + R), R = (`measurement_noise_rel` · range)², start a
+//! tentative track for each unmatched hazard, confirm a track after `confirm_hits` hits and end it
+//! after more than `max_misses` misses in a row (a tentative track ends at its first miss).
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -215,29 +215,21 @@ impl Tracker {
         // A matching cascade: the tracks seen twice or more take their detections first, then
         // the tracks born on the last frame share what is left, so a spurious track born beside a
         // rock (a second piece of it, a shadow) does not take the rock's detection from its track.
-        let matched = if dets.is_empty() {
-            vec![None; self.tracks.len()]
-        } else {
-            let (old, young): (Vec<usize>, Vec<usize>) =
-                (0..self.tracks.len()).partition(|&t| self.tracks[t].hits >= 2);
-            let mut matched = vec![None; self.tracks.len()];
-            let first: Vec<Vec<f64>> = old.iter().map(|&t| cost[t].clone()).collect();
-            let mut taken = vec![false; dets.len()];
-            for (&t, m) in old.iter().zip(assign(&first)) {
+        let (old, young): (Vec<usize>, Vec<usize>) = (0..self.tracks.len()).partition(|&t| self.tracks[t].hits >= 2);
+        let mut matched = vec![None; self.tracks.len()];
+        let mut taken = vec![false; dets.len()];
+        for round in [old, young] {
+            let rows: Vec<Vec<f64>> = round
+                .iter()
+                .map(|&t| cost[t].iter().zip(&taken).map(|(&c, &used)| if used { FORBIDDEN } else { c }).collect())
+                .collect();
+            for (&t, m) in round.iter().zip(assign(&rows)) {
                 if let Some(d) = m {
                     taken[d] = true;
                 }
                 matched[t] = m;
             }
-            let second: Vec<Vec<f64>> = young
-                .iter()
-                .map(|&t| cost[t].iter().zip(&taken).map(|(&c, &used)| if used { FORBIDDEN } else { c }).collect())
-                .collect();
-            for (&t, m) in young.iter().zip(assign(&second)) {
-                matched[t] = m;
-            }
-            matched
-        };
+        }
         let mut det_used = vec![false; dets.len()];
         let mut shifts: Vec<Vector3<f64>> = Vec::new();
         let mut keep = vec![true; self.tracks.len()];
