@@ -7,6 +7,8 @@ use super::Plane;
 /// Above this sigma the recursive filter is used; below it the direct kernel is both exact and
 /// cheap (at most 2 * ceil(2 * 4) + 1 = 17 taps).
 const RECURSIVE_FROM_SIGMA: f32 = 4.0;
+/// The direct kernel's most taps: 2 * ceil(2 * sigma) + 1 for sigma below [`RECURSIVE_FROM_SIGMA`].
+const MAX_TAPS: usize = 17;
 
 /// A Gaussian blur with its scratch buffers, reused from call to call.
 #[derive(Clone, Debug, Default)]
@@ -16,6 +18,26 @@ pub struct GaussianBlur {
     padded: Vec<f32>,
     tmp: Plane,
     state: Vec<f32>,
+}
+
+/// `out[x] = Σ_j kernel[j] · taps[j][x]`, each sum taken from zero in tap order; eight outputs
+/// at a time are held in registers over all the taps (the blur's horizontal and vertical passes).
+fn weighted_sum(out: &mut [f32], kernel: &[f32], taps: &[&[f32]]) {
+    let (chunks, rest) = out.as_chunks_mut::<8>();
+    for (c, o) in chunks.iter_mut().enumerate() {
+        let mut acc = [0.0f32; 8];
+        for (&kj, src) in kernel.iter().zip(taps) {
+            let src = &src[c * 8..c * 8 + 8];
+            for i in 0..8 {
+                acc[i] += kj * src[i];
+            }
+        }
+        *o = acc;
+    }
+    let done = chunks.len() * 8;
+    for (i, d) in rest.iter_mut().enumerate() {
+        *d = kernel.iter().zip(taps).fold(0.0f32, |a, (&kj, src)| a + kj * src[done + i]);
+    }
 }
 
 impl GaussianBlur {
@@ -52,55 +74,28 @@ impl GaussianBlur {
         // Horizontal: pad each row by replication, then accumulate tap by tap so the inner
         // loop runs along x and vectorises.
         self.padded.resize(w + 2 * r, 0.0);
+        let n = self.kernel.len();
         for y in 0..h {
             let row = img.row_mut(y);
             let (first, last) = (row[0], row[w - 1]);
             self.padded[..r].fill(first);
             self.padded[r..r + w].copy_from_slice(row);
             self.padded[r + w..].fill(last);
-            // Eight outputs at a time held in registers over all the taps; each output's sum is
-            // taken tap by tap from zero, in tap order, as a plain loop would.
-            let kernel = &self.kernel;
-            let padded = &self.padded;
-            let (chunks, rest) = row.as_chunks_mut::<8>();
-            for (c, out) in chunks.iter_mut().enumerate() {
-                let mut acc = [0.0f32; 8];
-                for (j, &kj) in kernel.iter().enumerate() {
-                    let src = &padded[c * 8 + j..c * 8 + j + 8];
-                    for i in 0..8 {
-                        acc[i] += kj * src[i];
-                    }
-                }
-                *out = acc;
+            let mut taps: [&[f32]; MAX_TAPS] = [&[]; MAX_TAPS];
+            for (j, t) in taps[..n].iter_mut().enumerate() {
+                *t = &self.padded[j..j + w];
             }
-            let done = chunks.len() * 8;
-            for (i, d) in rest.iter_mut().enumerate() {
-                *d = kernel.iter().enumerate().fold(0.0f32, |a, (j, &kj)| a + kj * padded[done + i + j]);
-            }
+            weighted_sum(row, &self.kernel, &taps[..n]);
         }
 
         // Vertical: each output row is a weighted sum of clamped input rows.
         self.tmp.reshape(w, h);
-        let mut rows: Vec<&[f32]> = Vec::with_capacity(self.kernel.len());
         for y in 0..h {
-            rows.clear();
-            rows.extend((0..self.kernel.len()).map(|j| img.row((y + j).saturating_sub(r).min(h - 1))));
-            let out = self.tmp.row_mut(y);
-            let (chunks, rest) = out.as_chunks_mut::<8>();
-            for (c, o) in chunks.iter_mut().enumerate() {
-                let mut acc = [0.0f32; 8];
-                for (&kj, src) in self.kernel.iter().zip(&rows) {
-                    let src = &src[c * 8..c * 8 + 8];
-                    for i in 0..8 {
-                        acc[i] += kj * src[i];
-                    }
-                }
-                *o = acc;
+            let mut taps: [&[f32]; MAX_TAPS] = [&[]; MAX_TAPS];
+            for (j, t) in taps[..n].iter_mut().enumerate() {
+                *t = img.row((y + j).saturating_sub(r).min(h - 1));
             }
-            let done = chunks.len() * 8;
-            for (i, d) in rest.iter_mut().enumerate() {
-                *d = self.kernel.iter().zip(&rows).fold(0.0f32, |a, (&kj, src)| a + kj * src[done + i]);
-            }
+            weighted_sum(self.tmp.row_mut(y), &self.kernel, &taps[..n]);
         }
         std::mem::swap(img, &mut self.tmp);
     }
