@@ -271,8 +271,7 @@ fn bench_stereo(
         ground: GroundParams { enabled: true, fill_excluded: false, height_weight: 1.0, ..GroundParams::default() },
         ..peer_like.clone()
     };
-    let hazcam =
-        Preset::from_ron(include_str!("../../presets/faster_hazcam.ron"), std::path::Path::new("faster_hazcam.ron"))?;
+    let hazcam = shipped_hazcam()?;
     for (stage, preset) in [
         ("frame_total", peer_like),
         ("frame_total_default", Preset::default()),
@@ -454,8 +453,7 @@ fn bench_image(args: &BenchArgs, name: &str, img: &dyn RgbSource, lines: &mut Ve
 
     // The instance stage on top of the peer's chain, as faster_hazcam.ron runs it (without its
     // mask): the contrast maps, the split, the score, and the whole chain.
-    let hazcam =
-        Preset::from_ron(include_str!("../../presets/faster_hazcam.ron"), std::path::Path::new("faster_hazcam.ron"))?;
+    let hazcam = shipped_hazcam()?;
     let instances = cairn::segment::InstanceParams { enabled: true, ..hazcam.instances };
     let preset = Preset {
         model: ModelKind::SpectralResidual,
@@ -517,4 +515,10 @@ fn bench_image(args: &BenchArgs, name: &str, img: &dyn RgbSource, lines: &mut Ve
         json!({"saliency": "sr_w64", "hazards": result.kept_blobs().count()}),
     );
     Ok(())
+}
+
+/// `presets/faster_hazcam.ron` as built into the binary: the hazard-camera detector the bench
+/// times as shipped.
+fn shipped_hazcam() -> anyhow::Result<Preset> {
+    Ok(Preset::from_ron(include_str!("../../presets/faster_hazcam.ron"), std::path::Path::new("faster_hazcam.ron"))?)
 }
