@@ -1150,18 +1150,35 @@ fn gather(
     // Keep order stable: raster order of each basin's first pixel.
     let order: Vec<(u32, usize)> = labels.iter().enumerate().map(|(k, &b)| (b, k)).collect();
     let mut keep: Vec<Option<usize>> = vec![None; accs.len()];
-    let mut out = Vec::new();
+    // Each kept candidate's shading (brighter half's side, inside and in its ring), for the
+    // frame's sun direction.
+    let mut kept: Vec<(usize, u32, [f64; 2], [f64; 2], (f64, f64))> = Vec::new();
     for &(basin, k) in &order {
         let a = accs[k];
         if a.n < u64::from(min_area) || a.n > max_area.max(1) {
             continue;
         }
-        keep[k] = Some(out.len());
+        keep[k] = Some(kept.len());
+        let half = |j: usize| if a.halves[j].1 > 0 { a.halves[j].0 / a.halves[j].1 as f64 } else { 0.0 };
+        let inside = [half(1) - half(0), half(3) - half(2)];
+        let (bw, bh) = (a.x1 - a.x0 + 1, a.y1 - a.y0 + 1);
+        let ring = ring_contrast(z, sg, basins, basin, w, h, [a.x0, a.y0, bw, bh]);
+        kept.push((k, basin, inside, ring.2, (ring.0, ring.1)));
+    }
+    // The sun's side in the image: the sum of every candidate's shading, inside and around it.
+    // Sand texture points every way and cancels; rocks agree. Each candidate is read against
+    // the sum of the others, so its own shading does not set the direction it is measured on.
+    let total = kept.iter().fold([0.0f64; 2], |s, c| [s[0] + c.2[0] + c.3[0], s[1] + c.2[1] + c.3[1]]);
+    let mut out = Vec::with_capacity(kept.len());
+    for &(k, _, inside, ring_dir, (ring, ring_signed)) in &kept {
+        let a = accs[k];
         let n = a.n as f64;
         let (bw, bh) = (a.x1 - a.x0 + 1, a.y1 - a.y0 + 1);
         let half = |j: usize| if a.halves[j].1 > 0 { a.halves[j].0 / a.halves[j].1 as f64 } else { 0.0 };
         let asym = (half(0) - half(1)).abs().max((half(2) - half(3)).abs());
-        let (ring, ring_signed) = ring_contrast(z, sg, basins, basin, w, h, [a.x0, a.y0, bw, bh]);
+        let others = [total[0] - inside[0] - ring_dir[0], total[1] - inside[1] - ring_dir[1]];
+        let norm = others[0].hypot(others[1]);
+        let along = |v: [f64; 2]| if norm > 1e-9 { (v[0] * others[0] + v[1] * others[1]) / norm } else { 0.0 };
         let (peak_height_m, mean_height_m) = height_stats(&mut heights[k]);
         let features = super::score::features(&super::score::Stats {
             area_px: n,
@@ -1180,6 +1197,8 @@ fn gather(
             asymmetry: asym,
             peak_height_m,
             mean_height_m,
+            sun_shading: along(inside),
+            sun_ring: along(ring_dir),
         });
         out.push(Candidate {
             bbox: [a.x0, a.y0, bw, bh],
@@ -1242,25 +1261,48 @@ fn height_stats(hs: &mut [f32]) -> (f64, f64) {
 /// Mean contrast and mean signed contrast over the ring of pixels in the box grown by half its
 /// size on each side, outside its own pixels: the first is low on clean sand and high in
 /// texture; the second tells a shadow beside a lit rock (bright ring) from a rock beside its
-/// own shadow (dark ring).
-fn ring_contrast(z: &[f32], sg: &[f32], basins: &[u32], own: u32, w: usize, h: usize, bbox: [u32; 4]) -> (f64, f64) {
+/// own shadow (dark ring). Third, the ring's brighter side: its right half's mean signed
+/// contrast less its left half's, and its bottom half's less its top half's (a rock's cast
+/// shadow darkens the side away from the sun).
+fn ring_contrast(
+    z: &[f32],
+    sg: &[f32],
+    basins: &[u32],
+    own: u32,
+    w: usize,
+    h: usize,
+    bbox: [u32; 4],
+) -> (f64, f64, [f64; 2]) {
     let [x, y, bw, bh] = bbox.map(|v| v as usize);
     let (mx, my) = (bw.div_ceil(2).max(2), bh.div_ceil(2).max(2));
     let (x0, y0) = (x.saturating_sub(mx), y.saturating_sub(my));
     let (x1, y1) = ((x + bw + mx).min(w), (y + bh + my).min(h));
+    // Twice the box centre, to split the ring into halves without rounding.
+    let (cx2, cy2) = (2 * x + bw, 2 * y + bh);
     let (mut s, mut ss, mut n) = (0.0f64, 0.0f64, 0u64);
+    // Signed contrast per half: left, right, top, bottom (sums and counts).
+    let mut halves = [(0.0f64, 0u64); 4];
     // Sample every other pixel: the ring of a large rock is large.
     for yy in (y0..y1).step_by(2) {
+        let hy = 2 + usize::from(2 * yy + 1 >= cy2);
         for xx in (x0..x1).step_by(2) {
             let i = yy * w + xx;
             if basins[i] != own {
+                let v = f64::from(sg[i]);
                 s += f64::from(z[i]);
-                ss += f64::from(sg[i]);
+                ss += v;
                 n += 1;
+                let hx = usize::from(2 * xx + 1 >= cx2);
+                halves[hx].0 += v;
+                halves[hx].1 += 1;
+                halves[hy].0 += v;
+                halves[hy].1 += 1;
             }
         }
     }
-    if n == 0 { (0.0, 0.0) } else { (s / n as f64, ss / n as f64) }
+    let half = |j: usize| if halves[j].1 > 0 { halves[j].0 / halves[j].1 as f64 } else { 0.0 };
+    let dir = [half(1) - half(0), half(3) - half(2)];
+    if n == 0 { (0.0, 0.0, dir) } else { (s / n as f64, ss / n as f64, dir) }
 }
 
 /// Andrew's monotone chain; `pts` need not be sorted. The corners in order around the hull,
@@ -1683,6 +1725,42 @@ mod tests {
         assert_eq!((small.len(), large.len()), (1, 1));
         let (a, b) = (small[0].features[0], large[0].features[0]);
         assert!((a - b).abs() < 0.1, "ln area share {a} at 200 px wide, {b} at 400 px");
+    }
+
+    #[test]
+    fn rocks_lit_from_one_side_agree_on_the_sun_and_one_lit_from_the_other_does_not() {
+        // Five domes lit from the left (bright left half, dark right half) and one lit from
+        // the right: each is read against the others' shading, so the five score positive
+        // and the odd one negative.
+        let centres = [(30.0, 30.0), (90.0, 30.0), (150.0, 30.0), (30.0, 90.0), (90.0, 90.0), (150.0, 90.0)];
+        let odd = 5;
+        let r = 10.0;
+        let img = RgbPlanes::from_fn(180, 120, |x, y| {
+            let n = (((x * 7919 + y * 104_729) % 97) as f32 / 97.0 - 0.5) * 0.03;
+            let (fx, fy) = (x as f32, y as f32);
+            for (k, &(cx, cy)) in centres.iter().enumerate() {
+                if disc(fx, fy, cx, cy, r) {
+                    let lit = if k == odd { fx > cx } else { fx < cx };
+                    return if lit { [0.85 + n, 0.7 + n, 0.58 + n] } else { [0.3 + n, 0.25 + n, 0.2 + n] };
+                }
+            }
+            [0.6 + n, 0.47 + n, 0.36 + n]
+        });
+        let c = run(&img, &InstanceParams { enabled: true, ..InstanceParams::default() });
+        assert_eq!(c.len(), centres.len(), "{:?}", c.iter().map(|c| c.bbox).collect::<Vec<_>>());
+        let j = super::super::score::FEATURE_NAMES.iter().position(|n| *n == "sun_shading").unwrap();
+        for (k, &(cx, cy)) in centres.iter().enumerate() {
+            let cand = c
+                .iter()
+                .find(|c| (c.centroid_px[0] - cx).abs() < 3.0 && (c.centroid_px[1] - cy).abs() < 3.0)
+                .expect("each dome is a candidate");
+            let s = cand.features[j];
+            if k == odd {
+                assert!(s < -1.0, "the dome lit from the other side: {s}");
+            } else {
+                assert!(s > 1.0, "a dome lit as the others are: {s}");
+            }
+        }
     }
 
     #[test]

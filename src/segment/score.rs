@@ -15,7 +15,7 @@ use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
 /// The features, in the order [`features`] writes them.
-pub const FEATURE_NAMES: [&str; 15] = [
+pub const FEATURE_NAMES: [&str; 17] = [
     "ln_area_share",
     "mean_contrast",
     "peak_contrast",
@@ -31,6 +31,8 @@ pub const FEATURE_NAMES: [&str; 15] = [
     "shading_asymmetry",
     "peak_height_m",
     "mean_height_m",
+    "sun_shading",
+    "sun_ring",
 ];
 
 /// What a candidate's features are made from.
@@ -69,6 +71,12 @@ pub struct Stats {
     pub peak_height_m: f64,
     /// Mean height of its pixels above the ground (m; 0 without a ground).
     pub mean_height_m: f64,
+    /// Its shading along the frame's sun direction: the signed contrast of its half towards the
+    /// sun less that of the half away from it (deviations). One sun lights every rock of a frame
+    /// from the same side, so rocks agree on that side; the sand's texture does not.
+    pub sun_shading: f64,
+    /// The same for the ring around it: a rock's cast shadow lies on its side away from the sun.
+    pub sun_ring: f64,
 }
 
 /// The feature vector of `s`, in the order of [`FEATURE_NAMES`].
@@ -90,6 +98,8 @@ pub fn features(s: &Stats) -> Vec<f32> {
         s.asymmetry.min(50.0),
         s.peak_height_m.clamp(-1.0, 5.0),
         s.mean_height_m.clamp(-1.0, 5.0),
+        s.sun_shading.clamp(-50.0, 50.0),
+        s.sun_ring.clamp(-50.0, 50.0),
     ]
     .map(|v| v as f32)
     .to_vec()
