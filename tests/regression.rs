@@ -37,10 +37,10 @@ const EXPECTED: &[(&str, &str, usize, f64)] = &[
     ("itti.ron", "1401_1401ML0068650120601763E01_DXXX", 14, 0.6635),
     ("itti.ron", "1524_1524ML0077720070604331E01_DXXX", 7, 0.5402),
     ("itti.ron", "522_0522ML0020620010203098E01_DXXX", 9, 0.5299),
-    ("mars_mastcam.ron", "1044_1044MR0045730190204467E01_DXXX", 15, 0.6496),
-    ("mars_mastcam.ron", "1401_1401ML0068650120601763E01_DXXX", 12, 0.7041),
-    ("mars_mastcam.ron", "1524_1524ML0077720070604331E01_DXXX", 7, 0.6692),
-    ("mars_mastcam.ron", "522_0522ML0020620010203098E01_DXXX", 13, 0.5547),
+    ("mars_mastcam.ron", "1044_1044MR0045730190204467E01_DXXX", 31, 0.699),
+    ("mars_mastcam.ron", "1401_1401ML0068650120601763E01_DXXX", 31, 0.733),
+    ("mars_mastcam.ron", "1524_1524ML0077720070604331E01_DXXX", 14, 0.658),
+    ("mars_mastcam.ron", "522_0522ML0020620010203098E01_DXXX", 27, 0.558),
 ];
 
 fn measure(preset: &str, stem: &str) -> (usize, f64) {

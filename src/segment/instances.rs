@@ -42,6 +42,10 @@ pub enum RegionSource {
     /// Both: the contrast regions, and the split saliency regions that the contrast regions
     /// cover less than half of (large, textured rocks that contrast breaks up).
     Both,
+    /// Both, the other way round: the split saliency regions (whole rocks, the saliency map's
+    /// outlines), and the contrast regions that they cover less than half of (rocks too small
+    /// for the saliency map's coarse scales).
+    SaliencyFirst,
     /// Only the regions that stand above the ground (the ground stage's height map, seeded at
     /// `seed_height_m`): geometry alone.
     Height,
@@ -414,7 +418,9 @@ impl InstanceFinder {
         if params.shadow_cut > 0.0 {
             cut_shadow_tails(&mut basins, maps.signed.data(), w, params.shadow_cut);
         }
-        if params.shade_join > 0.0 && matches!(params.regions, RegionSource::Contrast | RegionSource::Both) {
+        if params.shade_join > 0.0
+            && matches!(params.regions, RegionSource::Contrast | RegionSource::Both | RegionSource::SaliencyFirst)
+        {
             join_shaded(
                 &mut basins,
                 &dist,
@@ -428,6 +434,11 @@ impl InstanceFinder {
         }
         if params.regions == RegionSource::Both && has_salient {
             add_uncovered(&mut basins, &split(&salient_fg()), w * h);
+        }
+        if params.regions == RegionSource::SaliencyFirst && has_salient {
+            let mut salient_basins = split(&salient_fg());
+            add_uncovered(&mut salient_basins, &basins, w * h);
+            basins = salient_basins;
         }
         // (Taken above when the height regions are the only ones.)
         if let Some(hfg) = &height_fg {
@@ -1761,6 +1772,29 @@ mod tests {
                 assert!(s > 1.0, "a dome lit as the others are: {s}");
             }
         }
+    }
+
+    #[test]
+    fn saliency_first_keeps_the_salient_outline_and_adds_the_small_rocks_it_misses() {
+        // A large dark disc whose salient region is a square around it (the coarse map's
+        // outline), and a small disc the saliency map does not mark.
+        let (w, h) = (200, 140);
+        let img = scene(w, h, &[(60.0, 70.0, 20.0), (150.0, 70.0, 6.0)]);
+        let salient: Vec<u8> =
+            (0..w * h).map(|i| u8::from((36..=84).contains(&(i % w)) && (46..=94).contains(&(i / w)))).collect();
+        let salient = BinaryMap::from_vec(w, h, salient).unwrap();
+        let params = InstanceParams { enabled: true, regions: RegionSource::SaliencyFirst, ..InstanceParams::default() };
+        let mut f = InstanceFinder::default();
+        let mut maps = InstanceMaps::default();
+        f.contrast(&img, &params, None, &mut maps);
+        let c = f.candidates(&maps, &Plane::default(), &salient, None, &params, &mut Vec::new());
+        let mut boxes: Vec<[u32; 4]> = c.iter().map(|c| c.bbox).collect();
+        boxes.sort_unstable();
+        assert_eq!(boxes.len(), 2, "the salient region once, and the small disc: {boxes:?}");
+        assert_eq!(boxes[0], [36, 46, 49, 49], "the large disc keeps its salient region's outline");
+        let [x, y, bw, bh] = boxes[1];
+        assert!((x as i32 - 144).abs() <= 1 && (y as i32 - 64).abs() <= 1, "the small disc from contrast: {boxes:?}");
+        assert!((bw as i32 - 13).abs() <= 2 && (bh as i32 - 13).abs() <= 2, "{boxes:?}");
     }
 
     #[test]
