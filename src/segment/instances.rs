@@ -1068,6 +1068,17 @@ struct Acc {
     halves: [(f64, u64); 4],
 }
 
+/// A kept basin's accumulator and its shading: the signed-contrast differences (right less
+/// left, bottom less top) inside it and in its ring, and the ring's contrast and signed contrast.
+#[derive(Clone, Copy)]
+struct Kept {
+    k: usize,
+    inside: [f64; 2],
+    ring_dir: [f64; 2],
+    ring: f64,
+    ring_signed: f64,
+}
+
 /// One candidate per basin within the area limits, with its statistics and features.
 #[allow(clippy::too_many_arguments)]
 fn gather(
@@ -1163,7 +1174,7 @@ fn gather(
     let mut keep: Vec<Option<usize>> = vec![None; accs.len()];
     // Each kept candidate's shading (brighter half's side, inside and in its ring), for the
     // frame's sun direction.
-    let mut kept: Vec<(usize, u32, [f64; 2], [f64; 2], (f64, f64))> = Vec::new();
+    let mut kept: Vec<Kept> = Vec::new();
     for &(basin, k) in &order {
         let a = accs[k];
         if a.n < u64::from(min_area) || a.n > max_area.max(1) {
@@ -1174,14 +1185,15 @@ fn gather(
         let inside = [half(1) - half(0), half(3) - half(2)];
         let (bw, bh) = (a.x1 - a.x0 + 1, a.y1 - a.y0 + 1);
         let ring = ring_contrast(z, sg, basins, basin, w, h, [a.x0, a.y0, bw, bh]);
-        kept.push((k, basin, inside, ring.2, (ring.0, ring.1)));
+        kept.push(Kept { k, inside, ring_dir: ring.2, ring: ring.0, ring_signed: ring.1 });
     }
     // The sun's side in the image: the sum of every candidate's shading, inside and around it.
     // Sand texture points every way and cancels; rocks agree. Each candidate is read against
     // the sum of the others, so its own shading does not set the direction it is measured on.
-    let total = kept.iter().fold([0.0f64; 2], |s, c| [s[0] + c.2[0] + c.3[0], s[1] + c.2[1] + c.3[1]]);
+    let total =
+        kept.iter().fold([0.0f64; 2], |s, c| [s[0] + c.inside[0] + c.ring_dir[0], s[1] + c.inside[1] + c.ring_dir[1]]);
     let mut out = Vec::with_capacity(kept.len());
-    for &(k, _, inside, ring_dir, (ring, ring_signed)) in &kept {
+    for &Kept { k, inside, ring_dir, ring, ring_signed } in &kept {
         let a = accs[k];
         let n = a.n as f64;
         let (bw, bh) = (a.x1 - a.x0 + 1, a.y1 - a.y0 + 1);
@@ -1783,7 +1795,8 @@ mod tests {
         let salient: Vec<u8> =
             (0..w * h).map(|i| u8::from((36..=84).contains(&(i % w)) && (46..=94).contains(&(i / w)))).collect();
         let salient = BinaryMap::from_vec(w, h, salient).unwrap();
-        let params = InstanceParams { enabled: true, regions: RegionSource::SaliencyFirst, ..InstanceParams::default() };
+        let params =
+            InstanceParams { enabled: true, regions: RegionSource::SaliencyFirst, ..InstanceParams::default() };
         let mut f = InstanceFinder::default();
         let mut maps = InstanceMaps::default();
         f.contrast(&img, &params, None, &mut maps);
