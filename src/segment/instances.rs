@@ -22,7 +22,14 @@
 //!    shaded face beyond its terminator (a low sun splits a rock into a bright and a dark half),
 //!    and the rest of that dark region, the rock's cast shadow, is dropped.
 //! 4. **Candidates.** Each piece gets its box, area, outline (the convex hull of its pixels) and
-//!    the features the candidate score reads (see [`super::score::FEATURE_NAMES`]).
+//!    the features the candidate score reads (see [`super::score::FEATURE_NAMES`]); two of them
+//!    read the frame's sun side, which the other candidates' shading sets.
+//!
+//! The regions of step 2 may instead be the saliency binary map's, split the same way
+//! ([`RegionSource`]): alone, after the contrast regions (`Both`: the salient regions the
+//! contrast covers less than half of), before them (`SaliencyFirst`: the contrast regions the
+//! salient ones cover less than half of, the small rocks; what `mars_mastcam.ron` uses), or the
+//! regions that stand above the ground.
 
 use serde::{Deserialize, Serialize};
 
