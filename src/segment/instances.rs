@@ -1076,14 +1076,21 @@ struct Acc {
 }
 
 /// A kept basin's accumulator and its shading: the signed-contrast differences (right less
-/// left, bottom less top) inside it and in its ring, and the ring's contrast and signed contrast.
+/// left, bottom less top) inside it and in its ring, the largest difference between opposite
+/// halves, and the ring's contrast and signed contrast.
 #[derive(Clone, Copy)]
 struct Kept {
     k: usize,
     inside: [f64; 2],
+    asymmetry: f64,
     ring_dir: [f64; 2],
     ring: f64,
     ring_signed: f64,
+}
+
+/// The mean of each half's (sum, count): left, right, top, bottom; 0 for an empty half.
+fn half_means(halves: &[(f64, u64); 4]) -> [f64; 4] {
+    halves.map(|(s, n)| if n > 0 { s / n as f64 } else { 0.0 })
 }
 
 /// One candidate per basin within the area limits, with its statistics and features.
@@ -1188,11 +1195,11 @@ fn gather(
             continue;
         }
         keep[k] = Some(kept.len());
-        let half = |j: usize| if a.halves[j].1 > 0 { a.halves[j].0 / a.halves[j].1 as f64 } else { 0.0 };
-        let inside = [half(1) - half(0), half(3) - half(2)];
+        let [l, r, t, b] = half_means(&a.halves);
         let (bw, bh) = (a.x1 - a.x0 + 1, a.y1 - a.y0 + 1);
-        let ring = ring_contrast(z, sg, basins, basin, w, h, [a.x0, a.y0, bw, bh]);
-        kept.push(Kept { k, inside, ring_dir: ring.2, ring: ring.0, ring_signed: ring.1 });
+        let (ring, ring_signed, ring_dir) = ring_contrast(z, sg, basins, basin, w, h, [a.x0, a.y0, bw, bh]);
+        let asymmetry = (l - r).abs().max((t - b).abs());
+        kept.push(Kept { k, inside: [r - l, b - t], asymmetry, ring_dir, ring, ring_signed });
     }
     // The sun's side in the image: the sum of every candidate's shading, inside and around it.
     // Sand texture points every way and cancels; rocks agree. Each candidate is read against
@@ -1200,12 +1207,10 @@ fn gather(
     let total =
         kept.iter().fold([0.0f64; 2], |s, c| [s[0] + c.inside[0] + c.ring_dir[0], s[1] + c.inside[1] + c.ring_dir[1]]);
     let mut out = Vec::with_capacity(kept.len());
-    for &Kept { k, inside, ring_dir, ring, ring_signed } in &kept {
+    for &Kept { k, inside, asymmetry, ring_dir, ring, ring_signed } in &kept {
         let a = accs[k];
         let n = a.n as f64;
         let (bw, bh) = (a.x1 - a.x0 + 1, a.y1 - a.y0 + 1);
-        let half = |j: usize| if a.halves[j].1 > 0 { a.halves[j].0 / a.halves[j].1 as f64 } else { 0.0 };
-        let asym = (half(0) - half(1)).abs().max((half(2) - half(3)).abs());
         let others = [total[0] - inside[0] - ring_dir[0], total[1] - inside[1] - ring_dir[1]];
         let norm = others[0].hypot(others[1]);
         let along = |v: [f64; 2]| if norm > 1e-9 { (v[0] * others[0] + v[1] * others[1]) / norm } else { 0.0 };
@@ -1224,7 +1229,7 @@ fn gather(
             aspect: f64::from(bw.min(bh)) / f64::from(bw.max(bh)),
             ring_z: ring,
             ring_signed,
-            asymmetry: asym,
+            asymmetry,
             peak_height_m,
             mean_height_m,
             sun_shading: along(inside),
@@ -1330,8 +1335,8 @@ fn ring_contrast(
             }
         }
     }
-    let half = |j: usize| if halves[j].1 > 0 { halves[j].0 / halves[j].1 as f64 } else { 0.0 };
-    let dir = [half(1) - half(0), half(3) - half(2)];
+    let [l, r, t, b] = half_means(&halves);
+    let dir = [r - l, b - t];
     if n == 0 { (0.0, 0.0, dir) } else { (s / n as f64, ss / n as f64, dir) }
 }
 
