@@ -5,6 +5,12 @@
 //! every error names the file and, where it applies, the line and column. Saving writes a
 //! temporary file beside the target, syncs it and renames it over the target, so a crash never
 //! leaves half a preset.
+//!
+//! Two defaults: [`Preset::default`] is every field's own value (what a field left out of a
+//! file takes: the paper's saliency pipeline, the instance stage off), and [`Preset::builtin`] is
+//! `presets/default.ron`, built into the library: what `cairn run`, the workbench and the Python
+//! binding use when no preset is given (the instance stage on, with a score learnt on real and
+//! generated scenes).
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -99,7 +105,20 @@ pub struct Invalid {
     pub message: String,
 }
 
+/// `presets/default.ron`, as [`Preset::builtin`] parses it.
+pub const BUILTIN_RON: &str = include_str!("../presets/default.ron");
+
 impl Preset {
+    /// The built-in default, `presets/default.ron`: Itti saliency, and the instance stage with
+    /// a candidate score learnt on Curiosity Mastcam images and generated drives (README,
+    /// *The default preset*). What a run uses when no preset is given.
+    #[must_use]
+    pub fn builtin() -> Self {
+        // The file is checked by a unit test, so this parse cannot fail in a released build; if
+        // it ever did, the field defaults are still a working detector.
+        Self::from_ron(BUILTIN_RON, Path::new("presets/default.ron")).unwrap_or_default()
+    }
+
     /// Parses RON text; `path` names the source in errors.
     pub fn from_ron(text: &str, path: &Path) -> Result<Self> {
         let preset: Preset = ron::from_str(text).map_err(|e| Error::Preset {
@@ -420,6 +439,16 @@ mod tests {
         let p = Preset::default();
         let back = Preset::from_ron(&p.to_ron(), Path::new("x.ron"));
         assert_eq!(back.ok(), Some(p));
+    }
+
+    #[test]
+    fn the_builtin_default_parses_and_runs_the_instance_stage_with_its_score() {
+        let p = Preset::from_ron(BUILTIN_RON, Path::new("presets/default.ron"));
+        assert!(p.is_ok(), "{:?}", p.err());
+        let p = p.unwrap_or_default();
+        assert_eq!(p, Preset::builtin());
+        assert!(p.instances.enabled && p.instances.score.is_some());
+        assert_eq!(p.model, ModelKind::Itti);
     }
 
     #[test]

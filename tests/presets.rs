@@ -24,15 +24,19 @@ fn every_bundled_preset_loads_and_validates() {
 fn the_default_preset_file_is_the_built_in_default() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/default.ron");
     let p = Preset::load(&path).unwrap();
+    assert_eq!(p, Preset::builtin());
+    // It differs from the field defaults (what a file's missing fields take) only where README
+    // *The default preset* says: Itti's weights and threshold, and the instance stage with its
+    // score. Every other section is as a field left out gives it.
     let mut want = Preset::default();
-    // The file writes 1/3 to seven places.
     want.rudinac.w_i = p.rudinac.w_i;
     want.rudinac.w_rg = p.rudinac.w_rg;
     want.rudinac.w_by = p.rudinac.w_by;
-    want.itti.w_i = p.itti.w_i;
-    want.itti.w_c = p.itti.w_c;
-    want.itti.w_o = p.itti.w_o;
+    want.itti = p.itti.clone();
+    want.threshold = p.threshold;
+    want.instances = p.instances.clone();
     assert_eq!(p, want);
     assert!((p.rudinac.w_i - 1.0 / 3.0).abs() < 1e-6);
-    assert!((p.itti.w_o - 1.0 / 3.0).abs() < 1e-6);
+    assert!(p.instances.enabled && p.instances.score.is_some());
+    assert!(!Preset::default().instances.enabled, "the field default stays the paper's pipeline");
 }

@@ -21,10 +21,10 @@ fn mask(stem: &str) -> Vec<bool> {
 
 /// (preset file, image stem, kept hazards, pixel F1) as measured.
 const EXPECTED: &[(&str, &str, usize, f64)] = &[
-    ("default.ron", "1044_1044MR0045730190204467E01_DXXX", 13, 0.5709),
-    ("default.ron", "1401_1401ML0068650120601763E01_DXXX", 9, 0.5709),
-    ("default.ron", "1524_1524ML0077720070604331E01_DXXX", 6, 0.5040),
-    ("default.ron", "522_0522ML0020620010203098E01_DXXX", 8, 0.6056),
+    ("default.ron", "1044_1044MR0045730190204467E01_DXXX", 24, 0.6920),
+    ("default.ron", "1401_1401ML0068650120601763E01_DXXX", 30, 0.7435),
+    ("default.ron", "1524_1524ML0077720070604331E01_DXXX", 13, 0.6395),
+    ("default.ron", "522_0522ML0020620010203098E01_DXXX", 23, 0.5707),
     ("spectral_residual.ron", "1044_1044MR0045730190204467E01_DXXX", 16, 0.4919),
     ("spectral_residual.ron", "1401_1401ML0068650120601763E01_DXXX", 11, 0.5055),
     ("spectral_residual.ron", "1524_1524ML0077720070604331E01_DXXX", 7, 0.5714),

@@ -53,7 +53,9 @@ fn a_full_disk_stops_the_run_with_one_line_and_keeps_every_complete_record() {
     std::fs::create_dir_all(&keep).unwrap();
     let images = root().join("assets/demo/marsdata/images");
     let script = format!(
-        "'{exe}' run --input '{images}' --out '{m}/x.jsonl'; echo $? > '{k}/rc'; cp '{m}'/* '{k}/'",
+        // The paper's Itti preset: records the size the disk below was chosen for (the default's
+        // outlines make each record several times larger).
+        "'{exe}' run --preset itti --input '{images}' --out '{m}/x.jsonl'; echo $? > '{k}/rc'; cp '{m}'/* '{k}/'",
         exe = env!("CARGO_BIN_EXE_cairn"),
         images = images.display(),
         m = mnt.display(),

@@ -174,7 +174,7 @@ fn the_demo_prints_the_figures_the_readme_shows() {
         let v = stat(line, key);
         assert!((v - readme).abs() <= 0.015, "{key}={v}, README says {readme}: {line}");
     }
-    assert!(stderr.contains("4 frames, 0 failed, 36 hazards"), "{stderr}");
+    assert!(stderr.contains("4 frames, 0 failed, 90 hazards"), "{stderr}");
 }
 
 #[test]

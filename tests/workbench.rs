@@ -512,3 +512,25 @@ fn parameters_the_engine_refuses_are_reported_in_the_window_and_the_worker_carri
     assert!(h.state().error().is_none(), "{:?}", h.state().error());
     assert!(h.state().shown().is_some());
 }
+
+#[test]
+fn the_regions_picker_changes_where_candidates_come_from_and_recomputes_only_the_split() {
+    let Ok(p) = Preset::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/mars_mastcam.ron")) else {
+        panic!("the bundled Mastcam preset loads")
+    };
+    assert_eq!(p.instances.regions, cairn::segment::RegionSource::SaliencyFirst);
+    let mut h = harness(mastcam(), p);
+    settle(&mut h);
+    let g0 = generation(&h);
+    h.get_by_role_and_label(egui::accesskit::Role::ComboBox, "Regions").click();
+    // The popup opens on the frame after the click.
+    h.step();
+    h.step();
+    h.get_by_label("both").click();
+    h.step();
+    assert_eq!(h.state().preset().instances.regions, cairn::segment::RegionSource::Both);
+    settle(&mut h);
+    let Some(s) = h.state().shown() else { panic!("an answer") };
+    assert!(s.generation > g0, "a new answer landed");
+    assert_eq!(s.work, Work::From(cairn::pipeline::Reentry::Instances), "the contrast maps are kept");
+}

@@ -185,7 +185,7 @@ impl Preset {
     /// The built-in default preset (what `cairn run` uses without `--preset`).
     #[new]
     fn py_new() -> Self {
-        Self { inner: EnginePreset::default() }
+        Self { inner: EnginePreset::builtin() }
     }
 
     /// Loads and checks a preset file (RON).
@@ -541,7 +541,7 @@ impl Detector {
     #[new]
     #[pyo3(signature = (preset = None))]
     fn py_new(preset: Option<&Preset>) -> Self {
-        let preset = preset.map_or_else(EnginePreset::default, |p| p.inner.clone());
+        let preset = preset.map_or_else(EnginePreset::builtin, |p| p.inner.clone());
         let pipeline = Pipeline::new(preset.clone());
         Self { preset, engine: Mutex::new(Engine { pipeline, result: FrameResult::default() }) }
     }
@@ -682,7 +682,7 @@ fn run<'py>(
     accept_damaged: bool,
     overwrite: bool,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let preset = preset.map_or_else(EnginePreset::default, |p| p.inner.clone());
+    let preset = preset.map_or_else(EnginePreset::builtin, |p| p.inner.clone());
     if let Some(o) = &out
         && o.exists()
         && !overwrite

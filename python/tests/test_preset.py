@@ -12,7 +12,11 @@ def test_load_round_trips_through_ron_and_dicts():
     p = cairn.Preset.load(PRESETS / "mars_mastcam.ron")
     assert cairn.Preset.from_ron(p.to_ron()) == p
     assert cairn.Preset.from_dict(p.to_dict()) == p
-    assert cairn.Preset() == cairn.Preset.from_ron("()")
+    # The default is presets/default.ron (the instance stage on); a file's missing fields take
+    # the engine's field values (the stage off).
+    assert cairn.Preset() == cairn.Preset.load(PRESETS / "default.ron")
+    assert cairn.Preset().to_dict()["instances"]["enabled"]
+    assert not cairn.Preset.from_ron("()").to_dict()["instances"]["enabled"]
 
 
 def test_attribute_access_reads_every_section():

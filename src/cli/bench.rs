@@ -274,7 +274,7 @@ fn bench_stereo(
     let hazcam = shipped_hazcam()?;
     for (stage, preset) in [
         ("frame_total", peer_like),
-        ("frame_total_default", Preset::default()),
+        ("frame_total_default", Preset::builtin()),
         ("frame_total_ground", with_ground),
         ("frame_total_ground_zeroed", zeroed),
         ("frame_total_hazcam", hazcam),

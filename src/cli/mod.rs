@@ -23,7 +23,7 @@ pub fn load_preset(path: Option<&Path>) -> anyhow::Result<Preset> {
                 .map_err(|e| anyhow::anyhow!("{e} (bundled presets: {})", bundled::preset_names().join(", ")))?,
         },
         Some(p) => Preset::load(p)?,
-        None => Preset::default(),
+        None => Preset::builtin(),
     })
 }
 

@@ -339,7 +339,7 @@ pub fn demo() -> anyhow::Result<ExitCode> {
     let presets = assets.parent().map_or_else(|| PathBuf::from("presets"), |d| d.join("presets"));
     let load = |name: &str| -> anyhow::Result<Preset> {
         let p = presets.join(name);
-        Ok(if p.is_file() { Preset::load(&p)? } else { Preset::default() })
+        Ok(if p.is_file() { Preset::load(&p)? } else { Preset::builtin() })
     };
     let out_dir = PathBuf::from("cairn-demo");
     let mut failed = 0;

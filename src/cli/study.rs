@@ -23,7 +23,8 @@ pub struct SetArgs {
     /// Folder of ground-truth masks, `<stem>.png`.
     #[arg(long)]
     pub truth: PathBuf,
-    /// Preset whose other settings (masks, blob limits …) every variant starts from.
+    /// Preset whose other settings (masks, blob limits …) every variant starts from (without
+    /// it: the paper's pipeline, every field's own value).
     #[arg(long)]
     pub base: Option<PathBuf>,
 }
@@ -40,7 +41,8 @@ pub struct TuneArgs {
     /// Synthetic sequences with `truth/` (with `--score`; repeat or separate with commas).
     #[arg(long, value_delimiter = ',')]
     pub input: Vec<PathBuf>,
-    /// Preset whose other settings every variant starts from.
+    /// Preset whose other settings every variant starts from (without it: the paper's pipeline
+    /// for the saliency search, the built-in default for `--score`).
     #[arg(long)]
     pub base: Option<PathBuf>,
     /// Learn the candidate score of the instance stage (and its cut) from the labelled frames,
@@ -103,7 +105,13 @@ fn study_variants(base: &Preset) -> Vec<(String, Preset)> {
 }
 
 fn load(args: &SetArgs) -> anyhow::Result<(Vec<Labelled>, Preset)> {
-    let base = super::load_preset(args.base.as_deref())?;
+    // Without `--base` the study and the saliency search start from the paper's pipeline (the
+    // field defaults, the instance stage off), not the built-in default: they compare and tune
+    // the saliency models, and the README's tables come from this.
+    let base = match &args.base {
+        Some(_) => super::load_preset(args.base.as_deref())?,
+        None => Preset::default(),
+    };
     let t = Instant::now();
     let set = load_labelled(&args.images, &args.truth)?;
     eprintln!("cairn: {} labelled images loaded in {:.1} s", set.len(), t.elapsed().as_secs_f64());

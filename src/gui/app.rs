@@ -204,7 +204,7 @@ impl Workbench {
     /// last source, else the demo at `demo`.
     #[must_use]
     pub fn new(settings: Settings, path: Option<PathBuf>, demo: &Path) -> Self {
-        let saved = settings.saved.clone().unwrap_or_default();
+        let saved = settings.saved.clone().unwrap_or_else(Preset::builtin);
         let preset = settings.preset.clone().unwrap_or_else(|| saved.clone());
         let mut history = History::default();
         history.reset(&preset);

@@ -184,6 +184,32 @@ impl Workbench {
             "Full-resolution contrast, touching rocks split, boxes and outlines from the rock itself, the learnt score",
         );
         if ins.enabled {
+            use crate::segment::RegionSource;
+            let region_names = [
+                (
+                    RegionSource::Contrast,
+                    "contrast",
+                    "Full-resolution contrast regions: boundaries from the rock itself",
+                ),
+                (RegionSource::Saliency, "saliency", "The saliency binary map's regions, split one per rock"),
+                (
+                    RegionSource::Both,
+                    "both",
+                    "Contrast regions, and the split salient regions they cover less than half of",
+                ),
+                (
+                    RegionSource::SaliencyFirst,
+                    "saliency first",
+                    "Split salient regions (whole rocks), and the contrast regions they miss (small rocks)",
+                ),
+                (RegionSource::Height, "height", "Only what stands above the ground (needs the ground stage)"),
+            ];
+            let shown = region_names.iter().find(|r| r.0 == ins.regions).map_or("?", |r| r.1);
+            egui::ComboBox::from_label("Regions").selected_text(shown).show_ui(ui, |ui| {
+                for (v, name, tip) in region_names {
+                    ui.selectable_value(&mut ins.regions, v, name).on_hover_text(tip);
+                }
+            });
             ui.horizontal(|ui| {
                 ui.label("Search");
                 ui.selectable_value(&mut ins.search, crate::segment::SearchRegion::Everywhere, "everywhere");
@@ -243,6 +269,9 @@ impl Workbench {
                 " px",
                 s.min_area_px,
                 "Smaller candidates are dropped",
+            );
+            ui.checkbox(&mut ins.drop_top_band, "Drop the top band").on_hover_text(
+                "Candidates reaching the frame's top, left and right edges (the sky, the horizon band) are not rocks",
             );
             if ins.score.is_some() {
                 slider(

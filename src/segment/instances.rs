@@ -124,6 +124,11 @@ pub struct InstanceParams {
     pub min_area_px: u32,
     /// Candidates covering more than this share of the image are dropped (ground, sky).
     pub max_area_frac: f32,
+    /// Candidates reaching the frame's top, left and right edges are dropped: the sky, the
+    /// horizon band or a seam along the top of the frame, never one rock (a rock in view has
+    /// ground or sky beside it). For a camera that may see the horizon without a ground stage to
+    /// exclude it (`presets/default.ron`).
+    pub drop_top_band: bool,
     /// Candidates whose score is below this are not hazards (`low_score`).
     pub min_score: f32,
     /// The learned candidate score; `None` keeps every candidate within the area limits.
@@ -147,6 +152,7 @@ impl Default for InstanceParams {
             shadow_cut: 0.0,
             min_area_px: 30,
             max_area_frac: 0.1,
+            drop_top_band: false,
             min_score: 0.5,
             score: None,
         }
@@ -458,8 +464,19 @@ impl InstanceFinder {
             slot.resize(3 * w * h, u32::MAX);
         }
         *clean = false;
-        let out =
-            gather(&basins, maps, saliency, height.map(|hr| hr.map), w, h, params.min_area_px, max_area, ids, slot);
+        let out = gather(
+            &basins,
+            maps,
+            saliency,
+            height.map(|hr| hr.map),
+            w,
+            h,
+            params.min_area_px,
+            max_area,
+            params.drop_top_band,
+            ids,
+            slot,
+        );
         *clean = true;
         out
     }
@@ -784,8 +801,19 @@ fn decimate_sq_residual(src: &[f32], weights: &[f32], w: usize, h: usize, bg: &P
 
 const NEIGHBOURS8: [(isize, isize); 8] = [(-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1)];
 
+/// Column and row of pixel `i` in a frame `w` wide. A 32-bit division where the index allows it
+/// (every frame cairn reads): cheaper than a 64-bit one, and this runs for every foreground pixel
+/// of the watershed, the shade join and the candidate statistics.
+fn pixel_xy(i: usize, w: usize) -> (u32, u32) {
+    match (u32::try_from(i), u32::try_from(w)) {
+        (Ok(i), Ok(w)) if w > 0 => (i % w, i / w),
+        _ => ((i % w) as u32, (i / w) as u32),
+    }
+}
+
 fn neighbours(i: usize, w: usize, h: usize) -> impl Iterator<Item = usize> {
-    let (x, y) = (i % w, i / w);
+    let (x, y) = pixel_xy(i, w);
+    let (x, y) = (x as usize, y as usize);
     let mut buf = [0usize; 8];
     let mut len = 0;
     if x > 0 && y > 0 && x + 1 < w && y + 1 < h {
@@ -951,27 +979,36 @@ fn keep_touching(fg: &mut [bool], salient: &[u8], w: usize, h: usize) {
 pub fn chamfer_distance(fg: &[bool], w: usize, h: usize) -> Vec<u32> {
     const BIG: u32 = u32::MAX / 2;
     let mut d: Vec<u32> = fg.iter().map(|&f| if f { BIG } else { 0 }).collect();
-    let at = |d: &[u32], x: isize, y: isize| -> u32 {
-        if x < 0 || y < 0 || x >= w as isize || y >= h as isize { 0 } else { d[y as usize * w + x as usize] }
-    };
-    for y in 0..h as isize {
-        for x in 0..w as isize {
-            let i = y as usize * w + x as usize;
+    // Outside the image counts as background (0). Each pass reads its neighbours by index, the
+    // frame's edges tested once per pixel rather than per neighbour.
+    for y in 0..h {
+        for x in 0..w {
+            let i = y * w + x;
             if d[i] == 0 {
                 continue;
             }
-            let v = [at(&d, x - 1, y) + 3, at(&d, x, y - 1) + 3, at(&d, x - 1, y - 1) + 4, at(&d, x + 1, y - 1) + 4];
-            d[i] = d[i].min(v.into_iter().min().unwrap_or(BIG));
+            let left = if x > 0 { d[i - 1] } else { 0 };
+            let (up, up_left, up_right) = if y > 0 {
+                (d[i - w], if x > 0 { d[i - w - 1] } else { 0 }, if x + 1 < w { d[i - w + 1] } else { 0 })
+            } else {
+                (0, 0, 0)
+            };
+            d[i] = d[i].min((left + 3).min(up + 3).min(up_left + 4).min(up_right + 4));
         }
     }
-    for y in (0..h as isize).rev() {
-        for x in (0..w as isize).rev() {
-            let i = y as usize * w + x as usize;
+    for y in (0..h).rev() {
+        for x in (0..w).rev() {
+            let i = y * w + x;
             if d[i] == 0 {
                 continue;
             }
-            let v = [at(&d, x + 1, y) + 3, at(&d, x, y + 1) + 3, at(&d, x + 1, y + 1) + 4, at(&d, x - 1, y + 1) + 4];
-            d[i] = d[i].min(v.into_iter().min().unwrap_or(BIG));
+            let right = if x + 1 < w { d[i + 1] } else { 0 };
+            let (down, down_right, down_left) = if y + 1 < h {
+                (d[i + w], if x + 1 < w { d[i + w + 1] } else { 0 }, if x > 0 { d[i + w - 1] } else { 0 })
+            } else {
+                (0, 0, 0)
+            };
+            d[i] = d[i].min((right + 3).min(down + 3).min(down_right + 4).min(down_left + 4));
         }
     }
     d
@@ -1002,11 +1039,23 @@ pub fn watershed_split(dist: &[u32], fg: &[bool], w: usize, h: usize, split_dept
     const NONE: u32 = u32::MAX;
     let n = w * h;
     let max_d = dist.iter().copied().max().unwrap_or(0) as usize;
-    // Bucket sort of the foreground by distance, highest first.
-    let mut buckets: Vec<Vec<u32>> = vec![Vec::new(); max_d + 1];
-    for i in 0..n {
-        if fg[i] {
-            buckets[dist[i] as usize].push(i as u32);
+    // Counting sort of the foreground by distance (stable: raster order within a level), into
+    // one array: `order[start[l]..start[l + 1]]` are the pixels at level `l`.
+    let mut start = vec![0usize; max_d + 2];
+    for (&f, &d) in fg.iter().zip(dist) {
+        if f {
+            start[d as usize + 1] += 1;
+        }
+    }
+    for l in 1..start.len() {
+        start[l] += start[l - 1];
+    }
+    let mut order = vec![0u32; start[max_d + 1]];
+    let mut next = start.clone();
+    for (i, (&f, &d)) in fg.iter().zip(dist).enumerate() {
+        if f {
+            order[next[d as usize]] = i as u32;
+            next[d as usize] += 1;
         }
     }
     let mut parent: Vec<u32> = vec![NONE; n];
@@ -1019,7 +1068,7 @@ pub fn watershed_split(dist: &[u32], fg: &[bool], w: usize, h: usize, split_dept
     };
     let mut roots: Vec<u32> = Vec::with_capacity(8);
     for level in (0..=max_d).rev() {
-        for &p in &buckets[level] {
+        for &p in &order[start[level]..start[level + 1]] {
             let level = level as u32;
             roots.clear();
             for q in neighbours(p as usize, w, h) {
@@ -1104,6 +1153,7 @@ fn gather(
     h: usize,
     min_area: u32,
     max_area: u64,
+    drop_top_band: bool,
     ids: &mut Vec<u32>,
     slot: &mut [u32],
 ) -> Vec<Candidate> {
@@ -1117,8 +1167,7 @@ fn gather(
     let mut heights: Vec<Vec<f32>> = Vec::new();
     let has_sal = saliency.width() == w && saliency.height() == h;
     let (z, sg, ch) = (maps.contrast.data(), maps.signed.data(), maps.chroma.data());
-    for i in 0..w * h {
-        let b = basins[i];
+    for (i, &b) in basins.iter().enumerate().take(w * h) {
         if b == NONE {
             continue;
         }
@@ -1145,7 +1194,7 @@ fn gather(
             heights.push(Vec::new());
         }
         let k = slot[b as usize] as usize;
-        let (x, y) = ((i % w) as u32, (i / w) as u32);
+        let (x, y) = pixel_xy(i, w);
         let a = &mut accs[k];
         a.x0 = a.x0.min(x);
         a.y0 = a.y0.min(y);
@@ -1173,7 +1222,7 @@ fn gather(
             continue;
         }
         let a = &mut accs[slot[b as usize] as usize];
-        let (x, y) = ((i % w) as u32, (i / w) as u32);
+        let (x, y) = pixel_xy(i, w);
         let (cx2, cy2) = (a.x0 + a.x1, a.y0 + a.y1);
         let v = f64::from(sg[i]);
         let hx = usize::from(2 * x >= cx2);
@@ -1192,6 +1241,9 @@ fn gather(
     for &(basin, k) in &order {
         let a = accs[k];
         if a.n < u64::from(min_area) || a.n > max_area.max(1) {
+            continue;
+        }
+        if drop_top_band && a.y0 == 0 && a.x0 == 0 && a.x1 as usize + 1 == w {
             continue;
         }
         keep[k] = Some(kept.len());
@@ -1256,7 +1308,7 @@ fn gather(
         }
         if let Some(c) = keep[slot[b as usize] as usize] {
             ids[i] = c as u32 + 1;
-            let (x, y) = ((i % w) as u32, (i / w) as u32);
+            let (x, y) = pixel_xy(i, w);
             match &mut span[c] {
                 Some((sy, _, x1)) if *sy == y => *x1 = x,
                 s => {
@@ -1820,6 +1872,26 @@ mod tests {
         let [x, y, bw, bh] = boxes[1];
         assert!((x as i32 - 144).abs() <= 1 && (y as i32 - 64).abs() <= 1, "the small disc from contrast: {boxes:?}");
         assert!((bw as i32 - 13).abs() <= 2 && (bh as i32 - 13).abs() <= 2, "{boxes:?}");
+    }
+
+    #[test]
+    fn a_sky_band_across_the_top_is_dropped_and_the_rock_below_it_kept() {
+        let (w, h) = (200, 150);
+        let ground = scene(w, h, &[(100.0, 100.0, 12.0)]);
+        // A pale strip of sky along the top of the frame, edge to edge.
+        let img = RgbPlanes::from_fn(w, h, |x, y| {
+            if y < 10 { [0.95, 0.9, 0.85] } else { ground.planes().map(|p| p.data()[y * w + x]) }
+        });
+        let params = InstanceParams { max_area_frac: 0.5, ..InstanceParams::default() };
+        let spans_top = |c: &Candidate| c.bbox[0] == 0 && c.bbox[1] == 0 && c.bbox[2] as usize == w;
+        let kept = run(&img, &params);
+        assert!(kept.iter().any(spans_top), "without the rule the sky is a candidate: {kept:?}");
+        let dropped = run(&img, &InstanceParams { drop_top_band: true, ..params });
+        assert!(!dropped.iter().any(spans_top), "{dropped:?}");
+        assert!(
+            dropped.iter().any(|c| (c.centroid_px[0] - 100.0).abs() < 2.0 && (c.centroid_px[1] - 100.0).abs() < 2.0),
+            "the rock stays: {dropped:?}"
+        );
     }
 
     #[test]
