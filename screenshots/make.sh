@@ -54,4 +54,7 @@ shot workbench_height 8 "$SEQ" --preset presets/faster_hazcam.ron --frame 3 --vi
 shot workbench_itti_grid 10 "$SEQ" --preset presets/itti.ron --frame 6 --view feature-grid
 shot workbench_binary_histogram 8 "$MASTCAM" --preset presets/rudinac.ron --view binary
 shot workbench_compare 10 "$MASTCAM" --preset presets/mars_mastcam.ron --compare presets/rudinac.ron --view compare
+# No --preset: the built-in default (presets/default.ron) on one Mastcam sample.
+shot workbench_default 15 "$MASTCAM/1401_1401ML0068650120601763E01_DXXX.jpg" --view hazards
+convert screenshots/workbench_default.png -quality 85 screenshots/workbench_default.jpg && rm screenshots/workbench_default.png
 if command -v xdotool >/dev/null; then tracks_shot; else echo "xdotool missing: no tracking shot"; fi
