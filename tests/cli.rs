@@ -376,3 +376,34 @@ fn left_only_detects_from_one_camera_and_places_on_the_mounts_ground() {
     assert!(!r.status.success() && err.contains("--left-only reads the left images of a stereo sequence folder or pair; this input has one camera already"), "{err}");
     assert_eq!(err.trim().lines().count(), 1, "{err}");
 }
+
+/// Without `--preset` a run takes the built-in default (`presets/default.ron`: the instance stage
+/// and its score), which finds most of the demo's rocks from the left image alone; the paper's
+/// pipeline it replaced found a quarter of them (README, *The default preset*).
+#[test]
+fn the_built_in_default_finds_most_of_the_demo_rocks_from_the_left_image() {
+    let dir = tempfile::tempdir().unwrap();
+    let seq = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/demo/sequence");
+    let field = |last: &str, k: &str| -> f64 {
+        last.split_whitespace().find_map(|t| t.strip_prefix(k)).and_then(|v| v.parse().ok()).unwrap_or(f64::NAN)
+    };
+    let score = |preset: Option<&str>| -> (f64, f64) {
+        let out = dir.path().join(format!("{}.jsonl", preset.unwrap_or("builtin")));
+        let mut cmd = cairn();
+        cmd.args(["run", "--left-only", "--jobs", "1", "--input"]).arg(&seq).arg("--out").arg(&out);
+        if let Some(p) = preset {
+            cmd.args(["--preset", p]);
+        }
+        let r = cmd.output().unwrap();
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+        let e = cairn().args(["eval", "--input"]).arg(&seq).arg("--hazards").arg(&out).output().unwrap();
+        let summary = String::from_utf8_lossy(&e.stdout);
+        let last = summary.lines().last().unwrap_or_default().to_string();
+        (field(&last, "P="), field(&last, "R="))
+    };
+    // Measured: P 0.939, R 0.703; the paper's pipeline, the default before, P 0.860, R 0.246.
+    let (p, r) = score(None);
+    assert!(p >= 0.9 && r >= 0.65, "built-in default: P {p} R {r}");
+    let (p_named, r_named) = score(Some("default"));
+    assert_eq!((p_named, r_named), (p, r), "the bundled default.ron is the built-in default");
+}
