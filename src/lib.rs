@@ -11,13 +11,13 @@
 //! and tracking ([`track`]).
 //! [`Pipeline::run`] takes one frame through all of it into a [`FrameResult`]; a [`Preset`]
 //! holds every parameter ([`Preset::builtin`], `presets/default.ron`, is the default a run without
-//! a preset uses; [`Preset::default`] is every field's own value). [`batch`] runs a preset over a whole source (stops on a failed write or
-//! a cancel, resumes from an earlier run's records); [`image`] decodes with limits and tells a
-//! damaged file from a whole one; [`input`] reads the sources (image folders, PDS-labelled
-//! images, stereo sequences, or their left camera alone, ROS 2 bags in MCAP) and [`output`]
-//! writes the results (JSONL, maps, MCAP with Foxglove schemas). Nothing here depends on a GUI,
-//! nor on Python: the Python package (`python/`, cairn-hazards) is its own crate that binds
-//! this one.
+//! a preset uses; [`Preset::default`] is every field's own value). [`batch`] runs a preset over a
+//! whole source (stops on a failed write or a cancel, resumes from an earlier run's records);
+//! [`image`] decodes with limits and tells a damaged file from a whole one; [`input`] reads the
+//! sources (image folders, PDS-labelled images, stereo sequences, or their left camera alone,
+//! ROS 2 bags in MCAP) and [`output`] writes the results (JSONL, maps, MCAP with Foxglove
+//! schemas). Nothing here depends on a GUI, nor on Python: the Python package (`python/`,
+//! cairn-hazards) is its own crate that binds this one.
 
 pub mod batch;
 pub mod error;

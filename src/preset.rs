@@ -106,7 +106,7 @@ pub struct Invalid {
 }
 
 /// `presets/default.ron`, as [`Preset::builtin`] parses it.
-pub const BUILTIN_RON: &str = include_str!("../presets/default.ron");
+const BUILTIN_RON: &str = include_str!("../presets/default.ron");
 
 impl Preset {
     /// The built-in default, `presets/default.ron`: Itti saliency, and the instance stage with

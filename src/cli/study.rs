@@ -108,8 +108,8 @@ fn load(args: &SetArgs) -> anyhow::Result<(Vec<Labelled>, Preset)> {
     // Without `--base` the study and the saliency search start from the paper's pipeline (the
     // field defaults, the instance stage off), not the built-in default: they compare and tune
     // the saliency models, and the README's tables come from this.
-    let base = match &args.base {
-        Some(_) => super::load_preset(args.base.as_deref())?,
+    let base = match args.base.as_deref() {
+        Some(p) => super::load_preset(Some(p))?,
         None => Preset::default(),
     };
     let t = Instant::now();
