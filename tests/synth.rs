@@ -165,12 +165,12 @@ fn stat(text: &str, key: &str) -> f64 {
 
 #[test]
 fn the_demo_prints_the_figures_the_readme_shows() {
-    // README, Set-up: "detection P=0.99 R=0.82 F1=0.90" on the sequence under faster_hazcam.ron.
+    // README, Set-up: "detection P=0.99 R=0.91 F1=0.95" on the sequence under faster_hazcam.ron.
     let dir = tempfile::tempdir().unwrap();
     let st = cairn().arg("demo").current_dir(dir.path()).output().unwrap();
     let stderr = String::from_utf8_lossy(&st.stderr);
     let line = stderr.lines().find(|l| l.contains("against the truth")).unwrap_or_default();
-    for (key, readme) in [("P", 0.99), ("R", 0.82), ("F1", 0.90)] {
+    for (key, readme) in [("P", 0.99), ("R", 0.91), ("F1", 0.95)] {
         let v = stat(line, key);
         assert!((v - readme).abs() <= 0.015, "{key}={v}, README says {readme}: {line}");
     }

@@ -305,6 +305,15 @@ impl Workbench {
         );
         slider(
             ui,
+            "size margin",
+            &mut h.size_margin_px,
+            0.0..=5.0,
+            " px",
+            s.size_margin_px,
+            "A rock is too small only if it would still be narrower than the min diameter with this many pixels more (the box's measurement error)",
+        );
+        slider(
+            ui,
             "max diameter",
             &mut h.max_diameter_m,
             0.1..=10.0,

@@ -160,7 +160,13 @@ impl Hazard {
 
     fn rejudge(&mut self, params: &HazardParams) {
         if let (Some(d), Some(r), Some(h)) = (self.diameter_m, self.range_m, self.height_m) {
-            self.status = super::rock::judge(d, h, r, params);
+            // Every diameter is a box side at the rock's depth, so a pixel at the rock is the
+            // diameter over that side: the width, or for a box the frame's edge cuts its height
+            // (`widen_if_cut`). The wider side stands for both (for a box taller than wide the
+            // margin comes out a little smaller than asked, never larger).
+            let [_, _, w, bh] = self.bbox;
+            let per_px = d / f64::from(w.max(bh).max(1));
+            self.status = super::rock::judge(d, h, r, per_px, params);
         }
     }
 }

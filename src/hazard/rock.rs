@@ -11,6 +11,13 @@ pub struct HazardParams {
     pub height_ratio: f64,
     /// Rocks narrower than this are no hazard to the wheels (m).
     pub min_diameter_m: f64,
+    /// The size rule's allowance for the measurement (px): a rock is too small only when it
+    /// would be narrower than `min_diameter_m` with this many pixels more at its range. A box
+    /// a pixel or two short of the rock (a faint edge, a face cut at the terminator) makes a rock
+    /// just above the limit measure below it; near the limit, keeping a rock that may be a
+    /// little small costs the rover a detour, missing one that is not costs a wheel. 0: the
+    /// measured width alone.
+    pub size_margin_px: f64,
     /// Wider than this is terrain (a ridge, a shadowed slope, the horizon), not a rock (m).
     pub max_diameter_m: f64,
     /// Hazards beyond this range are left to a later frame (m); the rover plans legs of 4-5 m.
@@ -22,7 +29,14 @@ pub struct HazardParams {
 
 impl Default for HazardParams {
     fn default() -> Self {
-        Self { height_ratio: 0.5, min_diameter_m: 0.1, max_diameter_m: 3.0, max_range_m: 5.0, min_height_m: 0.0 }
+        Self {
+            height_ratio: 0.5,
+            min_diameter_m: 0.1,
+            size_margin_px: 0.0,
+            max_diameter_m: 3.0,
+            max_range_m: 5.0,
+            min_height_m: 0.0,
+        }
     }
 }
 
@@ -37,6 +51,7 @@ impl HazardParams {
             ("max_diameter_m", self.max_diameter_m),
             ("max_range_m", self.max_range_m),
             ("min_height_m", self.min_height_m),
+            ("size_margin_px", self.size_margin_px),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err((key, format!("{key} must be a finite number >= 0, got {v}")));
@@ -58,11 +73,19 @@ impl HazardParams {
     }
 }
 
-/// The verdict on a rock of this diameter and height at this range.
+/// The verdict on a rock of this diameter and height at this range, `metres_per_px` the size of
+/// a pixel at the rock (for `size_margin_px`).
 #[must_use]
-pub fn judge(diameter_m: f64, height_m: f64, range_m: f64, params: &HazardParams) -> super::HazardStatus {
+pub fn judge(
+    diameter_m: f64,
+    height_m: f64,
+    range_m: f64,
+    metres_per_px: f64,
+    params: &HazardParams,
+) -> super::HazardStatus {
     use super::HazardStatus;
-    if diameter_m < params.min_diameter_m {
+    let margin_m = if metres_per_px.is_finite() { params.size_margin_px * metres_per_px } else { 0.0 };
+    if diameter_m + margin_m < params.min_diameter_m {
         HazardStatus::TooSmall
     } else if range_m > params.max_range_m {
         HazardStatus::TooFar
@@ -93,6 +116,28 @@ mod tests {
     use super::*;
 
     #[test]
+    fn a_rock_just_under_the_limit_is_kept_within_the_size_margin() {
+        use crate::hazard::HazardStatus;
+        // 0.095 m over 12 px: 7.9 mm a pixel. One pixel more makes it 0.103 m.
+        let per_px = 0.095 / 12.0;
+        let mut p = HazardParams::default();
+        assert_eq!(judge(0.095, 0.05, 3.0, per_px, &p), HazardStatus::TooSmall);
+        p.size_margin_px = 1.0;
+        assert_eq!(judge(0.095, 0.05, 3.0, per_px, &p), HazardStatus::Kept);
+        // Half a pixel is not enough, and a rock well under the limit stays too small.
+        p.size_margin_px = 0.5;
+        assert_eq!(judge(0.095, 0.05, 3.0, per_px, &p), HazardStatus::TooSmall);
+        p.size_margin_px = 1.0;
+        assert_eq!(judge(0.06, 0.03, 3.0, 0.06 / 8.0, &p), HazardStatus::TooSmall);
+        // The margin is for the size rule only: the largest size stays as measured.
+        p.max_diameter_m = 0.3;
+        assert_eq!(judge(0.299, 0.1, 3.0, 0.01, &p), HazardStatus::Kept);
+        assert_eq!(judge(0.31, 0.1, 3.0, 0.01, &p), HazardStatus::TooLarge);
+        let bad = HazardParams { size_margin_px: f64::NAN, ..HazardParams::default() };
+        assert_eq!(bad.validate().unwrap_err().0, "size_margin_px");
+    }
+
+    #[test]
     fn limits_that_keep_nothing_are_refused() {
         let mut p = HazardParams::default();
         assert_eq!(p.validate(), Ok(()));
@@ -109,9 +154,9 @@ mod tests {
     #[test]
     fn a_rock_lower_than_the_clearance_is_too_low_and_the_range_rule_comes_first() {
         let p = HazardParams { min_height_m: 0.1, ..HazardParams::default() };
-        assert_eq!(judge(0.4, 0.05, 3.0, &p), crate::hazard::HazardStatus::TooLow);
-        assert_eq!(judge(0.4, 0.2, 3.0, &p), crate::hazard::HazardStatus::Kept);
-        assert_eq!(judge(0.4, 0.05, 9.0, &p), crate::hazard::HazardStatus::TooFar);
+        assert_eq!(judge(0.4, 0.05, 3.0, 0.01, &p), crate::hazard::HazardStatus::TooLow);
+        assert_eq!(judge(0.4, 0.2, 3.0, 0.01, &p), crate::hazard::HazardStatus::Kept);
+        assert_eq!(judge(0.4, 0.05, 9.0, 0.01, &p), crate::hazard::HazardStatus::TooFar);
     }
 
     #[test]
