@@ -1,7 +1,8 @@
 //! Hazards: salient blobs placed in metres. Disparity at the blob, 3D position in the camera
 //! (and world) frame, rock size from the box (from its height when the frame's left or right
 //! edge cuts it: `Hazard::widen_if_cut`) and Golombek's height/diameter ratio, and the filters
-//! that decide which are hazards to the rover (size, range, and height: `min_height_m`).
+//! that decide which are hazards to the rover (size, with `size_margin_px` pixels allowed for
+//! the box's measurement; range; and height: `min_height_m`).
 //! With the ground stage (`crate::ground`) the pipeline replaces the Golombek height and the
 //! face-plus-dome position with the measured ones, and places rocks without disparity on the
 //! fitted ground. `ground.rs` here places a blob by its ground contact: one camera's CAHVOR ray onto
