@@ -2,7 +2,8 @@
 //! no GPU): a weight change until the redrawn result is on screen, a threshold change, a full
 //! recompute (the equalisation toggle), and the UI's own frame time while the worker computes.
 //! Goals (issue "The tuning workbench"): weight or threshold ≤ 30 ms, full Rudinac ≤ 100 ms, UI
-//! frames ≤ 33 ms. `cargo bench --bench workbench`.
+//! frames ≤ 33 ms; and with the instance stage on (the built-in default, issue "Rocks, not
+//! groups"), the same goals. `cargo bench --bench workbench`.
 #![allow(missing_docs, clippy::unwrap_used, clippy::expect_used)]
 
 use std::path::{Path, PathBuf};
@@ -29,7 +30,10 @@ fn frame_1024x768() -> PathBuf {
 }
 
 fn harness(model: ModelKind) -> Harness<'static, Workbench> {
-    let preset = Preset { model, equalise: false, threshold: ThresholdMode::Manual(0.5), ..Preset::default() };
+    harness_with(Preset { model, equalise: false, threshold: ThresholdMode::Manual(0.5), ..Preset::default() })
+}
+
+fn harness_with(preset: Preset) -> Harness<'static, Workbench> {
     let settings = Settings { saved: Some(preset), ..Settings::default() };
     let wb = Workbench::new(settings, Some(frame_1024x768()), Path::new(""));
     let mut h = Harness::builder().with_size([1500.0, 950.0]).build_ui_state(|ui, wb: &mut Workbench| wb.show(ui), wb);
@@ -56,7 +60,10 @@ fn generation(h: &Harness<'_, Workbench>) -> u64 {
 
 /// Times a change made through a slider until its result is drawn.
 fn slider_latency(c: &mut Criterion, name: &str, model: ModelKind, label: &str, values: [f64; 2]) {
-    let mut h = harness(model);
+    slider_latency_on(c, name, harness(model), label, values);
+}
+
+fn slider_latency_on(c: &mut Criterion, name: &str, mut h: Harness<'static, Workbench>, label: &str, values: [f64; 2]) {
     let mut k = 0usize;
     c.bench_function(name, |b| {
         b.iter_custom(|iters| {
@@ -74,13 +81,9 @@ fn slider_latency(c: &mut Criterion, name: &str, model: ModelKind, label: &str, 
     });
 }
 
-fn latency(c: &mut Criterion) {
-    slider_latency(c, "weight_change_to_redraw/rudinac_1024x768", ModelKind::Rudinac, "w_RG", [0.2, 0.8]);
-    slider_latency(c, "weight_change_to_redraw/itti_1024x768", ModelKind::Itti, "w_O", [0.2, 0.8]);
-    slider_latency(c, "threshold_change_to_redraw/rudinac_1024x768", ModelKind::Rudinac, "level", [0.4, 0.6]);
-
-    let mut h = harness(ModelKind::Rudinac);
-    c.bench_function("full_recompute_to_redraw/rudinac_1024x768", |b| {
+/// Times the equalisation toggle (a recompute from the first stage) until its result is drawn.
+fn full_recompute(c: &mut Criterion, name: &str, mut h: Harness<'static, Workbench>) {
+    c.bench_function(name, |b| {
         b.iter_custom(|iters| {
             let mut total = Duration::ZERO;
             for _ in 0..iters {
@@ -93,6 +96,39 @@ fn latency(c: &mut Criterion) {
             total
         });
     });
+}
+
+fn latency(c: &mut Criterion) {
+    slider_latency(c, "weight_change_to_redraw/rudinac_1024x768", ModelKind::Rudinac, "w_RG", [0.2, 0.8]);
+    slider_latency(c, "weight_change_to_redraw/itti_1024x768", ModelKind::Itti, "w_O", [0.2, 0.8]);
+    slider_latency(c, "threshold_change_to_redraw/rudinac_1024x768", ModelKind::Rudinac, "level", [0.4, 0.6]);
+
+    // The built-in default: Itti, the instance stage on (the salient regions split, the contrast
+    // regions beside them, the score). A weight or threshold change redoes the split too.
+    slider_latency_on(
+        c,
+        "weight_change_to_redraw/default_1024x768",
+        harness_with(Preset::builtin()),
+        "w_I",
+        [0.6, 0.9],
+    );
+    slider_latency_on(
+        c,
+        "threshold_change_to_redraw/default_1024x768",
+        harness_with(Preset::builtin()),
+        "offset",
+        [-0.1, -0.05],
+    );
+    slider_latency_on(
+        c,
+        "score_cut_change_to_redraw/default_1024x768",
+        harness_with(Preset::builtin()),
+        "score cut",
+        [0.5, 0.6],
+    );
+    full_recompute(c, "full_recompute_to_redraw/default_1024x768", harness_with(Preset::builtin()));
+
+    full_recompute(c, "full_recompute_to_redraw/rudinac_1024x768", harness(ModelKind::Rudinac));
 
     // The UI's frame time while the worker runs the slowest model from the start.
     let mut h = harness(ModelKind::Itti);

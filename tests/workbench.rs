@@ -534,3 +534,35 @@ fn the_regions_picker_changes_where_candidates_come_from_and_recomputes_only_the
     assert!(s.generation > g0, "a new answer landed");
     assert_eq!(s.work, Work::From(cairn::pipeline::Reentry::Instances), "the contrast maps are kept");
 }
+
+#[test]
+fn a_score_cut_change_sends_only_the_instance_map_and_a_weight_change_the_maps_it_redid() {
+    let Ok(p) = Preset::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/mars_mastcam.ron")) else {
+        panic!("the bundled Mastcam preset loads")
+    };
+    let mut h = harness(mastcam(), p);
+    settle(&mut h);
+    let Some(s) = h.state().shown() else { panic!("an answer") };
+    assert_eq!(s.work, Work::Full);
+    assert!(s.all_maps && s.saliency.is_some() && s.binary.is_some() && s.contrast.is_some() && s.instances.is_some());
+
+    // The score cut redoes no map but the kept candidates' colours.
+    let g0 = generation(&h);
+    h.get_by_role_and_label(egui::accesskit::Role::Slider, "score cut").set_value_accesskit(0.7);
+    settle(&mut h);
+    let Some(s) = h.state().shown() else { panic!("an answer") };
+    assert!(s.generation > g0, "a new answer landed");
+    assert_eq!(s.work, Work::From(cairn::pipeline::Reentry::Score));
+    assert!(s.instances.is_some(), "the instance map is made again");
+    assert!(!s.all_maps && s.saliency.is_none() && s.binary.is_none() && s.contrast.is_none(), "nothing else is");
+
+    // A weight redoes the saliency and binary maps and the candidates, not the contrast.
+    let g1 = generation(&h);
+    h.get_by_role_and_label(egui::accesskit::Role::Slider, "w_I").set_value_accesskit(0.5);
+    settle(&mut h);
+    let Some(s) = h.state().shown() else { panic!("an answer") };
+    assert!(s.generation > g1, "a new answer landed");
+    assert_eq!(s.work, Work::From(cairn::pipeline::Reentry::Combine));
+    assert!(s.saliency.is_some() && s.binary.is_some() && s.instances.is_some());
+    assert!(s.contrast.is_none(), "the contrast maps are kept");
+}

@@ -510,11 +510,22 @@ impl Workbench {
         if let Some(f) = &s.features {
             self.tex.features = f.iter().map(|(n, img)| (n.clone(), load(n, img))).collect();
         }
-        self.tex.saliency = Some(load("saliency", &s.saliency));
-        self.tex.binary = Some(load("binary", &s.binary));
+        // A map the worker did not make again stands as it is shown (with `all_maps` every map
+        // that exists is sent, so there a missing one is cleared).
+        let full = s.all_maps;
+        if let Some(m) = &s.saliency {
+            self.tex.saliency = Some(load("saliency", m));
+        }
+        if let Some(m) = &s.binary {
+            self.tex.binary = Some(load("binary", m));
+        }
         self.tex.disparity = s.disparity.as_ref().map(|d| load("disparity", d));
-        self.tex.contrast = s.contrast.as_ref().map(|d| load("contrast", d));
-        self.tex.instances = s.instances.as_ref().map(|d| load("instances", d));
+        if full || s.contrast.is_some() {
+            self.tex.contrast = s.contrast.as_ref().map(|d| load("contrast", d));
+        }
+        if full || s.instances.is_some() {
+            self.tex.instances = s.instances.as_ref().map(|d| load("instances", d));
+        }
         self.tex.height = s.height.as_ref().map(|d| load("height", d));
         self.tex.excluded = s.excluded.as_ref().map(|d| load("excluded", d));
         self.tex.b_binary = s.b.as_ref().map(|b| load("b_binary", &b.binary));

@@ -95,17 +95,19 @@ pub struct Shown {
     pub equalised: Option<Image>,
     /// The feature maps by name, when they changed.
     pub features: Option<Vec<(String, Image)>>,
-    /// The final saliency map.
-    pub saliency: Image,
+    /// The final saliency map, when it was made again (`None`: the one shown stands).
+    pub saliency: Option<Image>,
     /// Its histogram over [0, 1] in `HISTOGRAM_BINS` bins.
     pub histogram: Vec<u64>,
-    /// The binary map.
-    pub binary: Image,
+    /// The binary map, when it was made again (`None`: the one shown stands).
+    pub binary: Option<Image>,
     /// The disparity map, with stereo.
     pub disparity: Option<Image>,
-    /// The instance stage's contrast map, when the stage is on.
+    /// The instance stage's contrast map, when the stage is on and the map was made again (after
+    /// a full run: `None` means the stage is off; after a partial one, the map shown stands).
     pub contrast: Option<Image>,
-    /// The instance-id map (one colour per kept candidate), when the stage is on.
+    /// The instance-id map (one colour per kept candidate), when the stage is on and the
+    /// candidates or their scores were made again (`None` as for `contrast`).
     pub instances: Option<Image>,
     /// Height above the ground, with the ground stage on a stereo frame.
     pub height: Option<Image>,
@@ -121,8 +123,35 @@ pub struct Shown {
     pub tracks: TrackView,
     /// What the worker redid.
     pub work: Work,
+    /// Every map that exists is in this answer (a full run, or one it replaced untaken): a
+    /// missing `contrast` or `instances` then means the stage is off.
+    pub all_maps: bool,
     /// Wall time of the answer on the worker, image conversion included (ms).
     pub compute_ms: f64,
+}
+
+impl Shown {
+    /// Takes from `older`, an answer replaced before the UI saw it, the images this one did not
+    /// make again, so that none stands stale on screen.
+    fn inherit(&mut self, older: Shown) {
+        if self.work == Work::Full || older.frame != self.frame {
+            // A full run made everything of its own (and a new frame or source is one).
+            return;
+        }
+        if self.input.is_none() {
+            self.input = older.input;
+            self.truth_overlay = older.truth_overlay;
+        }
+        self.equalised = self.equalised.take().or(older.equalised);
+        self.features = self.features.take().or(older.features);
+        self.saliency = self.saliency.take().or(older.saliency);
+        self.binary = self.binary.take().or(older.binary);
+        if !self.all_maps {
+            self.contrast = self.contrast.take().or(older.contrast);
+            self.instances = self.instances.take().or(older.instances);
+            self.all_maps = older.all_maps;
+        }
+    }
 }
 
 /// An answer, or what went wrong with the frame.
@@ -204,7 +233,18 @@ impl Worker {
                                 ),
                             }
                         });
-                    *an.lock().unwrap_or_else(PoisonError::into_inner) = Some(answer);
+                    let mut slot = an.lock().unwrap_or_else(PoisonError::into_inner);
+                    // An answer the UI has not taken yet is replaced, but the images only it
+                    // carries (a new frame's input and maps) go on with its successor.
+                    let answer = match (slot.take(), answer) {
+                        (Some(Answer::Shown(older)), Answer::Shown(mut newer)) => {
+                            newer.inherit(*older);
+                            Answer::Shown(newer)
+                        }
+                        (_, answer) => answer,
+                    };
+                    *slot = Some(answer);
+                    drop(slot);
                     bz.store(false, std::sync::atomic::Ordering::Release);
                     ctx.request_repaint();
                 }
@@ -342,6 +382,13 @@ impl State {
         let score_of = |r: &FrameResult| truth.as_ref().and_then(|t| t.as_ref().ok()).and_then(|t| t.score_frame(r));
 
         let features_changed = work == Work::Full;
+        // Each preview is turned into an image again only when its stage ran again: at 1024×768
+        // an image is 3 MB and a few milliseconds, and a score cut redoes none of the maps.
+        let redid = |stage: Reentry| match work {
+            Work::Full => true,
+            Work::From(r) => r <= stage,
+            Work::Nothing => false,
+        };
         let equalise_changed = features_changed || self.equalise_shown != req.preset.equalise;
         self.equalise_shown = req.preset.equalise;
         let shown = Shown {
@@ -361,13 +408,13 @@ impl State {
                 .then(|| Arc::new(rgb_image(&self.ra.equalised))),
             features: features_changed
                 .then(|| self.ra.features.iter().map(|m| (m.name.clone(), Arc::new(plane_image(&m.map)))).collect()),
-            saliency: Arc::new(plane_image(&self.ra.saliency)),
+            saliency: redid(Reentry::Combine).then(|| Arc::new(plane_image(&self.ra.saliency))),
             histogram: histogram(self.ra.saliency.data()),
-            binary: Arc::new(binary_image(&self.ra.binary)),
+            binary: redid(Reentry::Threshold).then(|| Arc::new(binary_image(&self.ra.binary))),
             disparity: (!self.ra.disparity.is_empty()).then(|| Arc::new(disparity_image(&self.ra.disparity))),
-            contrast: (!self.ra.instance_maps.contrast.is_empty())
+            contrast: (redid(Reentry::Features) && !self.ra.instance_maps.contrast.is_empty())
                 .then(|| Arc::new(contrast_image(&self.ra.instance_maps.contrast))),
-            instances: (!self.ra.instance_ids.is_empty()).then(|| {
+            instances: (redid(Reentry::Score) && !self.ra.instance_ids.is_empty()).then(|| {
                 let kept: Vec<bool> =
                     self.ra.blobs.iter().map(|b| b.status == crate::segment::BlobStatus::Kept).collect();
                 Arc::new(instances_image(&self.ra.instance_ids, self.ra.width, self.ra.height, &kept))
@@ -389,6 +436,7 @@ impl State {
             tracks: self.tracks.view(),
             result: self.ra.clone(),
             work,
+            all_maps: work == Work::Full,
             compute_ms: t.elapsed().as_secs_f64() * 1e3,
         };
         Answer::Shown(Box::new(shown))
