@@ -1,6 +1,8 @@
 //! The compute worker: one thread that owns the pipelines and their caches, fed by a
 //! latest-value-wins mailbox. While a slider is dragged only the newest request is run; each
-//! answer carries the generation of the request it answers, so the UI drops stale ones.
+//! answer carries the generation of the request it answers, so the UI drops stale ones. An
+//! answer carries the preview images of the stages it ran again only (the UI keeps the rest);
+//! one replaced before the UI took it hands its images on to its successor (`Shown::inherit`).
 
 use std::collections::HashMap;
 use std::sync::{Arc, Condvar, Mutex, PoisonError};
