@@ -25,6 +25,9 @@
 //!    the features the candidate score reads (see [`super::score::FEATURE_NAMES`]); two of them
 //!    read the frame's sun side, which the other candidates' shading sets.
 //!
+//! The split contrast regions (steps 2-3) are kept between calls on the same maps: a saliency
+//! weight or threshold change redoes only the salient regions and step 4.
+//!
 //! The regions of step 2 may instead be the saliency binary map's, split the same way
 //! ([`RegionSource`]): alone, after the contrast regions (`Both`: the salient regions the
 //! contrast covers less than half of), before them (`SaliencyFirst`: the contrast regions the
@@ -236,6 +239,11 @@ pub struct InstanceFinder {
     up: Option<BilinearResizer>,
     weights: Vec<f32>,
     join: JoinScratch,
+    /// Counts the runs of [`Self::contrast`]: a cached split belongs to one of them.
+    contrast_runs: u64,
+    /// The split contrast regions of the last call of [`Self::candidates`], for the next one on
+    /// the same maps (a saliency change redoes the rest only).
+    contrast_regions: Option<(ContrastKey, Vec<u32>)>,
 }
 
 /// The shade join's per-pixel tables, kept between frames (a frame's worth of ids, owners and
@@ -272,6 +280,8 @@ impl InstanceFinder {
         out: &mut InstanceMaps,
     ) {
         let (w, h) = img.size();
+        self.contrast_runs += 1;
+        self.contrast_regions = None;
         self.smooth.copy_from(img);
         for p in self.smooth.planes_mut() {
             self.blur.apply(p, params.smooth_px);
@@ -414,37 +424,40 @@ impl InstanceFinder {
             let fg = hysteresis(&hz, w, h, hr.seed_m, hr.grow_m);
             fill_holes(&fg, w, h, (w * h) / 400)
         });
-        let mut fg = if params.regions == RegionSource::Height {
-            height_fg.take().unwrap_or_else(|| vec![false; w * h])
-        } else if params.regions == RegionSource::Saliency && has_salient {
-            salient_fg()
-        } else {
+        let contrast_fg = || {
             let fg = hysteresis_trimmed(z, w, h, params.seed_z, params.grow_z, params.edge_share);
             fill_holes(&fg, w, h, (w * h) / 400)
         };
-        if params.search == SearchRegion::Salient && has_salient {
-            keep_touching(&mut fg, salient.data(), w, h);
-        }
+        let from_contrast =
+            params.regions != RegionSource::Height && !(params.regions == RegionSource::Saliency && has_salient);
+        let gated = params.search == SearchRegion::Salient && has_salient;
+        let mut basins = if from_contrast && !gated {
+            // The contrast regions do not depend on the saliency map, so a weight or threshold
+            // change reuses them: their split, shadow cut and shade join are about half the
+            // stage's time (20 of 44 ms at 1024×768).
+            let key = ContrastKey::of(maps, params, self.contrast_runs);
+            match &self.contrast_regions {
+                Some((k, b)) if *k == key => b.clone(),
+                _ => {
+                    let b = self.split_regions(&contrast_fg(), maps, params);
+                    self.contrast_regions = Some((key, b.clone()));
+                    b
+                }
+            }
+        } else {
+            let mut fg = if params.regions == RegionSource::Height {
+                height_fg.take().unwrap_or_else(|| vec![false; w * h])
+            } else if params.regions == RegionSource::Saliency && has_salient {
+                salient_fg()
+            } else {
+                contrast_fg()
+            };
+            if gated {
+                keep_touching(&mut fg, salient.data(), w, h);
+            }
+            self.split_regions(&fg, maps, params)
+        };
         let split = |fg: &[bool]| watershed_split(&chamfer_distance(fg, w, h), fg, w, h, params.split_depth);
-        let dist = chamfer_distance(&fg, w, h);
-        let mut basins = watershed_split(&dist, &fg, w, h, params.split_depth);
-        if params.shadow_cut > 0.0 {
-            cut_shadow_tails(&mut basins, maps.signed.data(), w, params.shadow_cut);
-        }
-        if params.shade_join > 0.0
-            && matches!(params.regions, RegionSource::Contrast | RegionSource::Both | RegionSource::SaliencyFirst)
-        {
-            join_shaded(
-                &mut basins,
-                &dist,
-                maps.signed.data(),
-                w,
-                h,
-                params.shade_join,
-                params.shade_lit_z,
-                &mut self.join,
-            );
-        }
         if params.regions == RegionSource::Both && has_salient {
             add_uncovered(&mut basins, &split(&salient_fg()), w * h);
         }
@@ -479,6 +492,57 @@ impl InstanceFinder {
         );
         *clean = true;
         out
+    }
+
+    /// `fg` split into one basin per rock, each dark basin cut from the shadow it runs into
+    /// (`shadow_cut`), and with contrast regions each lit basin joined to its shaded face
+    /// (`shade_join`).
+    fn split_regions(&mut self, fg: &[bool], maps: &InstanceMaps, params: &InstanceParams) -> Vec<u32> {
+        let (w, h) = (maps.contrast.width(), maps.contrast.height());
+        let dist = chamfer_distance(fg, w, h);
+        let mut basins = watershed_split(&dist, fg, w, h, params.split_depth);
+        if params.shadow_cut > 0.0 {
+            cut_shadow_tails(&mut basins, maps.signed.data(), w, params.shadow_cut);
+        }
+        if params.shade_join > 0.0
+            && matches!(params.regions, RegionSource::Contrast | RegionSource::Both | RegionSource::SaliencyFirst)
+        {
+            join_shaded(
+                &mut basins,
+                &dist,
+                maps.signed.data(),
+                w,
+                h,
+                params.shade_join,
+                params.shade_lit_z,
+                &mut self.join,
+            );
+        }
+        basins
+    }
+}
+
+/// What the contrast regions of [`InstanceFinder::candidates`] depend on: the contrast maps
+/// (the run of [`InstanceFinder::contrast`] that made them, and the planes they are, by address
+/// and size, so another frame's maps never match) and the parameters of their split.
+#[derive(Clone, Debug, PartialEq)]
+struct ContrastKey {
+    run: u64,
+    planes: [(usize, usize); 2],
+    params: [u32; 7],
+    regions: RegionSource,
+}
+
+impl ContrastKey {
+    fn of(maps: &InstanceMaps, p: &InstanceParams, run: u64) -> Self {
+        let plane = |m: &Plane| (m.data().as_ptr() as usize, m.data().len());
+        Self {
+            run,
+            planes: [plane(&maps.contrast), plane(&maps.signed)],
+            params: [p.seed_z, p.grow_z, p.edge_share, p.split_depth, p.shadow_cut, p.shade_join, p.shade_lit_z]
+                .map(f32::to_bits),
+            regions: p.regions,
+        }
     }
 }
 
@@ -1872,6 +1936,51 @@ mod tests {
         let [x, y, bw, bh] = boxes[1];
         assert!((x as i32 - 144).abs() <= 1 && (y as i32 - 64).abs() <= 1, "the small disc from contrast: {boxes:?}");
         assert!((bw as i32 - 13).abs() <= 2 && (bh as i32 - 13).abs() <= 2, "{boxes:?}");
+    }
+
+    #[test]
+    fn the_contrast_regions_kept_for_a_saliency_change_give_what_a_fresh_finder_gives() {
+        // Three discs; two salient maps (the first marks the left disc, the second the right).
+        let (w, h) = (200, 140);
+        let img = scene(w, h, &[(40.0, 70.0, 14.0), (100.0, 70.0, 8.0), (160.0, 70.0, 14.0)]);
+        let square = |x0: usize, x1: usize| {
+            let v: Vec<u8> =
+                (0..w * h).map(|i| u8::from((x0..=x1).contains(&(i % w)) && (50..=90).contains(&(i / w)))).collect();
+            BinaryMap::from_vec(w, h, v).unwrap()
+        };
+        let (left, right) = (square(20, 60), square(140, 180));
+        let params =
+            InstanceParams { enabled: true, regions: RegionSource::SaliencyFirst, ..InstanceParams::default() };
+        let fresh = |salient: &BinaryMap, params: &InstanceParams| {
+            let mut f = InstanceFinder::default();
+            let mut maps = InstanceMaps::default();
+            f.contrast(&img, params, None, &mut maps);
+            let mut ids = Vec::new();
+            let c = f.candidates(&maps, &Plane::default(), salient, None, params, &mut ids);
+            (c, ids)
+        };
+        let mut f = InstanceFinder::default();
+        let mut maps = InstanceMaps::default();
+        f.contrast(&img, &params, None, &mut maps);
+        let mut ids = Vec::new();
+        let first = f.candidates(&maps, &Plane::default(), &left, None, &params, &mut ids);
+        assert_eq!((first, ids.clone()), fresh(&left, &params));
+        // The saliency changed, the maps did not: the kept regions give the fresh answer.
+        let second = f.candidates(&maps, &Plane::default(), &right, None, &params, &mut ids);
+        assert_eq!((second, ids.clone()), fresh(&right, &params));
+        assert!(f.contrast_regions.as_ref().is_some_and(|(k, _)| k.run == 1), "kept from the one contrast run");
+        // A parameter of the contrast regions changed: they are made again.
+        let higher = InstanceParams { seed_z: 6.0, grow_z: 3.0, ..params.clone() };
+        let third = f.candidates(&maps, &Plane::default(), &right, None, &higher, &mut ids);
+        assert_eq!((third, ids.clone()), fresh(&right, &higher));
+        // Other maps (another frame's) are never taken for these.
+        let other_img = scene(w, h, &[(70.0, 70.0, 10.0)]);
+        let mut other = InstanceMaps::default();
+        let mut g = InstanceFinder::default();
+        g.contrast(&other_img, &params, None, &mut other);
+        let mut other_ids = Vec::new();
+        let want = g.candidates(&other, &Plane::default(), &right, None, &params, &mut other_ids);
+        assert_eq!(f.candidates(&other, &Plane::default(), &right, None, &params, &mut ids), want);
     }
 
     #[test]
