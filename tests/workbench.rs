@@ -546,22 +546,24 @@ fn a_score_cut_change_sends_only_the_instance_map_and_a_weight_change_the_maps_i
     assert_eq!(s.work, Work::Full);
     assert!(s.all_maps && s.saliency.is_some() && s.binary.is_some() && s.contrast.is_some() && s.instances.is_some());
 
+    // Moves a slider and waits for the answer to it.
+    let slide = |h: &mut Harness<'_, Workbench>, label: &str, value: f64| {
+        let g = generation(h);
+        h.get_by_role_and_label(egui::accesskit::Role::Slider, label).set_value_accesskit(value);
+        settle(h);
+        assert!(generation(h) > g, "a new answer landed after {label}");
+    };
+
     // The score cut redoes no map but the kept candidates' colours.
-    let g0 = generation(&h);
-    h.get_by_role_and_label(egui::accesskit::Role::Slider, "score cut").set_value_accesskit(0.7);
-    settle(&mut h);
+    slide(&mut h, "score cut", 0.7);
     let Some(s) = h.state().shown() else { panic!("an answer") };
-    assert!(s.generation > g0, "a new answer landed");
     assert_eq!(s.work, Work::From(cairn::pipeline::Reentry::Score));
     assert!(s.instances.is_some(), "the instance map is made again");
     assert!(!s.all_maps && s.saliency.is_none() && s.binary.is_none() && s.contrast.is_none(), "nothing else is");
 
     // A weight redoes the saliency and binary maps and the candidates, not the contrast.
-    let g1 = generation(&h);
-    h.get_by_role_and_label(egui::accesskit::Role::Slider, "w_I").set_value_accesskit(0.5);
-    settle(&mut h);
+    slide(&mut h, "w_I", 0.5);
     let Some(s) = h.state().shown() else { panic!("an answer") };
-    assert!(s.generation > g1, "a new answer landed");
     assert_eq!(s.work, Work::From(cairn::pipeline::Reentry::Combine));
     assert!(s.saliency.is_some() && s.binary.is_some() && s.instances.is_some());
     assert!(s.contrast.is_none(), "the contrast maps are kept");

@@ -239,10 +239,8 @@ pub struct InstanceFinder {
     up: Option<BilinearResizer>,
     weights: Vec<f32>,
     join: JoinScratch,
-    /// Counts the runs of [`Self::contrast`]: a cached split belongs to one of them.
-    contrast_runs: u64,
     /// The split contrast regions of the last call of [`Self::candidates`], for the next one on
-    /// the same maps (a saliency change redoes the rest only).
+    /// the same maps (a saliency change redoes the rest only); [`Self::contrast`] drops them.
     contrast_regions: Option<(ContrastKey, Vec<u32>)>,
 }
 
@@ -280,7 +278,6 @@ impl InstanceFinder {
         out: &mut InstanceMaps,
     ) {
         let (w, h) = img.size();
-        self.contrast_runs += 1;
         self.contrast_regions = None;
         self.smooth.copy_from(img);
         for p in self.smooth.planes_mut() {
@@ -435,7 +432,7 @@ impl InstanceFinder {
             // The contrast regions do not depend on the saliency map, so a weight or threshold
             // change reuses them: their split, shadow cut and shade join are about half the
             // stage's time (20 of 44 ms at 1024×768).
-            let key = ContrastKey::of(maps, params, self.contrast_runs);
+            let key = ContrastKey::of(maps, params);
             match &self.contrast_regions {
                 Some((k, b)) if *k == key => b.clone(),
                 _ => {
@@ -522,22 +519,20 @@ impl InstanceFinder {
     }
 }
 
-/// What the contrast regions of [`InstanceFinder::candidates`] depend on: the contrast maps
-/// (the run of [`InstanceFinder::contrast`] that made them, and the planes they are, by address
-/// and size, so another frame's maps never match) and the parameters of their split.
+/// What the contrast regions of [`InstanceFinder::candidates`] depend on, besides the contrast
+/// run that made the maps (a run drops the kept regions): the planes they are, by address and
+/// size, so another frame's maps never match, and the parameters of their split.
 #[derive(Clone, Debug, PartialEq)]
 struct ContrastKey {
-    run: u64,
     planes: [(usize, usize); 2],
     params: [u32; 7],
     regions: RegionSource,
 }
 
 impl ContrastKey {
-    fn of(maps: &InstanceMaps, p: &InstanceParams, run: u64) -> Self {
+    fn of(maps: &InstanceMaps, p: &InstanceParams) -> Self {
         let plane = |m: &Plane| (m.data().as_ptr() as usize, m.data().len());
         Self {
-            run,
             planes: [plane(&maps.contrast), plane(&maps.signed)],
             params: [p.seed_z, p.grow_z, p.edge_share, p.split_depth, p.shadow_cut, p.shade_join, p.shade_lit_z]
                 .map(f32::to_bits),
@@ -1968,7 +1963,7 @@ mod tests {
         // The saliency changed, the maps did not: the kept regions give the fresh answer.
         let second = f.candidates(&maps, &Plane::default(), &right, None, &params, &mut ids);
         assert_eq!((second, ids.clone()), fresh(&right, &params));
-        assert!(f.contrast_regions.as_ref().is_some_and(|(k, _)| k.run == 1), "kept from the one contrast run");
+        assert!(f.contrast_regions.is_some(), "kept from the one contrast run");
         // A parameter of the contrast regions changed: they are made again.
         let higher = InstanceParams { seed_z: 6.0, grow_z: 3.0, ..params.clone() };
         let third = f.candidates(&maps, &Plane::default(), &right, None, &higher, &mut ids);
