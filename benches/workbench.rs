@@ -17,6 +17,12 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
 
+/// The allocator of the `cairn` binary that runs the workbench, set up as it sets it up: with the
+/// system allocator instead, a weight change's buffers were mapped, faulted in and unmapped again
+/// each time (the engine's part of it 62-67 ms against 29-32 ms, measured 2026-12-25).
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 /// The bundled Mastcam image scaled to 1024x768, written once.
 fn frame_1024x768() -> PathBuf {
     let src = Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -99,6 +105,7 @@ fn full_recompute(c: &mut Criterion, name: &str, mut h: Harness<'static, Workben
 }
 
 fn latency(c: &mut Criterion) {
+    cairn::allocator::keep_freed_memory();
     slider_latency(c, "weight_change_to_redraw/rudinac_1024x768", ModelKind::Rudinac, "w_RG", [0.2, 0.8]);
     slider_latency(c, "weight_change_to_redraw/itti_1024x768", ModelKind::Itti, "w_O", [0.2, 0.8]);
     slider_latency(c, "threshold_change_to_redraw/rudinac_1024x768", ModelKind::Rudinac, "level", [0.4, 0.6]);

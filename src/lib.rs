@@ -17,8 +17,10 @@
 //! sources (image folders, PDS-labelled images, stereo sequences, or their left camera alone,
 //! ROS 2 bags in MCAP) and [`output`] writes the results (JSONL, maps, MCAP with Foxglove
 //! schemas). Nothing here depends on a GUI, nor on Python: the Python package (`python/`,
-//! cairn-hazards) is its own crate that binds this one.
+//! cairn-hazards) is its own crate that binds this one. [`allocator`] holds the mimalloc settings
+//! the programs that link cairn share.
 
+pub mod allocator;
 pub mod batch;
 pub mod error;
 pub mod eval;

@@ -8,33 +8,6 @@ mod cli;
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
-/// How long mimalloc keeps freed memory before it returns it to the system (ms). Each frame frees
-/// and allocates again the same multi-megabyte buffers; at mimalloc's default of 10 ms they went
-/// back to the system between frames and were faulted in and zeroed again each time (8 frames of
-/// 1024×768 under the default preset: 39 000 page faults, 475 at 1 s; task clock 1 249 → 1 018 ms,
-/// medians of five alternated runs). A second's delay still returns it once a run stops working.
-/// `MIMALLOC_PURGE_DELAY` in the environment overrides it.
-const FREED_MEMORY_KEPT_MS: i64 = 1000;
-
-#[allow(unsafe_code)]
-mod allocator {
-    /// `mi_option_purge_delay` in mimalloc.h (the same in its v2 and v3).
-    const MI_OPTION_PURGE_DELAY: core::ffi::c_int = 15;
-
-    unsafe extern "C" {
-        /// mimalloc's option setter (the library linked for the global allocator).
-        fn mi_option_set(option: core::ffi::c_int, value: core::ffi::c_long);
-    }
-
-    /// Sets mimalloc's purge delay to `ms`.
-    pub fn keep_freed_memory(ms: i64) {
-        // SAFETY: `mi_option_set` takes an option id and a value, and only stores the value in
-        // mimalloc's option table (read atomically by its purge); any value is valid for this
-        // option. The symbol is mimalloc's own, linked for the global allocator above.
-        unsafe { mi_option_set(MI_OPTION_PURGE_DELAY, ms as core::ffi::c_long) }
-    }
-}
-
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -152,9 +125,8 @@ fn gui(args: GuiArgs) -> anyhow::Result<ExitCode> {
 }
 
 fn main() -> ExitCode {
-    if std::env::var_os("MIMALLOC_PURGE_DELAY").is_none() {
-        allocator::keep_freed_memory(FREED_MEMORY_KEPT_MS);
-    }
+    // Freed memory kept for a second (`cairn::allocator`; `MIMALLOC_PURGE_DELAY` overrides).
+    cairn::allocator::keep_freed_memory();
     let cli = Cli::parse();
     let result = match cli.command {
         Some(Command::Run(args)) => cli::run::run(&args),

@@ -568,3 +568,24 @@ fn a_score_cut_change_sends_only_the_instance_map_and_a_weight_change_the_maps_i
     assert!(s.saliency.is_some() && s.binary.is_some() && s.instances.is_some());
     assert!(s.contrast.is_none(), "the contrast maps are kept");
 }
+
+#[test]
+fn a_hazard_change_on_a_stereo_frame_keeps_the_disparity_height_and_exclusion_previews_shown() {
+    // The demo sequence opens under faster_hazcam.ron: stereo, the ground stage on.
+    let wb = Workbench::new(Settings::default(), None, &assets().join("sequence"));
+    let mut h = Harness::builder().with_size([1500.0, 950.0]).build_ui_state(|ui, wb: &mut Workbench| wb.show(ui), wb);
+    settle(&mut h);
+    let Some(s) = h.state().shown() else { panic!("an answer") };
+    assert_eq!(s.work, Work::Full);
+    assert!(s.disparity.is_some() && s.height.is_some() && s.excluded.is_some(), "a full run sends every map");
+    let g = generation(&h);
+    h.get_by_role_and_label(egui::accesskit::Role::Slider, "height ratio").set_value_accesskit(0.6);
+    settle(&mut h);
+    assert!(generation(&h) > g, "a new answer landed");
+    let Some(s) = h.state().shown() else { panic!("an answer") };
+    assert_eq!(s.work, Work::From(cairn::pipeline::Reentry::Localise));
+    assert!(s.disparity.is_none() && s.height.is_none() && s.excluded.is_none(), "no stage behind them ran");
+    // The previews made before stand: their thumbnails are still offered.
+    h.get_by_label("Disparity");
+    h.get_by_label("Height");
+}

@@ -519,15 +519,21 @@ impl Workbench {
         if let Some(m) = &s.binary {
             self.tex.binary = Some(load("binary", m));
         }
-        self.tex.disparity = s.disparity.as_ref().map(|d| load("disparity", d));
+        if full || s.disparity.is_some() {
+            self.tex.disparity = s.disparity.as_ref().map(|d| load("disparity", d));
+        }
         if full || s.contrast.is_some() {
             self.tex.contrast = s.contrast.as_ref().map(|d| load("contrast", d));
         }
         if full || s.instances.is_some() {
             self.tex.instances = s.instances.as_ref().map(|d| load("instances", d));
         }
-        self.tex.height = s.height.as_ref().map(|d| load("height", d));
-        self.tex.excluded = s.excluded.as_ref().map(|d| load("excluded", d));
+        if full || s.height.is_some() {
+            self.tex.height = s.height.as_ref().map(|d| load("height", d));
+        }
+        if full || s.excluded.is_some() {
+            self.tex.excluded = s.excluded.as_ref().map(|d| load("excluded", d));
+        }
         self.tex.b_binary = s.b.as_ref().map(|b| load("b_binary", &b.binary));
     }
 

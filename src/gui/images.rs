@@ -27,37 +27,38 @@ pub fn contrast_image(p: &Plane) -> ColorImage {
 
 /// Height above the ground: 0 m dark blue to `full_m` and above red, unknown black.
 pub fn height_image(p: &Plane, full_m: f32) -> ColorImage {
+    // The ramp in 256 steps, made once (a colour conversion per pixel costs more than the map).
+    let ramp: Vec<Color32> = (0..256)
+        .map(|i| {
+            let t = i as f32 / 255.0;
+            Color32::from(eframe::egui::ecolor::Hsva::new(0.66 * (1.0 - t), 0.85, 0.35 + 0.6 * t, 1.0))
+        })
+        .collect();
     let pixels = p
         .data()
         .iter()
-        .map(|&v| {
-            if v.is_finite() {
-                let t = (v / full_m).clamp(0.0, 1.0);
-                Color32::from(eframe::egui::ecolor::Hsva::new(0.66 * (1.0 - t), 0.85, 0.35 + 0.6 * t, 1.0))
-            } else {
-                Color32::BLACK
-            }
-        })
+        .map(|&v| if v.is_finite() { ramp[usize::from(to_u8(v / full_m))] } else { Color32::BLACK })
         .collect();
     ColorImage::new([p.width(), p.height()], pixels)
 }
 
 /// The instance-id map: each kept candidate in a colour of its own, filtered ones dark grey.
 pub fn instances_image(ids: &[u32], w: usize, h: usize, kept: &[bool]) -> ColorImage {
-    let pixels = ids
-        .iter()
-        .map(|&id| match id {
-            0 => Color32::BLACK,
-            id if kept.get(id as usize - 1).copied().unwrap_or(false) => {
-                // Golden-ratio hues: neighbours get distinct colours.
-                let hue = (id as f32 * 0.618_034).fract();
-                let c = eframe::egui::ecolor::Hsva::new(hue, 0.75, 0.95, 1.0);
-                Color32::from(c)
-            }
-            _ => Color32::from_gray(70),
-        })
+    // One colour per id, made once: a colour conversion per pixel is most of the image's cost.
+    let palette: Vec<Color32> = std::iter::once(Color32::BLACK)
+        .chain(kept.iter().enumerate().map(|(i, &k)| if k { instance_colour(i as u32 + 1) } else { FILTERED }))
         .collect();
+    let pixels = ids.iter().map(|&id| palette.get(id as usize).copied().unwrap_or(FILTERED)).collect();
     ColorImage::new([w, h], pixels)
+}
+
+/// A filtered candidate in the instance-id map.
+const FILTERED: Color32 = Color32::from_gray(70);
+
+/// Candidate `id`'s colour: golden-ratio hues, so neighbours get distinct colours.
+fn instance_colour(id: u32) -> Color32 {
+    let hue = (id as f32 * 0.618_034).fract();
+    Color32::from(eframe::egui::ecolor::Hsva::new(hue, 0.75, 0.95, 1.0))
 }
 
 /// A map scaled from its own minimum to maximum, in grey.

@@ -60,8 +60,9 @@ pub enum Work {
 pub struct BSide {
     /// Its binary map.
     pub binary: Image,
-    /// Its result.
-    pub result: FrameResult,
+    /// Its result (the display copy, see [`display_copy`]), shared with the worker until B runs
+    /// again.
+    pub result: Arc<FrameResult>,
     /// Its score, when the frame has truth.
     pub score: Option<LiveScore>,
 }
@@ -85,7 +86,8 @@ pub struct Shown {
     pub frame: usize,
     /// Its file name.
     pub name: String,
-    /// Everything the pipeline made.
+    /// What the pipeline made, as the views read it ([`display_copy`]: the instance stage's
+    /// working buffers stay on the worker).
     pub result: FrameResult,
     /// The camera, when the frame has one.
     pub camera: Option<CameraInfo>,
@@ -103,7 +105,7 @@ pub struct Shown {
     pub histogram: Vec<u64>,
     /// The binary map, when it was made again (`None`: the one shown stands).
     pub binary: Option<Image>,
-    /// The disparity map, with stereo.
+    /// The disparity map, with stereo, when it was matched again (`None` as for `contrast`).
     pub disparity: Option<Image>,
     /// The instance stage's contrast map, when the stage is on and the map was made again (after
     /// a full run: `None` means the stage is off; after a partial one, the map shown stands).
@@ -111,9 +113,11 @@ pub struct Shown {
     /// The instance-id map (one colour per kept candidate), when the stage is on and the
     /// candidates or their scores were made again (`None` as for `contrast`).
     pub instances: Option<Image>,
-    /// Height above the ground, with the ground stage on a stereo frame.
+    /// Height above the ground, with the ground stage on a stereo frame, after a full run
+    /// (`None` as for `contrast`).
     pub height: Option<Image>,
-    /// The pixels the ground stage excluded (sky, far terrain), as a tinted overlay.
+    /// The pixels the ground stage excluded (sky, far terrain), as a tinted overlay, after a full
+    /// run (`None` as for `contrast`).
     pub excluded: Option<Image>,
     /// The frame's truth, when the source has it (and a message when it could not be read).
     pub truth: Option<Result<TruthMask, String>>,
@@ -151,6 +155,9 @@ impl Shown {
         if !self.all_maps {
             self.contrast = self.contrast.take().or(older.contrast);
             self.instances = self.instances.take().or(older.instances);
+            self.disparity = self.disparity.take().or(older.disparity);
+            self.height = self.height.take().or(older.height);
+            self.excluded = self.excluded.take().or(older.excluded);
             self.all_maps = older.all_maps;
         }
     }
@@ -295,6 +302,8 @@ struct State {
     b: Pipeline,
     rb: FrameResult,
     b_key: Option<(usize, Preset)>,
+    /// B's binary map and display copy, made when B last ran.
+    b_shown: Option<(Image, Arc<FrameResult>)>,
     truth: Option<(usize, Option<Result<TruthMask, String>>)>,
     tracks: TrackState,
     equalise_shown: bool,
@@ -311,6 +320,7 @@ impl Default for State {
             b: Pipeline::new(Preset::default()),
             rb: FrameResult::default(),
             b_key: None,
+            b_shown: None,
             truth: None,
             tracks: TrackState::default(),
             equalise_shown: false,
@@ -373,6 +383,7 @@ impl State {
                     return failed(format!("B: {e}"));
                 }
                 self.b_key = Some(key);
+                self.b_shown = Some((Arc::new(binary_image(&self.rb.binary)), Arc::new(display_copy(&self.rb))));
             }
         }
 
@@ -413,7 +424,8 @@ impl State {
             saliency: redid(Reentry::Combine).then(|| Arc::new(plane_image(&self.ra.saliency))),
             histogram: histogram(self.ra.saliency.data()),
             binary: redid(Reentry::Threshold).then(|| Arc::new(binary_image(&self.ra.binary))),
-            disparity: (!self.ra.disparity.is_empty()).then(|| Arc::new(disparity_image(&self.ra.disparity))),
+            disparity: (redid(Reentry::Depth) && !self.ra.disparity.is_empty())
+                .then(|| Arc::new(disparity_image(&self.ra.disparity))),
             contrast: (redid(Reentry::Features) && !self.ra.instance_maps.contrast.is_empty())
                 .then(|| Arc::new(contrast_image(&self.ra.instance_maps.contrast))),
             instances: (redid(Reentry::Score) && !self.ra.instance_ids.is_empty()).then(|| {
@@ -421,27 +433,56 @@ impl State {
                     self.ra.blobs.iter().map(|b| b.status == crate::segment::BlobStatus::Kept).collect();
                 Arc::new(instances_image(&self.ra.instance_ids, self.ra.width, self.ra.height, &kept))
             }),
+            // The ground stage runs in a full run only.
             excluded: self
                 .ra
                 .excluded
                 .as_ref()
+                .filter(|_| features_changed)
                 .map(|m| Arc::new(excluded_image(m.excluded(), self.ra.width, self.ra.height))),
-            height: (!self.ra.height_above_ground.is_empty())
+            height: (features_changed && !self.ra.height_above_ground.is_empty())
                 .then(|| Arc::new(height_image(&self.ra.height_above_ground, req.preset.ground.height_full_m as f32))),
             score: score_of(&self.ra),
-            b: req.b.as_ref().map(|_| BSide {
-                binary: Arc::new(binary_image(&self.rb.binary)),
-                result: self.rb.clone(),
+            b: req.b.as_ref().zip(self.b_shown.as_ref()).map(|(_, (binary, result))| BSide {
+                binary: Arc::clone(binary),
+                result: Arc::clone(result),
                 score: score_of(&self.rb),
             }),
             truth,
             tracks: self.tracks.view(),
-            result: self.ra.clone(),
+            result: display_copy(&self.ra),
             work,
             all_maps: work == Work::Full,
             compute_ms: t.elapsed().as_secs_f64() * 1e3,
         };
         Answer::Shown(Box::new(shown))
+    }
+}
+
+/// What the views read of `r`: all but the instance stage's working buffers (its contrast maps,
+/// the instance-id map, the candidates' features and the saliency blobs before separation), the
+/// equalised input and the working-resolution map. At 1024×768 those are 15-20 MB that the UI
+/// never reads (its previews come as images), and copying them took milliseconds per answer.
+fn display_copy(r: &FrameResult) -> FrameResult {
+    FrameResult {
+        width: r.width,
+        height: r.height,
+        is_grey: r.is_grey,
+        features: r.features.clone(),
+        saliency: r.saliency.clone(),
+        threshold: r.threshold,
+        binary: r.binary.clone(),
+        blobs: r.blobs.clone(),
+        ground: r.ground.clone(),
+        height_above_ground: r.height_above_ground.clone(),
+        excluded: r.excluded.clone(),
+        disparity: r.disparity.clone(),
+        disparity_source: r.disparity_source,
+        matched_px: r.matched_px,
+        world_from_camera: r.world_from_camera,
+        hazards: r.hazards.clone(),
+        timings: r.timings.clone(),
+        ..FrameResult::default()
     }
 }
 
