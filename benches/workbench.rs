@@ -47,7 +47,10 @@ fn harness_with(preset: Preset) -> Harness<'static, Workbench> {
     h
 }
 
-/// Steps the UI until an answer newer than `after` is on screen; returns the time taken.
+/// Steps the UI until an answer newer than `after` is on screen; returns the time taken. Between
+/// frames the UI thread sleeps a millisecond, as eframe's sleeps until the worker's answer wakes
+/// it: spinning here took a core from the worker, whose frame runs on two threads (measured
+/// 2026-12-25: the instance stage's contrast side 77-94 ms with the UI spinning, 54 ms alone).
 fn wait_for_answer(h: &mut Harness<'_, Workbench>, after: u64) -> Duration {
     let t = Instant::now();
     loop {
@@ -56,7 +59,7 @@ fn wait_for_answer(h: &mut Harness<'_, Workbench>, after: u64) -> Duration {
             return t.elapsed();
         }
         assert!(t.elapsed() < Duration::from_mins(1), "no answer: {:?}", h.state().error());
-        std::thread::yield_now();
+        std::thread::sleep(Duration::from_millis(1));
     }
 }
 

@@ -195,7 +195,10 @@ pub struct Timings(pub Vec<(&'static str, f64)>);
 
 impl Timings {
     fn set(&mut self, stage: &'static str, since: Instant) {
-        let ms = since.elapsed().as_secs_f64() * 1e3;
+        self.set_ms(stage, since.elapsed().as_secs_f64() * 1e3);
+    }
+
+    fn set_ms(&mut self, stage: &'static str, ms: f64) {
         match self.0.iter_mut().find(|(s, _)| *s == stage) {
             Some(entry) => entry.1 = ms,
             None => self.0.push((stage, ms)),
@@ -207,6 +210,17 @@ impl Timings {
     pub fn total_ms(&self) -> f64 {
         self.0.iter().map(|(_, ms)| ms).sum()
     }
+}
+
+/// Where [`Pipeline::detect`]'s saliency model reads the frame from.
+#[derive(Clone, Copy)]
+enum SaliencyInput {
+    /// The frame with its masked pixels filled.
+    Filled,
+    /// The equalised frame.
+    Equalised,
+    /// The frame as it came.
+    Raw,
 }
 
 /// Everything the pipeline made from one frame.
@@ -301,6 +315,8 @@ pub struct Pipeline {
     ground_disp: DisparityMap,
     stereo: Option<StereoState>,
     mono: Option<MonoCamera>,
+    /// Runs the independent parts of one frame on two threads ([`Self::set_parallel`]).
+    parallel: bool,
 }
 
 impl Pipeline {
@@ -328,6 +344,7 @@ impl Pipeline {
             ground_disp: DisparityMap::default(),
             stereo: None,
             mono: None,
+            parallel: false,
         };
         p.set_preset(preset);
         p
@@ -337,6 +354,16 @@ impl Pipeline {
     #[must_use]
     pub fn preset(&self) -> &Preset {
         &self.preset
+    }
+
+    /// With `on`, a frame's independent parts run side by side on two threads: the instance
+    /// stage's contrast maps and contrast regions on one, the saliency model, the threshold and
+    /// the salient regions' split on the other. The results are the same; the contrast stage's
+    /// timing then includes the contrast regions' split. For one frame at a time on a machine
+    /// whose other cores would idle (the workbench); a batch runs a frame per thread instead, and
+    /// `cairn bench` measures one thread. Off by default.
+    pub fn set_parallel(&mut self, on: bool) {
+        self.parallel = on;
     }
 
     /// Switches to another preset, keeping buffers and plans.
@@ -583,6 +610,16 @@ impl Pipeline {
             ModelKind::Rudinac => &mut self.rudinac,
             ModelKind::Itti => &mut self.itti,
         };
+        if self.parallel && self.preset.instances.enabled {
+            let from = if fill.is_some() {
+                SaliencyInput::Filled
+            } else if self.preset.equalise {
+                SaliencyInput::Equalised
+            } else {
+                SaliencyInput::Raw
+            };
+            return self.detect_parallel(img, from, is_grey, mask.as_deref(), out);
+        }
         model.features(src, is_grey, &mut out.features)?;
         out.timings.set(stage::FEATURES, t);
         if self.preset.instances.enabled {
@@ -598,8 +635,71 @@ impl Pipeline {
         Ok(())
     }
 
+    /// [`Self::detect`]'s stages from the features on, with the instance stage on, on two
+    /// threads ([`Self::set_parallel`]): the contrast maps and regions on one, the saliency
+    /// model, its threshold and the salient regions' split on the other; then the candidates.
+    fn detect_parallel(
+        &mut self,
+        img: &dyn RgbSource,
+        from: SaliencyInput,
+        is_grey: bool,
+        mask: Option<&Mask>,
+        out: &mut FrameResult,
+    ) -> Result<(), String> {
+        // The contrast side owns the finder and the maps while it works.
+        let mut finder = std::mem::take(&mut self.instance_finder);
+        let mut maps = std::mem::take(&mut out.instance_maps);
+        let params = self.preset.instances.clone();
+        let (features, salient, contrast_ms) = std::thread::scope(|scope| {
+            let contrast = scope.spawn(|| {
+                let t = Instant::now();
+                finder.contrast(img, &params, mask, &mut maps);
+                finder.split_contrast_regions(&maps, &params);
+                t.elapsed().as_secs_f64() * 1e3
+            });
+            let t = Instant::now();
+            let src: &dyn RgbSource = match from {
+                SaliencyInput::Filled => &self.filled,
+                SaliencyInput::Equalised => &out.equalised,
+                SaliencyInput::Raw => img,
+            };
+            let model: &mut dyn SaliencyModel = match self.preset.model {
+                ModelKind::SpectralResidual => &mut self.spectral,
+                ModelKind::Rudinac => &mut self.rudinac,
+                ModelKind::Itti => &mut self.itti,
+            };
+            let features = model.features(src, is_grey, &mut out.features);
+            out.timings.set(stage::FEATURES, t);
+            // In the order a run on one thread lists it; its time is known after the join.
+            out.timings.set_ms(stage::INSTANCES_CONTRAST, 0.0);
+            let salient = features.is_ok().then(|| {
+                self.combine_stage(out);
+                self.threshold_stage(out);
+                crate::segment::instances::takes_salient_split(&params)
+                    .then(|| crate::segment::instances::salient_regions(&out.binary, &params))
+            });
+            let contrast_ms = contrast.join().unwrap_or_else(|e| std::panic::resume_unwind(e));
+            (features, salient.flatten(), contrast_ms)
+        });
+        self.instance_finder = finder;
+        out.instance_maps = maps;
+        out.timings.set_ms(stage::INSTANCES_CONTRAST, contrast_ms);
+        features?;
+        if let Some(basins) = salient {
+            self.instance_finder.offer_salient_split(basins);
+        }
+        self.reinstance(out);
+        Ok(())
+    }
+
     /// Recomputes from the feature maps on: after a weight change.
     pub fn recombine(&mut self, out: &mut FrameResult) {
+        self.combine_stage(out);
+        self.rethreshold(out);
+    }
+
+    /// The saliency map from the feature maps: combined, upsampled, the height channel added.
+    fn combine_stage(&mut self, out: &mut FrameResult) {
         let t = Instant::now();
         let model: &dyn SaliencyModel = match self.preset.model {
             ModelKind::SpectralResidual => &self.spectral,
@@ -643,11 +743,16 @@ impl Pipeline {
             None => {}
         }
         out.timings.set(stage::UPSAMPLE, t);
-        self.rethreshold(out);
     }
 
     /// Recomputes the binary map and blobs: after a threshold or blob-limit change.
     pub fn rethreshold(&mut self, out: &mut FrameResult) {
+        self.threshold_stage(out);
+        self.reinstance(out);
+    }
+
+    /// The binary map and the saliency blobs.
+    fn threshold_stage(&mut self, out: &mut FrameResult) {
         let t = Instant::now();
         let (w, h) = (out.width, out.height);
         let mode = self.preset.threshold;
@@ -663,7 +768,6 @@ impl Pipeline {
         } else {
             out.salient_blobs.clear();
         }
-        self.reinstance(out);
     }
 
     /// Recomputes the candidates from the cached contrast maps: after an instance parameter
@@ -1164,6 +1268,48 @@ mod tests {
             assert!(Pipeline::new(preset).run(&img, false, &mut fresh).is_ok());
             assert_eq!(out.saliency, fresh.saliency);
             assert_eq!(out.blobs, fresh.blobs);
+        }
+    }
+
+    #[test]
+    fn two_threads_give_what_one_thread_gives() {
+        // The built-in default (salient regions split first, contrast regions beside them), the
+        // contrast regions alone, and each with equalisation and a fixed mask, on a frame with
+        // rocks; then a weight change on both.
+        let (left, right) = rock_pair();
+        let rig = Rig::pinhole(320, 240, 250.0, 159.5, 119.5, 0.16);
+        let input = StereoInput { right: &right, rig: &rig, world_from_rover: None, precomputed: None };
+        let contrast = {
+            let mut p = Preset::builtin();
+            p.instances.regions = crate::segment::RegionSource::Contrast;
+            p
+        };
+        let masked = {
+            let mut p = Preset::builtin();
+            p.equalise = true;
+            p.masks = vec![crate::preprocess::Region::Rect { x0: 0.0, y0: 0.0, x1: 1.0, y1: 0.2 }];
+            p
+        };
+        for preset in [Preset::builtin(), contrast, masked] {
+            let mut one = Pipeline::new(preset.clone());
+            let mut two = Pipeline::new(preset.clone());
+            two.set_parallel(true);
+            let (mut a, mut b) = (FrameResult::default(), FrameResult::default());
+            assert!(one.run(&rock_scene(), false, &mut a).is_ok());
+            assert!(two.run(&rock_scene(), false, &mut b).is_ok());
+            assert!(!a.blobs.is_empty(), "the scene gives candidates");
+            let names = |r: &FrameResult| r.timings.0.iter().map(|(s, _)| *s).collect::<Vec<_>>();
+            assert_eq!(names(&a), names(&b), "the same stages, in the same order");
+            (a.timings, b.timings) = (Timings::default(), Timings::default());
+            assert!(a == b, "one thread and two differ on {:?}", preset.instances.regions);
+            assert!(one.run_stereo(&left, false, &input, &mut a).is_ok());
+            assert!(two.run_stereo(&left, false, &input, &mut b).is_ok());
+            let mut weight = preset.clone();
+            weight.itti.w_i = 0.3;
+            assert_eq!(one.update(weight.clone(), &mut a), Some(Reentry::Combine));
+            assert_eq!(two.update(weight, &mut b), Some(Reentry::Combine));
+            (a.timings, b.timings) = (Timings::default(), Timings::default());
+            assert!(a == b, "after a weight change on a stereo frame");
         }
     }
 

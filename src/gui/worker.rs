@@ -314,10 +314,10 @@ impl Default for State {
         Self {
             source_id: None,
             frame: None,
-            a: Pipeline::new(Preset::default()),
+            a: parallel(Pipeline::new(Preset::default())),
             ra: FrameResult::default(),
             a_valid: false,
-            b: Pipeline::new(Preset::default()),
+            b: parallel(Pipeline::new(Preset::default())),
             rb: FrameResult::default(),
             b_key: None,
             b_shown: None,
@@ -457,6 +457,13 @@ impl State {
         };
         Answer::Shown(Box::new(shown))
     }
+}
+
+/// `p` on two threads for one frame ([`Pipeline::set_parallel`]): the worker computes one frame
+/// at a time while the UI thread mostly waits, and the machine has at least two cores.
+fn parallel(mut p: Pipeline) -> Pipeline {
+    p.set_parallel(true);
+    p
 }
 
 /// What the views read of `r`: all but the instance stage's working buffers (its contrast maps,

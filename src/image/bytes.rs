@@ -89,7 +89,7 @@ pub struct RowScratch {
 }
 
 /// An RGB image that can be read row by row as `f32` in [0, 1].
-pub trait RgbSource {
+pub trait RgbSource: Sync {
     /// Width and height in pixels.
     fn size(&self) -> (usize, usize);
 

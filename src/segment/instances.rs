@@ -242,6 +242,9 @@ pub struct InstanceFinder {
     /// The split contrast regions of the last call of [`Self::candidates`], for the next one on
     /// the same maps (a saliency change redoes the rest only); [`Self::contrast`] drops them.
     contrast_regions: Option<(ContrastKey, Vec<u32>)>,
+    /// The salient regions' split for the next call of [`Self::candidates`], made beside the
+    /// contrast maps ([`Self::offer_salient_split`]); taken (or dropped) by that call.
+    salient_split: Option<Vec<u32>>,
 }
 
 /// The shade join's per-pixel tables, kept between frames (a frame's worth of ids, owners and
@@ -415,6 +418,7 @@ impl InstanceFinder {
         let z = maps.contrast.data();
         let has_salient = salient.width() == w && salient.height() == h;
         let salient_fg = || -> Vec<bool> { salient.data().iter().map(|&v| v != 0).collect() };
+        let mut offered = self.salient_split.take().filter(|b| b.len() == w * h);
         let height = height.filter(|hr| hr.map.width() == w && hr.map.height() == h);
         let mut height_fg = height.filter(|hr| hr.seed_m > 0.0).map(|hr| {
             let hz: Vec<f32> = hr.map.data().iter().map(|&v| if v.is_finite() { v } else { 0.0 }).collect();
@@ -429,18 +433,8 @@ impl InstanceFinder {
             params.regions != RegionSource::Height && !(params.regions == RegionSource::Saliency && has_salient);
         let gated = params.search == SearchRegion::Salient && has_salient;
         let mut basins = if from_contrast && !gated {
-            // The contrast regions do not depend on the saliency map, so a weight or threshold
-            // change reuses them: their split, shadow cut and shade join are about half the
-            // stage's time (20 of 44 ms at 1024×768).
-            let key = ContrastKey::of(maps, params);
-            match &self.contrast_regions {
-                Some((k, b)) if *k == key => b.clone(),
-                _ => {
-                    let b = self.split_regions(&contrast_fg(), maps, params);
-                    self.contrast_regions = Some((key, b.clone()));
-                    b
-                }
-            }
+            self.keep_contrast_regions(maps, params);
+            self.contrast_regions.as_ref().map_or_else(Vec::new, |(_, b)| b.clone())
         } else {
             let mut fg = if params.regions == RegionSource::Height {
                 height_fg.take().unwrap_or_else(|| vec![false; w * h])
@@ -455,11 +449,12 @@ impl InstanceFinder {
             self.split_regions(&fg, maps, params)
         };
         let split = |fg: &[bool]| watershed_split(&chamfer_distance(fg, w, h), fg, w, h, params.split_depth);
+        let mut salient_split = || offered.take().unwrap_or_else(|| salient_regions(salient, params));
         if params.regions == RegionSource::Both && has_salient {
-            add_uncovered(&mut basins, &split(&salient_fg()), w * h);
+            add_uncovered(&mut basins, &salient_split(), w * h);
         }
         if params.regions == RegionSource::SaliencyFirst && has_salient {
-            let mut salient_basins = split(&salient_fg());
+            let mut salient_basins = salient_split();
             add_uncovered(&mut salient_basins, &basins, w * h);
             basins = salient_basins;
         }
@@ -491,6 +486,36 @@ impl InstanceFinder {
         out
     }
 
+    /// Splits the contrast regions of `maps` and keeps them for [`Self::candidates`], unless the
+    /// ones kept are already of these maps and parameters. They do not depend on the saliency map,
+    /// so a weight or threshold change reuses them: their split, shadow cut and shade join are
+    /// about half the stage's time (20 of 44 ms at 1024×768). Nothing is done when the
+    /// parameters take no contrast regions or gate them by the salient regions.
+    pub fn split_contrast_regions(&mut self, maps: &InstanceMaps, params: &InstanceParams) {
+        if takes_ungated_contrast_regions(params) {
+            self.keep_contrast_regions(maps, params);
+        }
+    }
+
+    /// The work of [`Self::split_contrast_regions`], whatever the parameters.
+    fn keep_contrast_regions(&mut self, maps: &InstanceMaps, params: &InstanceParams) {
+        let key = ContrastKey::of(maps, params);
+        if self.contrast_regions.as_ref().is_some_and(|(k, _)| *k == key) {
+            return;
+        }
+        let (w, h) = (maps.contrast.width(), maps.contrast.height());
+        let fg = hysteresis_trimmed(maps.contrast.data(), w, h, params.seed_z, params.grow_z, params.edge_share);
+        let b = self.split_regions(&fill_holes(&fg, w, h, (w * h) / 400), maps, params);
+        self.contrast_regions = Some((key, b));
+    }
+
+    /// Hands the next call of [`Self::candidates`] the split of its salient regions, made
+    /// elsewhere by [`salient_regions`] from the same binary map and parameters (the workbench
+    /// makes it beside the contrast maps).
+    pub fn offer_salient_split(&mut self, basins: Vec<u32>) {
+        self.salient_split = Some(basins);
+    }
+
     /// `fg` split into one basin per rock, each dark basin cut from the shadow it runs into
     /// (`shadow_cut`), and with contrast regions each lit basin joined to its shaded face
     /// (`shade_join`).
@@ -517,6 +542,29 @@ impl InstanceFinder {
         }
         basins
     }
+}
+
+/// True when [`InstanceFinder::candidates`] takes contrast regions that the salient regions do not
+/// gate (so they can be split before the saliency map exists).
+fn takes_ungated_contrast_regions(p: &InstanceParams) -> bool {
+    matches!(p.regions, RegionSource::Contrast | RegionSource::Both | RegionSource::SaliencyFirst)
+        && p.search != SearchRegion::Salient
+}
+
+/// True when [`InstanceFinder::candidates`] splits the salient regions on their own (the
+/// saliency-first and both-sources region modes), so [`salient_regions`] can be made beforehand.
+#[must_use]
+pub fn takes_salient_split(p: &InstanceParams) -> bool {
+    matches!(p.regions, RegionSource::Both | RegionSource::SaliencyFirst)
+}
+
+/// The salient regions of `salient` split into one basin per rock (a watershed of their
+/// distance transform), as [`InstanceFinder::candidates`] splits them.
+#[must_use]
+pub fn salient_regions(salient: &BinaryMap, params: &InstanceParams) -> Vec<u32> {
+    let (w, h) = (salient.width(), salient.height());
+    let fg: Vec<bool> = salient.data().iter().map(|&v| v != 0).collect();
+    watershed_split(&chamfer_distance(&fg, w, h), &fg, w, h, params.split_depth)
 }
 
 /// What the contrast regions of [`InstanceFinder::candidates`] depend on, besides the contrast
