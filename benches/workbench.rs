@@ -47,10 +47,12 @@ fn harness_with(preset: Preset) -> Harness<'static, Workbench> {
     h
 }
 
-/// Steps the UI until an answer newer than `after` is on screen; returns the time taken. Between
-/// frames the UI thread sleeps a millisecond, as eframe's sleeps until the worker's answer wakes
-/// it: spinning here took a core from the worker, whose frame runs on two threads (measured
-/// 2026-12-25: the instance stage's contrast side 77-94 ms with the UI spinning, 54 ms alone).
+/// Steps the UI until an answer newer than `after` is on screen; returns the time taken. The UI
+/// thread is stepped as eframe steps it: while the worker computes, a frame every 50 ms (the
+/// workbench's `request_repaint_after`), and a frame as soon as the worker's answer is waiting
+/// (its `request_repaint`). Stepping it flat out instead (as this bench did before 2026-12-25)
+/// took a core from the worker, whose frame runs on two threads: the instance stage's contrast
+/// side measured 77-94 ms with the UI spinning against 52-58 ms alone.
 fn wait_for_answer(h: &mut Harness<'_, Workbench>, after: u64) -> Duration {
     let t = Instant::now();
     loop {
@@ -59,7 +61,10 @@ fn wait_for_answer(h: &mut Harness<'_, Workbench>, after: u64) -> Duration {
             return t.elapsed();
         }
         assert!(t.elapsed() < Duration::from_mins(1), "no answer: {:?}", h.state().error());
-        std::thread::sleep(Duration::from_millis(1));
+        let frame = Instant::now();
+        while h.state().worker_is_busy() && frame.elapsed() < Duration::from_millis(50) {
+            std::thread::sleep(Duration::from_micros(200));
+        }
     }
 }
 

@@ -389,6 +389,13 @@ impl Workbench {
             || self.worker.as_ref().is_some_and(Worker::is_busy)
     }
 
+    /// True while the worker thread computes or has a request waiting (false once its answer
+    /// waits for the next UI frame to take it): what wakes eframe's loop, for the latency bench.
+    #[must_use]
+    pub fn worker_is_busy(&self) -> bool {
+        self.worker.as_ref().is_some_and(Worker::is_busy)
+    }
+
     /// True when the parameters differ from the saved preset.
     #[must_use]
     pub fn is_dirty(&self) -> bool {

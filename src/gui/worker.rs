@@ -3,6 +3,9 @@
 //! answer carries the generation of the request it answers, so the UI drops stale ones. An
 //! answer carries the preview images of the stages it ran again only (the UI keeps the rest);
 //! one replaced before the UI took it hands its images on to its successor (`Shown::inherit`).
+//! Its result is a display copy (`display_copy`: what the views read, without the instance
+//! stage's working buffers). The pipelines run a frame's independent stages on two threads
+//! (`Pipeline::set_parallel`): the worker computes one frame at a time while the UI waits.
 
 use std::collections::HashMap;
 use std::sync::{Arc, Condvar, Mutex, PoisonError};
