@@ -685,7 +685,8 @@ impl Pipeline {
         out.instance_maps = maps;
         out.timings.set_ms(stage::INSTANCES_CONTRAST, contrast_ms);
         features?;
-        if let Some(basins) = salient {
+        // Offered only where the next call of the finder is this frame's candidates.
+        if let Some(basins) = salient.filter(|_| !out.instance_maps.contrast.is_empty()) {
             self.instance_finder.offer_salient_split(basins);
         }
         self.reinstance(out);
