@@ -604,12 +604,6 @@ impl Pipeline {
             out.timings.set(stage::MASK_FILL, t);
         }
 
-        let t = Instant::now();
-        let model: &mut dyn SaliencyModel = match self.preset.model {
-            ModelKind::SpectralResidual => &mut self.spectral,
-            ModelKind::Rudinac => &mut self.rudinac,
-            ModelKind::Itti => &mut self.itti,
-        };
         if self.parallel && self.preset.instances.enabled {
             let from = if fill.is_some() {
                 SaliencyInput::Filled
@@ -620,6 +614,12 @@ impl Pipeline {
             };
             return self.detect_parallel(img, from, is_grey, mask.as_deref(), out);
         }
+        let t = Instant::now();
+        let model: &mut dyn SaliencyModel = match self.preset.model {
+            ModelKind::SpectralResidual => &mut self.spectral,
+            ModelKind::Rudinac => &mut self.rudinac,
+            ModelKind::Itti => &mut self.itti,
+        };
         model.features(src, is_grey, &mut out.features)?;
         out.timings.set(stage::FEATURES, t);
         if self.preset.instances.enabled {

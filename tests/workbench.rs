@@ -55,6 +55,14 @@ fn generation(h: &Harness<'_, Workbench>) -> u64 {
     h.state().shown().map_or(0, |s| s.generation)
 }
 
+/// Moves a slider and waits for the answer to it.
+fn slide(h: &mut Harness<'_, Workbench>, label: &str, value: f64) {
+    let g = generation(h);
+    h.get_by_role_and_label(egui::accesskit::Role::Slider, label).set_value_accesskit(value);
+    settle(h);
+    assert!(generation(h) > g, "a new answer landed after {label}");
+}
+
 #[test]
 fn moving_a_weight_slider_changes_the_parameters_and_after_the_worker_the_map() {
     let mut h = harness(mastcam(), rudinac());
@@ -546,14 +554,6 @@ fn a_score_cut_change_sends_only_the_instance_map_and_a_weight_change_the_maps_i
     assert_eq!(s.work, Work::Full);
     assert!(s.all_maps && s.saliency.is_some() && s.binary.is_some() && s.contrast.is_some() && s.instances.is_some());
 
-    // Moves a slider and waits for the answer to it.
-    let slide = |h: &mut Harness<'_, Workbench>, label: &str, value: f64| {
-        let g = generation(h);
-        h.get_by_role_and_label(egui::accesskit::Role::Slider, label).set_value_accesskit(value);
-        settle(h);
-        assert!(generation(h) > g, "a new answer landed after {label}");
-    };
-
     // The score cut redoes no map but the kept candidates' colours.
     slide(&mut h, "score cut", 0.7);
     let Some(s) = h.state().shown() else { panic!("an answer") };
@@ -578,10 +578,7 @@ fn a_hazard_change_on_a_stereo_frame_keeps_the_disparity_height_and_exclusion_pr
     let Some(s) = h.state().shown() else { panic!("an answer") };
     assert_eq!(s.work, Work::Full);
     assert!(s.disparity.is_some() && s.height.is_some() && s.excluded.is_some(), "a full run sends every map");
-    let g = generation(&h);
-    h.get_by_role_and_label(egui::accesskit::Role::Slider, "height ratio").set_value_accesskit(0.6);
-    settle(&mut h);
-    assert!(generation(&h) > g, "a new answer landed");
+    slide(&mut h, "height ratio", 0.6);
     let Some(s) = h.state().shown() else { panic!("an answer") };
     assert_eq!(s.work, Work::From(cairn::pipeline::Reentry::Localise));
     assert!(s.disparity.is_none() && s.height.is_none() && s.excluded.is_none(), "no stage behind them ran");

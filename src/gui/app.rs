@@ -526,21 +526,16 @@ impl Workbench {
         if let Some(m) = &s.binary {
             self.tex.binary = Some(load("binary", m));
         }
-        if full || s.disparity.is_some() {
-            self.tex.disparity = s.disparity.as_ref().map(|d| load("disparity", d));
-        }
-        if full || s.contrast.is_some() {
-            self.tex.contrast = s.contrast.as_ref().map(|d| load("contrast", d));
-        }
-        if full || s.instances.is_some() {
-            self.tex.instances = s.instances.as_ref().map(|d| load("instances", d));
-        }
-        if full || s.height.is_some() {
-            self.tex.height = s.height.as_ref().map(|d| load("height", d));
-        }
-        if full || s.excluded.is_some() {
-            self.tex.excluded = s.excluded.as_ref().map(|d| load("excluded", d));
-        }
+        let replace = |shown: &mut Option<TextureHandle>, name: &str, img: &Option<Image>| {
+            if full || img.is_some() {
+                *shown = img.as_ref().map(|i| load(name, i));
+            }
+        };
+        replace(&mut self.tex.disparity, "disparity", &s.disparity);
+        replace(&mut self.tex.contrast, "contrast", &s.contrast);
+        replace(&mut self.tex.instances, "instances", &s.instances);
+        replace(&mut self.tex.height, "height", &s.height);
+        replace(&mut self.tex.excluded, "excluded", &s.excluded);
         self.tex.b_binary = s.b.as_ref().map(|b| load("b_binary", &b.binary));
     }
 

@@ -415,7 +415,6 @@ impl InstanceFinder {
         ids: &mut Vec<u32>,
     ) -> Vec<Candidate> {
         let (w, h) = (maps.contrast.width(), maps.contrast.height());
-        let z = maps.contrast.data();
         let has_salient = salient.width() == w && salient.height() == h;
         let salient_fg = || -> Vec<bool> { salient.data().iter().map(|&v| v != 0).collect() };
         let mut offered = self.salient_split.take().filter(|b| b.len() == w * h);
@@ -425,10 +424,6 @@ impl InstanceFinder {
             let fg = hysteresis(&hz, w, h, hr.seed_m, hr.grow_m);
             fill_holes(&fg, w, h, (w * h) / 400)
         });
-        let contrast_fg = || {
-            let fg = hysteresis_trimmed(z, w, h, params.seed_z, params.grow_z, params.edge_share);
-            fill_holes(&fg, w, h, (w * h) / 400)
-        };
         let from_contrast =
             params.regions != RegionSource::Height && !(params.regions == RegionSource::Saliency && has_salient);
         let gated = params.search == SearchRegion::Salient && has_salient;
@@ -441,14 +436,13 @@ impl InstanceFinder {
             } else if params.regions == RegionSource::Saliency && has_salient {
                 salient_fg()
             } else {
-                contrast_fg()
+                contrast_foreground(maps, params)
             };
             if gated {
                 keep_touching(&mut fg, salient.data(), w, h);
             }
             self.split_regions(&fg, maps, params)
         };
-        let split = |fg: &[bool]| watershed_split(&chamfer_distance(fg, w, h), fg, w, h, params.split_depth);
         let mut salient_split = || offered.take().unwrap_or_else(|| salient_regions(salient, params));
         if params.regions == RegionSource::Both && has_salient {
             add_uncovered(&mut basins, &salient_split(), w * h);
@@ -460,7 +454,7 @@ impl InstanceFinder {
         }
         // (Taken above when the height regions are the only ones.)
         if let Some(hfg) = &height_fg {
-            add_uncovered(&mut basins, &split(hfg), 2 * w * h);
+            add_uncovered(&mut basins, &split_plain(hfg, w, h, params.split_depth), 2 * w * h);
         }
         let max_area = (params.max_area_frac * (w * h) as f32) as u64;
         let (slot, clean) = (&mut self.join.gather_slot, &mut self.join.gather_clean);
@@ -503,9 +497,7 @@ impl InstanceFinder {
         if self.contrast_regions.as_ref().is_some_and(|(k, _)| *k == key) {
             return;
         }
-        let (w, h) = (maps.contrast.width(), maps.contrast.height());
-        let fg = hysteresis_trimmed(maps.contrast.data(), w, h, params.seed_z, params.grow_z, params.edge_share);
-        let b = self.split_regions(&fill_holes(&fg, w, h, (w * h) / 400), maps, params);
+        let b = self.split_regions(&contrast_foreground(maps, params), maps, params);
         self.contrast_regions = Some((key, b));
     }
 
@@ -562,9 +554,22 @@ pub fn takes_salient_split(p: &InstanceParams) -> bool {
 /// distance transform), as [`InstanceFinder::candidates`] splits them.
 #[must_use]
 pub fn salient_regions(salient: &BinaryMap, params: &InstanceParams) -> Vec<u32> {
-    let (w, h) = (salient.width(), salient.height());
     let fg: Vec<bool> = salient.data().iter().map(|&v| v != 0).collect();
-    watershed_split(&chamfer_distance(&fg, w, h), &fg, w, h, params.split_depth)
+    split_plain(&fg, salient.width(), salient.height(), params.split_depth)
+}
+
+/// `fg` split into one basin per rock by a watershed of its distance transform, with no shadow
+/// cut or shade join (the salient and the height regions).
+fn split_plain(fg: &[bool], w: usize, h: usize, split_depth: f32) -> Vec<u32> {
+    watershed_split(&chamfer_distance(fg, w, h), fg, w, h, split_depth)
+}
+
+/// The contrast regions before their split: hysteresis on the contrast map, trimmed to the
+/// edge, holes filled.
+fn contrast_foreground(maps: &InstanceMaps, params: &InstanceParams) -> Vec<bool> {
+    let (w, h) = (maps.contrast.width(), maps.contrast.height());
+    let fg = hysteresis_trimmed(maps.contrast.data(), w, h, params.seed_z, params.grow_z, params.edge_share);
+    fill_holes(&fg, w, h, (w * h) / 400)
 }
 
 /// What the contrast regions of [`InstanceFinder::candidates`] depend on, besides the contrast
