@@ -1145,7 +1145,12 @@ fn root(parent: &mut [u32], mut i: u32) -> u32 {
 /// Splits the foreground by a watershed of `dist` with markers chosen by their dynamics: pixels
 /// are flooded from the highest distance down; where two basins meet, they stay apart when both
 /// peaks stand above the meeting level by `split_depth` of their height (and at least a pixel),
-/// else the lower joins the higher. Returns a basin label per pixel (`u32::MAX` = background).
+/// else the lower joins the higher. Returns a basin label per pixel (`u32::MAX` = background):
+/// the index of the pixel where the basin began, its first pixel at its peak level.
+///
+/// Each pixel holds the basin it was flooded into; the merging of basins is a union-find over
+/// the basins alone, a table small enough to stay in cache, so a pixel's neighbours are read
+/// from the three rows around it and never chased across the frame.
 #[must_use]
 pub fn watershed_split(dist: &[u32], fg: &[bool], w: usize, h: usize, split_depth: f32) -> Vec<u32> {
     const NONE: u32 = u32::MAX;
@@ -1170,8 +1175,12 @@ pub fn watershed_split(dist: &[u32], fg: &[bool], w: usize, h: usize, split_dept
             next[d as usize] += 1;
         }
     }
-    let mut parent: Vec<u32> = vec![NONE; n];
-    let mut peak: Vec<u32> = vec![0; n];
+    // Per pixel, the basin it was flooded into; per basin, its parent in the union-find, its
+    // peak level and its first pixel.
+    let mut basin: Vec<u32> = vec![NONE; n];
+    let mut parent: Vec<u32> = Vec::new();
+    let mut peak: Vec<u32> = Vec::new();
+    let mut first: Vec<u32> = Vec::new();
     // A basin counts as a rock of its own when its peak is at least MIN_PEAK and stands above
     // the meeting level by `split_depth` of its height, at least MIN_DEPTH.
     let significant = |pk: u32, level: u32| -> bool {
@@ -1180,40 +1189,77 @@ pub fn watershed_split(dist: &[u32], fg: &[bool], w: usize, h: usize, split_dept
     };
     let mut roots: Vec<u32> = Vec::with_capacity(8);
     for level in (0..=max_d).rev() {
+        let level32 = level as u32;
         for &p in &order[start[level]..start[level + 1]] {
-            let level = level as u32;
+            let i = p as usize;
+            let (x, y) = (i % w, i / w);
+            if x > 0 && y > 0 && x + 1 < w && y + 1 < h {
+                // Inside the frame, most pixels have no labelled neighbour or one basin all round:
+                // tested without a branch per neighbour.
+                let around = [
+                    basin[i - w - 1],
+                    basin[i - w],
+                    basin[i - w + 1],
+                    basin[i - 1],
+                    basin[i + 1],
+                    basin[i + w - 1],
+                    basin[i + w],
+                    basin[i + w + 1],
+                ];
+                let least = around.iter().copied().fold(NONE, u32::min);
+                if around.iter().all(|&b| b == least || b == NONE) {
+                    if least == NONE {
+                        basin[i] = parent.len() as u32;
+                        parent.push(parent.len() as u32);
+                        peak.push(level32);
+                        first.push(p);
+                    } else {
+                        basin[i] = root(&mut parent, least);
+                    }
+                    continue;
+                }
+            }
             roots.clear();
-            for q in neighbours(p as usize, w, h) {
-                if parent[q] != NONE {
-                    let r = root(&mut parent, q as u32);
+            for q in neighbours(i, w, h) {
+                let b = basin[q];
+                if b != NONE {
+                    let r = root(&mut parent, b);
                     if !roots.contains(&r) {
                         roots.push(r);
                     }
                 }
             }
-            parent[p as usize] = p;
-            if roots.is_empty() {
-                peak[p as usize] = level;
+            let Some(&only) = roots.first() else {
+                basin[p as usize] = parent.len() as u32;
+                parent.push(parent.len() as u32);
+                peak.push(level32);
+                first.push(p);
                 continue;
-            }
-            roots.sort_by_key(|&r| std::cmp::Reverse(peak[r as usize]));
-            let top = roots[0];
-            for &r in &roots[1..] {
-                if significant(peak[r as usize], level) && significant(peak[top as usize], level) {
-                    continue; // two rocks: the saddle is deep enough
+            };
+            let top = if roots.len() == 1 {
+                only
+            } else {
+                roots.sort_by_key(|&r| std::cmp::Reverse(peak[r as usize]));
+                let top = roots[0];
+                for &r in &roots[1..] {
+                    if significant(peak[r as usize], level32) && significant(peak[top as usize], level32) {
+                        continue; // two rocks: the saddle is deep enough
+                    }
+                    parent[r as usize] = top;
                 }
-                parent[r as usize] = top;
-            }
-            parent[p as usize] = top;
+                top
+            };
+            basin[p as usize] = top;
         }
     }
-    let mut out = vec![NONE; n];
-    for i in 0..n {
-        if parent[i] != NONE {
-            out[i] = root(&mut parent, i as u32);
+    // Every basin's label is its root's first pixel.
+    let label: Vec<u32> = (0..parent.len() as u32).map(|b| first[root(&mut parent, b) as usize]).collect();
+    for b in &mut basin {
+        if *b != NONE {
+            *b = label[*b as usize];
         }
     }
-    out
+    basin
 }
 
 #[derive(Clone, Copy)]
@@ -1279,70 +1325,88 @@ fn gather(
     let mut heights: Vec<Vec<f32>> = Vec::new();
     let has_sal = saliency.width() == w && saliency.height() == h;
     let (z, sg, ch) = (maps.contrast.data(), maps.signed.data(), maps.chroma.data());
-    for (i, &b) in basins.iter().enumerate().take(w * h) {
-        if b == NONE {
-            continue;
-        }
-        if slot[b as usize] == NONE {
-            slot[b as usize] = accs.len() as u32;
-            labels.push(b);
-            accs.push(Acc {
-                x0: u32::MAX,
-                y0: u32::MAX,
-                x1: 0,
-                y1: 0,
-                n: 0,
-                sx: 0.0,
-                sy: 0.0,
-                sal: 0.0,
-                sal_max: 0.0,
-                z: 0.0,
-                z_max: 0.0,
-                signed: 0.0,
-                dark: 0,
-                chroma: 0.0,
-                halves: [(0.0, 0); 4],
-            });
-            heights.push(Vec::new());
-        }
-        let k = slot[b as usize] as usize;
-        let (x, y) = pixel_xy(i, w);
-        let a = &mut accs[k];
-        a.x0 = a.x0.min(x);
-        a.y0 = a.y0.min(y);
-        a.x1 = a.x1.max(x);
-        a.y1 = a.y1.max(y);
-        a.n += 1;
-        a.sx += f64::from(x);
-        a.sy += f64::from(y);
-        let s = if has_sal { saliency.data()[i] } else { 0.0 };
-        a.sal += f64::from(s);
-        a.sal_max = a.sal_max.max(s);
-        a.z += f64::from(z[i]);
-        a.z_max = a.z_max.max(z[i]);
-        a.signed += f64::from(sg[i]);
-        a.dark += u64::from(sg[i] < 0.0);
-        a.chroma += f64::from(ch[i]);
-        if let Some(hv) = height.map(|p| p.data()[i]).filter(|v| v.is_finite()) {
-            heights[k].push(hv);
+    // Each pass takes a row's runs of one basin at a time, the run's accumulator held in
+    // registers; within an accumulator the pixels are still added one by one in raster order, so
+    // the sums are those of a pass pixel by pixel, to the bit.
+    for y in 0..h {
+        let row = y * w;
+        for (xs, xe, b) in basin_runs(&basins[row..row + w]) {
+            if slot[b as usize] == NONE {
+                slot[b as usize] = accs.len() as u32;
+                labels.push(b);
+                accs.push(Acc {
+                    x0: u32::MAX,
+                    y0: u32::MAX,
+                    x1: 0,
+                    y1: 0,
+                    n: 0,
+                    sx: 0.0,
+                    sy: 0.0,
+                    sal: 0.0,
+                    sal_max: 0.0,
+                    z: 0.0,
+                    z_max: 0.0,
+                    signed: 0.0,
+                    dark: 0,
+                    chroma: 0.0,
+                    halves: [(0.0, 0); 4],
+                });
+                heights.push(Vec::new());
+            }
+            let k = slot[b as usize] as usize;
+            let mut a = accs[k];
+            let (x0, x1, yy) = (xs as u32, xe as u32 - 1, y as u32);
+            a.x0 = a.x0.min(x0);
+            a.y0 = a.y0.min(yy);
+            a.x1 = a.x1.max(x1);
+            a.y1 = a.y1.max(yy);
+            let len = (xe - xs) as u64;
+            a.n += len;
+            // Sums of whole numbers, exact in f64 whatever their order.
+            a.sx += (xs as u64 * len + len * (len - 1) / 2) as f64;
+            a.sy += (y as u64 * len) as f64;
+            let span = row + xs..row + xe;
+            if has_sal {
+                for &v in &saliency.data()[span.clone()] {
+                    a.sal += f64::from(v);
+                    a.sal_max = a.sal_max.max(v);
+                }
+            }
+            for &v in &z[span.clone()] {
+                a.z += f64::from(v);
+                a.z_max = a.z_max.max(v);
+            }
+            for &v in &sg[span.clone()] {
+                a.signed += f64::from(v);
+                a.dark += u64::from(v < 0.0);
+            }
+            for &v in &ch[span.clone()] {
+                a.chroma += f64::from(v);
+            }
+            if let Some(p) = height {
+                heights[k].extend(p.data()[span].iter().copied().filter(|v| v.is_finite()));
+            }
+            accs[k] = a;
         }
     }
     // Second pass for the halves (needs the boxes).
-    for i in 0..w * h {
-        let b = basins[i];
-        if b == NONE {
-            continue;
+    for y in 0..h {
+        let row = y * w;
+        for (xs, xe, b) in basin_runs(&basins[row..row + w]) {
+            let k = slot[b as usize] as usize;
+            let mut halves = accs[k].halves;
+            let (cx2, cy2) = (accs[k].x0 + accs[k].x1, accs[k].y0 + accs[k].y1);
+            let hy = 2 + usize::from(2 * y as u32 >= cy2);
+            for (x, &v) in (xs..xe).zip(&sg[row + xs..row + xe]) {
+                let v = f64::from(v);
+                let hx = usize::from(2 * x as u32 >= cx2);
+                halves[hx].0 += v;
+                halves[hx].1 += 1;
+                halves[hy].0 += v;
+                halves[hy].1 += 1;
+            }
+            accs[k].halves = halves;
         }
-        let a = &mut accs[slot[b as usize] as usize];
-        let (x, y) = pixel_xy(i, w);
-        let (cx2, cy2) = (a.x0 + a.x1, a.y0 + a.y1);
-        let v = f64::from(sg[i]);
-        let hx = usize::from(2 * x >= cx2);
-        let hy = 2 + usize::from(2 * y >= cy2);
-        a.halves[hx].0 += v;
-        a.halves[hx].1 += 1;
-        a.halves[hy].0 += v;
-        a.halves[hy].1 += 1;
     }
     // Keep order stable: raster order of each basin's first pixel.
     let order: Vec<(u32, usize)> = labels.iter().enumerate().map(|(k, &b)| (b, k)).collect();
@@ -1413,21 +1477,19 @@ fn gather(
     // The two ends of each row of each candidate are all the hull needs.
     let mut points: Vec<Vec<[u32; 2]>> = vec![Vec::new(); out.len()];
     let mut span: Vec<Option<(u32, u32, u32)>> = vec![None; out.len()]; // (y, x_min, x_max)
-    for i in 0..w * h {
-        let b = basins[i];
-        if b == NONE {
-            continue;
-        }
-        if let Some(c) = keep[slot[b as usize] as usize] {
-            ids[i] = c as u32 + 1;
-            let (x, y) = pixel_xy(i, w);
+    for y in 0..h {
+        let row = y * w;
+        for (xs, xe, b) in basin_runs(&basins[row..row + w]) {
+            let Some(c) = keep[slot[b as usize] as usize] else { continue };
+            ids[row + xs..row + xe].fill(c as u32 + 1);
+            let (y, x0, x1) = (y as u32, xs as u32, xe as u32 - 1);
             match &mut span[c] {
-                Some((sy, _, x1)) if *sy == y => *x1 = x,
+                Some((sy, _, end)) if *sy == y => *end = x1,
                 s => {
-                    if let Some((sy, x0, x1)) = *s {
-                        points[c].extend([[x0, sy], [x1, sy]]);
+                    if let Some((sy, a, b)) = *s {
+                        points[c].extend([[a, sy], [b, sy]]);
                     }
-                    *s = Some((y, x, x));
+                    *s = Some((y, x0, x1));
                 }
             }
         }
@@ -1444,6 +1506,31 @@ fn gather(
         slot[b as usize] = NONE;
     }
     out
+}
+
+/// The runs of one basin in a row of basin labels, background left out: `(start, end, basin)`
+/// with `end` exclusive.
+fn basin_runs(row: &[u32]) -> impl Iterator<Item = (usize, usize, u32)> + '_ {
+    let mut x = 0;
+    // Eight labels at a time while they are all the same (one comparison of a vector), then one
+    // at a time.
+    let skip = |x: &mut usize, b: u32| {
+        while *x + 8 <= row.len() && row[*x..*x + 8].iter().all(|&v| v == b) {
+            *x += 8;
+        }
+        while *x < row.len() && row[*x] == b {
+            *x += 1;
+        }
+    };
+    std::iter::from_fn(move || {
+        skip(&mut x, u32::MAX);
+        if x == row.len() {
+            return None;
+        }
+        let (start, b) = (x, row[x]);
+        skip(&mut x, b);
+        Some((start, x, b))
+    })
 }
 
 /// The 95th percentile and the mean of a candidate's known heights (m); zeros when none is known.
@@ -1638,6 +1725,76 @@ mod tests {
             }
             assert_eq!(runs, flood, "{w}x{h}");
         }
+    }
+
+    /// The watershed that [`watershed_split`] replaced, its union-find over pixels, as the reference.
+    fn watershed_by_pixels(dist: &[u32], fg: &[bool], w: usize, h: usize, split_depth: f32) -> Vec<u32> {
+        const NONE: u32 = u32::MAX;
+        let n = w * h;
+        let max_d = dist.iter().copied().max().unwrap_or(0) as usize;
+        // Counting sort of the foreground by distance (stable: raster order within a level), into
+        // one array: `order[start[l]..start[l + 1]]` are the pixels at level `l`.
+        let mut start = vec![0usize; max_d + 2];
+        for (&f, &d) in fg.iter().zip(dist) {
+            if f {
+                start[d as usize + 1] += 1;
+            }
+        }
+        for l in 1..start.len() {
+            start[l] += start[l - 1];
+        }
+        let mut order = vec![0u32; start[max_d + 1]];
+        let mut next = start.clone();
+        for (i, (&f, &d)) in fg.iter().zip(dist).enumerate() {
+            if f {
+                order[next[d as usize]] = i as u32;
+                next[d as usize] += 1;
+            }
+        }
+        let mut parent: Vec<u32> = vec![NONE; n];
+        let mut peak: Vec<u32> = vec![0; n];
+        // A basin counts as a rock of its own when its peak is at least MIN_PEAK and stands above
+        // the meeting level by `split_depth` of its height, at least MIN_DEPTH.
+        let significant = |pk: u32, level: u32| -> bool {
+            let depth = (split_depth * pk as f32).max(MIN_DEPTH);
+            pk >= MIN_PEAK && (pk - level) as f32 >= depth
+        };
+        let mut roots: Vec<u32> = Vec::with_capacity(8);
+        for level in (0..=max_d).rev() {
+            for &p in &order[start[level]..start[level + 1]] {
+                let level = level as u32;
+                roots.clear();
+                for q in neighbours(p as usize, w, h) {
+                    if parent[q] != NONE {
+                        let r = root(&mut parent, q as u32);
+                        if !roots.contains(&r) {
+                            roots.push(r);
+                        }
+                    }
+                }
+                parent[p as usize] = p;
+                if roots.is_empty() {
+                    peak[p as usize] = level;
+                    continue;
+                }
+                roots.sort_by_key(|&r| std::cmp::Reverse(peak[r as usize]));
+                let top = roots[0];
+                for &r in &roots[1..] {
+                    if significant(peak[r as usize], level) && significant(peak[top as usize], level) {
+                        continue; // two rocks: the saddle is deep enough
+                    }
+                    parent[r as usize] = top;
+                }
+                parent[p as usize] = top;
+            }
+        }
+        let mut out = vec![NONE; n];
+        for i in 0..n {
+            if parent[i] != NONE {
+                out[i] = root(&mut parent, i as u32);
+            }
+        }
+        out
     }
 
     /// The pixel-by-pixel flood fill that [`fill_holes`] replaced, as the reference.
@@ -2070,5 +2227,31 @@ mod tests {
         assert_eq!(d[4 * w + 4], 12); // four pixels from the background, 3 units each
         assert_eq!(d[w + 1], 3);
         assert_eq!(d[0], 0);
+    }
+
+    #[test]
+    fn the_watershed_over_basins_gives_the_basins_of_the_watershed_over_pixels() {
+        let mut seed = 7u64;
+        let mut next = || {
+            seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+            (seed >> 33) as f32 / (1u64 << 31) as f32
+        };
+        for case in 0..120 {
+            let (w, h) = if case < 20 { (1 + case % 4, 1 + case / 4) } else { (8 + case % 57, 6 + (case * 7) % 45) };
+            // Overlapping discs of several sizes, some touching the border, and speckle.
+            let discs: Vec<(f32, f32, f32)> =
+                (0..1 + case % 6).map(|_| (next() * w as f32, next() * h as f32, 2.0 + next() * 12.0)).collect();
+            let speckle = if case % 3 == 0 { 0.05 } else { 0.0 };
+            let fg: Vec<bool> = (0..w * h)
+                .map(|i| {
+                    let (x, y) = ((i % w) as f32, (i / w) as f32);
+                    discs.iter().any(|&(cx, cy, r)| disc(x, y, cx, cy, r)) || next() < speckle
+                })
+                .collect();
+            let d = chamfer_distance(&fg, w, h);
+            for depth in [0.0, 0.15, 0.3, 0.6] {
+                assert_eq!(watershed_split(&d, &fg, w, h, depth), watershed_by_pixels(&d, &fg, w, h, depth), "case {case}, depth {depth}");
+            }
+        }
     }
 }
