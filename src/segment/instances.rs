@@ -2250,7 +2250,11 @@ mod tests {
                 .collect();
             let d = chamfer_distance(&fg, w, h);
             for depth in [0.0, 0.15, 0.3, 0.6] {
-                assert_eq!(watershed_split(&d, &fg, w, h, depth), watershed_by_pixels(&d, &fg, w, h, depth), "case {case}, depth {depth}");
+                assert_eq!(
+                    watershed_split(&d, &fg, w, h, depth),
+                    watershed_by_pixels(&d, &fg, w, h, depth),
+                    "case {case}, depth {depth}"
+                );
             }
         }
     }
