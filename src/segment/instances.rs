@@ -2240,7 +2240,7 @@ mod tests {
             let (w, h) = if case < 20 { (1 + case % 4, 1 + case / 4) } else { (8 + case % 57, 6 + (case * 7) % 45) };
             // Overlapping discs of several sizes, some touching the border, and speckle.
             let discs: Vec<(f32, f32, f32)> =
-                (0..1 + case % 6).map(|_| (next() * w as f32, next() * h as f32, 2.0 + next() * 12.0)).collect();
+                (0..=case % 6).map(|_| (next() * w as f32, next() * h as f32, 2.0 + next() * 12.0)).collect();
             let speckle = if case % 3 == 0 { 0.05 } else { 0.0 };
             let fg: Vec<bool> = (0..w * h)
                 .map(|i| {
