@@ -499,8 +499,11 @@ fn display_copy(r: &FrameResult) -> FrameResult {
 /// Counts of `values` (in [0, 1]) in `HISTOGRAM_BINS` bins.
 fn histogram(values: &[f32]) -> Vec<u64> {
     let mut counts = vec![0u64; HISTOGRAM_BINS];
+    // The nearest bin, rounded by adding a half (the value is not negative): `f32::round` is a
+    // call into libm per pixel, a millisecond a frame at 1024×768.
+    let top = (HISTOGRAM_BINS - 1) as f32;
     for &v in values {
-        counts[(v.clamp(0.0, 1.0) * (HISTOGRAM_BINS - 1) as f32).round() as usize] += 1;
+        counts[((v.clamp(0.0, 1.0) * top + 0.5) as usize).min(HISTOGRAM_BINS - 1)] += 1;
     }
     counts
 }

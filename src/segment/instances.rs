@@ -427,9 +427,10 @@ impl InstanceFinder {
         let from_contrast =
             params.regions != RegionSource::Height && !(params.regions == RegionSource::Saliency && has_salient);
         let gated = params.search == SearchRegion::Salient && has_salient;
-        let mut basins = if from_contrast && !gated {
+        let basins: std::borrow::Cow<'_, [u32]> = if from_contrast && !gated {
             self.keep_contrast_regions(maps, params);
-            self.contrast_regions.as_ref().map_or_else(Vec::new, |(_, b)| b.clone())
+            // Borrowed: the saliency-first regions only read them.
+            std::borrow::Cow::Borrowed(self.contrast_regions.as_ref().map_or(&[][..], |(_, b)| b.as_slice()))
         } else {
             let mut fg = if params.regions == RegionSource::Height {
                 height_fg.take().unwrap_or_else(|| vec![false; w * h])
@@ -441,28 +442,34 @@ impl InstanceFinder {
             if gated {
                 keep_touching(&mut fg, salient.data(), w, h);
             }
-            self.split_regions(&fg, maps, params)
+            std::borrow::Cow::Owned(self.split_regions(&fg, maps, params))
         };
-        let mut salient_split = || offered.take().unwrap_or_else(|| salient_regions(salient, params));
-        if params.regions == RegionSource::Both && has_salient {
-            add_uncovered(&mut basins, &salient_split(), w * h);
-        }
-        if params.regions == RegionSource::SaliencyFirst && has_salient {
-            let mut salient_basins = salient_split();
-            add_uncovered(&mut salient_basins, &basins, w * h);
-            basins = salient_basins;
-        }
-        // (Taken above when the height regions are the only ones.)
-        if let Some(hfg) = &height_fg {
-            add_uncovered(&mut basins, &split_plain(hfg, w, h, params.split_depth), 2 * w * h);
-        }
-        let max_area = (params.max_area_frac * (w * h) as f32) as u64;
+        // `slot` maps basin labels to compact indices for `add_uncovered` and `gather`.
         let (slot, clean) = (&mut self.join.gather_slot, &mut self.join.gather_clean);
         if !*clean || slot.len() != 3 * w * h {
             slot.clear();
             slot.resize(3 * w * h, u32::MAX);
         }
         *clean = false;
+        let mut salient_split = || offered.take().unwrap_or_else(|| salient_regions(salient, params));
+        let mut basins = match params.regions {
+            RegionSource::Both if has_salient => {
+                let mut b = basins.into_owned();
+                add_uncovered(&mut b, &salient_split(), w * h, slot);
+                b
+            }
+            RegionSource::SaliencyFirst if has_salient => {
+                let mut salient_basins = salient_split();
+                add_uncovered(&mut salient_basins, &basins, w * h, slot);
+                salient_basins
+            }
+            _ => basins.into_owned(),
+        };
+        // (Taken above when the height regions are the only ones.)
+        if let Some(hfg) = &height_fg {
+            add_uncovered(&mut basins, &split_plain(hfg, w, h, params.split_depth), 2 * w * h, slot);
+        }
+        let max_area = (params.max_area_frac * (w * h) as f32) as u64;
         let out = gather(
             &basins,
             maps,
@@ -824,20 +831,35 @@ fn cut_shadow_tails(basins: &mut [u32], signed: &[f32], w: usize, length: f32) {
 /// on its uncovered pixels, labelled `offset` + its own label so the sets never collide (the
 /// labels are pixel indices: offsets of one and two frame sizes keep the saliency and the height
 /// regions apart).
-fn add_uncovered(basins: &mut [u32], extra: &[u32], offset: usize) {
+fn add_uncovered(basins: &mut [u32], extra: &[u32], offset: usize, slot: &mut [u32]) {
     const NONE: u32 = u32::MAX;
-    let n = basins.len();
-    let (mut total, mut covered) = (vec![0u32; n], vec![0u32; n]);
+    // Per basin of `extra`: its pixels and those `basins` covers, in a compact table that `slot`
+    // (all NONE on entry, and again on return) indexes by label.
+    let mut counts: Vec<[u32; 2]> = Vec::new();
+    let mut labels: Vec<u32> = Vec::new();
     for (&e, &b) in extra.iter().zip(basins.iter()) {
         if e != NONE {
-            total[e as usize] += 1;
-            covered[e as usize] += u32::from(b != NONE);
+            let s = &mut slot[e as usize];
+            if *s == NONE {
+                *s = counts.len() as u32;
+                counts.push([0, 0]);
+                labels.push(e);
+            }
+            let c = &mut counts[*s as usize];
+            c[0] += 1;
+            c[1] += u32::from(b != NONE);
         }
     }
     for (b, &e) in basins.iter_mut().zip(extra) {
-        if e != NONE && *b == NONE && 2 * covered[e as usize] < total[e as usize] {
-            *b = (offset + e as usize) as u32;
+        if e != NONE && *b == NONE {
+            let [total, covered] = counts[slot[e as usize] as usize];
+            if 2 * covered < total {
+                *b = (offset + e as usize) as u32;
+            }
         }
+    }
+    for e in labels {
+        slot[e as usize] = NONE;
     }
 }
 
