@@ -223,6 +223,10 @@ enum SaliencyInput {
     Raw,
 }
 
+/// Work to do with a frame's new saliency and binary maps beside the instance stage
+/// ([`Pipeline::update_beside`]).
+pub type Beside<'a> = Box<dyn FnOnce(&Plane, &BinaryMap) + Send + 'a>;
+
 /// Everything the pipeline made from one frame.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct FrameResult {
@@ -774,8 +778,17 @@ impl Pipeline {
     /// Recomputes the candidates from the cached contrast maps: after an instance parameter
     /// changed (or the saliency blobs, which gate them under `SearchRegion::Salient`).
     pub fn reinstance(&mut self, out: &mut FrameResult) {
+        self.reinstance_beside(out, None);
+    }
+
+    /// [`Self::reinstance`], with `beside` given the saliency and binary maps; with two threads
+    /// ([`Self::set_parallel`]) it runs on the second while the candidates are made.
+    fn reinstance_beside(&mut self, out: &mut FrameResult, beside: Option<Beside<'_>>) {
         let params = &self.preset.instances;
         if !params.enabled || out.instance_maps.contrast.is_empty() {
+            if let Some(f) = beside {
+                f(&out.saliency, &out.binary);
+            }
             out.instance_ids.clear();
             out.candidate_features.clear();
             self.redepth(out);
@@ -789,14 +802,19 @@ impl Pipeline {
                 grow_m: self.preset.ground.grow_height_m as f32,
             },
         );
-        let candidates = self.instance_finder.candidates(
-            &out.instance_maps,
-            &out.saliency,
-            &out.binary,
-            height,
-            params,
-            &mut out.instance_ids,
-        );
+        let finder = &mut self.instance_finder;
+        let (maps, saliency, binary, ids) = (&out.instance_maps, &out.saliency, &out.binary, &mut out.instance_ids);
+        let candidates = match beside {
+            Some(f) if self.parallel => std::thread::scope(|s| {
+                s.spawn(move || f(saliency, binary));
+                finder.candidates(maps, saliency, binary, height, params, ids)
+            }),
+            Some(f) => {
+                f(saliency, binary);
+                finder.candidates(maps, saliency, binary, height, params, ids)
+            }
+            None => finder.candidates(maps, saliency, binary, height, params, ids),
+        };
         out.candidate_features = candidates.iter().map(|c| c.features.clone()).collect();
         out.blobs = candidates
             .into_iter()
@@ -895,12 +913,31 @@ impl Pipeline {
     /// reaches, which it returns (`None`: nothing to redo). At [`Reentry::Features`] nothing is
     /// redone: the caller runs the frame again.
     pub fn update(&mut self, preset: Preset, out: &mut FrameResult) -> Option<Reentry> {
+        self.update_beside(preset, out, None)
+    }
+
+    /// [`Self::update`], and when the change reaches the saliency or binary map, `beside` given
+    /// the new maps; with two threads ([`Self::set_parallel`]) it runs on the second while the
+    /// candidates are made. The workbench turns the maps into its previews there.
+    pub fn update_beside(
+        &mut self,
+        preset: Preset,
+        out: &mut FrameResult,
+        beside: Option<Beside<'_>>,
+    ) -> Option<Reentry> {
         let reentry = Reentry::between(&self.preset, &preset);
         self.set_preset(preset);
         match reentry {
             Some(Reentry::Features) | None => {}
-            Some(Reentry::Combine) => self.recombine(out),
-            Some(Reentry::Threshold) => self.rethreshold(out),
+            Some(Reentry::Combine) => {
+                self.combine_stage(out);
+                self.threshold_stage(out);
+                self.reinstance_beside(out, beside);
+            }
+            Some(Reentry::Threshold) => {
+                self.threshold_stage(out);
+                self.reinstance_beside(out, beside);
+            }
             Some(Reentry::Instances) => self.reinstance(out),
             Some(Reentry::Score) => self.rescore(out),
             Some(Reentry::Depth) => self.redepth(out),
@@ -1308,9 +1345,21 @@ mod tests {
             let mut weight = preset.clone();
             weight.itti.w_i = 0.3;
             assert_eq!(one.update(weight.clone(), &mut a), Some(Reentry::Combine));
-            assert_eq!(two.update(weight, &mut b), Some(Reentry::Combine));
+            // The second pipeline gives the new maps to work beside its instance stage.
+            let mut seen: Option<(Plane, BinaryMap)> = None;
+            let beside: Beside<'_> = Box::new(|s, m| seen = Some((s.clone(), m.clone())));
+            assert_eq!(two.update_beside(weight.clone(), &mut b, Some(beside)), Some(Reentry::Combine));
             (a.timings, b.timings) = (Timings::default(), Timings::default());
             assert!(a == b, "after a weight change on a stereo frame");
+            let (s, m) = seen.expect("the work beside ran");
+            assert!(s == b.saliency && m == b.binary, "it saw the new maps");
+            // A threshold change reaches the binary map: the work beside runs again.
+            let mut level = weight;
+            level.threshold = crate::segment::ThresholdMode::OtsuOffset(-0.02);
+            let mut ran = false;
+            let beside: Beside<'_> = Box::new(|_, _| ran = true);
+            assert_eq!(two.update_beside(level, &mut b, Some(beside)), Some(Reentry::Threshold));
+            assert!(ran);
         }
     }
 

@@ -363,7 +363,17 @@ impl State {
         }
         let Some(frame) = self.frame.as_ref() else { return failed("no frame".into()) };
 
-        let work = match self.a_valid.then(|| self.a.update(req.preset.clone(), &mut self.ra)) {
+        // A change that reaches the saliency or binary map: their previews are made beside the
+        // instance stage, on the pipeline's second thread.
+        let mut early: Option<Early> = None;
+        let combine = Reentry::between(self.a.preset(), &req.preset) == Some(Reentry::Combine);
+        let beside: crate::pipeline::Beside<'_> = Box::new(|saliency, binary| {
+            early = Some(Early {
+                saliency: combine.then(|| (Arc::new(plane_image(saliency)), histogram(saliency.data()))),
+                binary: Arc::new(binary_image(binary)),
+            });
+        });
+        let work = match self.a_valid.then(|| self.a.update_beside(req.preset.clone(), &mut self.ra, Some(beside))) {
             Some(None) => Work::Nothing,
             Some(Some(r)) if r != Reentry::Features => Work::From(r),
             _ => {
@@ -405,6 +415,7 @@ impl State {
             Work::From(r) => r <= stage,
             Work::Nothing => false,
         };
+        let (early_saliency, early_binary) = early.map_or((None, None), |e| (e.saliency, Some(e.binary)));
         let equalise_changed = features_changed || self.equalise_shown != req.preset.equalise;
         self.equalise_shown = req.preset.equalise;
         let shown = Shown {
@@ -424,9 +435,12 @@ impl State {
                 .then(|| Arc::new(rgb_image(&self.ra.equalised))),
             features: features_changed
                 .then(|| self.ra.features.iter().map(|m| (m.name.clone(), Arc::new(plane_image(&m.map)))).collect()),
-            saliency: redid(Reentry::Combine).then(|| Arc::new(plane_image(&self.ra.saliency))),
-            histogram: histogram(self.ra.saliency.data()),
-            binary: redid(Reentry::Threshold).then(|| Arc::new(binary_image(&self.ra.binary))),
+            saliency: redid(Reentry::Combine).then(|| {
+                early_saliency.clone().map_or_else(|| Arc::new(plane_image(&self.ra.saliency)), |(image, _)| image)
+            }),
+            histogram: early_saliency.map_or_else(|| histogram(self.ra.saliency.data()), |(_, counts)| counts),
+            binary: redid(Reentry::Threshold)
+                .then(|| early_binary.unwrap_or_else(|| Arc::new(binary_image(&self.ra.binary)))),
             disparity: (redid(Reentry::Depth) && !self.ra.disparity.is_empty())
                 .then(|| Arc::new(disparity_image(&self.ra.disparity))),
             contrast: (redid(Reentry::Features) && !self.ra.instance_maps.contrast.is_empty())
@@ -496,16 +510,31 @@ fn display_copy(r: &FrameResult) -> FrameResult {
     }
 }
 
+/// The previews made beside the instance stage ([`crate::Pipeline::update_beside`]): the
+/// saliency map's and its histogram when the change reached it, and the binary map's.
+struct Early {
+    saliency: Option<(Arc<ColorImage>, Vec<u64>)>,
+    binary: Arc<ColorImage>,
+}
+
 /// Counts of `values` (in [0, 1]) in `HISTOGRAM_BINS` bins.
 fn histogram(values: &[f32]) -> Vec<u64> {
-    let mut counts = vec![0u64; HISTOGRAM_BINS];
     // The nearest bin, rounded by adding a half (the value is not negative): `f32::round` is a
-    // call into libm per pixel, a millisecond a frame at 1024×768.
+    // call into libm per pixel. Neighbouring pixels of a smooth map fall in the same bin, so four
+    // tables take turns, each count waiting on its own table's last.
     let top = (HISTOGRAM_BINS - 1) as f32;
-    for &v in values {
-        counts[((v.clamp(0.0, 1.0) * top + 0.5) as usize).min(HISTOGRAM_BINS - 1)] += 1;
+    let bin = |v: f32| ((v.clamp(0.0, 1.0) * top + 0.5) as usize).min(HISTOGRAM_BINS - 1);
+    let mut tables = [[0u64; HISTOGRAM_BINS]; 4];
+    let mut quads = values.chunks_exact(4);
+    for q in &mut quads {
+        for (t, &v) in tables.iter_mut().zip(q) {
+            t[bin(v)] += 1;
+        }
     }
-    counts
+    for &v in quads.remainder() {
+        tables[0][bin(v)] += 1;
+    }
+    (0..HISTOGRAM_BINS).map(|b| tables.iter().map(|t| t[b]).sum()).collect()
 }
 
 /// Tracking across the frames the user steps through: continued while they step forward one
@@ -555,5 +584,28 @@ impl TrackState {
             self.trails.iter().map(|(&id, t)| (id, t.iter().map(|(_, c)| *c).collect())).collect();
         trails.sort_by_key(|(id, _)| *id);
         TrackView { from: self.from, trails, stats: self.tracker.finish() }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_histogram_counts_each_value_in_its_nearest_bin() {
+        let top = (HISTOGRAM_BINS - 1) as f32;
+        // Bin centres, values just either side of a half-bin edge, the ends, out-of-range and
+        // NaN values: 73 in all, so the last falls outside the four-at-a-time loop.
+        let mut values: Vec<f32> = (0..HISTOGRAM_BINS).map(|b| b as f32 / top).collect();
+        values.extend([0.49 / top, 0.51 / top, 10.49 / top, 10.51 / top, -1.0, 2.0, f32::NAN, 1.0, 0.0]);
+        assert_eq!(values.len() % 4, 1);
+        let counts = histogram(&values);
+        let mut expected = vec![0u64; HISTOGRAM_BINS];
+        for &v in &values {
+            let b = if v.is_nan() { 0 } else { (v.clamp(0.0, 1.0) * top).round() as usize };
+            expected[b] += 1;
+        }
+        assert_eq!(counts, expected);
+        assert_eq!(counts.iter().sum::<u64>(), values.len() as u64);
     }
 }

@@ -834,26 +834,26 @@ fn cut_shadow_tails(basins: &mut [u32], signed: &[f32], w: usize, length: f32) {
 fn add_uncovered(basins: &mut [u32], extra: &[u32], offset: usize, slot: &mut [u32]) {
     const NONE: u32 = u32::MAX;
     // Per basin of `extra`: its pixels and those `basins` covers, in a compact table that `slot`
-    // (all NONE on entry, and again on return) indexes by label.
+    // (all NONE on entry, and again on return) indexes by label. Taken a run of one basin at a
+    // time (the counts are per basin, so a run may go on into the next row).
+    let extra = &extra[..extra.len().min(basins.len())];
     let mut counts: Vec<[u32; 2]> = Vec::new();
     let mut labels: Vec<u32> = Vec::new();
-    for (&e, &b) in extra.iter().zip(basins.iter()) {
-        if e != NONE {
-            let s = &mut slot[e as usize];
-            if *s == NONE {
-                *s = counts.len() as u32;
-                counts.push([0, 0]);
-                labels.push(e);
-            }
-            let c = &mut counts[*s as usize];
-            c[0] += 1;
-            c[1] += u32::from(b != NONE);
+    for (xs, xe, e) in basin_runs(extra) {
+        let s = &mut slot[e as usize];
+        if *s == NONE {
+            *s = counts.len() as u32;
+            counts.push([0, 0]);
+            labels.push(e);
         }
+        let c = &mut counts[*s as usize];
+        c[0] += (xe - xs) as u32;
+        c[1] += basins[xs..xe].iter().map(|&b| u32::from(b != NONE)).sum::<u32>();
     }
-    for (b, &e) in basins.iter_mut().zip(extra) {
-        if e != NONE && *b == NONE {
-            let [total, covered] = counts[slot[e as usize] as usize];
-            if 2 * covered < total {
+    for (xs, xe, e) in basin_runs(extra) {
+        let [total, covered] = counts[slot[e as usize] as usize];
+        if 2 * covered < total {
+            for b in basins[xs..xe].iter_mut().filter(|b| **b == NONE) {
                 *b = (offset + e as usize) as u32;
             }
         }
@@ -1530,8 +1530,8 @@ fn gather(
     out
 }
 
-/// The runs of one basin in a row of basin labels, background left out: `(start, end, basin)`
-/// with `end` exclusive.
+/// The runs of one basin in a row (or a frame) of basin labels, background left out:
+/// `(start, end, basin)` with `end` exclusive.
 fn basin_runs(row: &[u32]) -> impl Iterator<Item = (usize, usize, u32)> + '_ {
     let mut x = 0;
     // Eight labels at a time while they are all the same (one comparison of a vector), then one
