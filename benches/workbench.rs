@@ -1,6 +1,7 @@
 //! Workbench latency on a 1024x768 frame, driven through its widgets as a user would (egui_kittest,
 //! no GPU): a weight change until the redrawn result is on screen, a threshold change, a full
-//! recompute (the equalisation toggle), and the UI's own frame time while the worker computes.
+//! recompute (the equalisation toggle; with the instance stage on, a contrast parameter, since
+//! equalisation keeps the contrast maps), and the UI's own frame time while the worker computes.
 //! Goals (issue "The tuning workbench"): weight or threshold ≤ 30 ms, full Rudinac ≤ 100 ms, UI
 //! frames ≤ 33 ms; and with the instance stage on (the built-in default, issue "Rocks, not
 //! groups"), the same goals. `cargo bench --bench workbench`.
@@ -141,7 +142,17 @@ fn latency(c: &mut Criterion) {
         "score cut",
         [0.5, 0.6],
     );
-    full_recompute(c, "full_recompute_to_redraw/default_1024x768", harness_with(Preset::builtin()));
+    // A contrast parameter: the contrast maps, the saliency model and everything after them.
+    slider_latency_on(
+        c,
+        "full_recompute_to_redraw/default_1024x768",
+        harness_with(Preset::builtin()),
+        "background σ",
+        [0.12, 0.1],
+    );
+    // Equalisation reruns the frame from the saliency model's features; the contrast maps read the
+    // raw frame and are kept.
+    full_recompute(c, "equalise_toggle_to_redraw/default_1024x768", harness_with(Preset::builtin()));
 
     full_recompute(c, "full_recompute_to_redraw/rudinac_1024x768", harness(ModelKind::Rudinac));
 

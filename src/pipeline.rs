@@ -321,6 +321,31 @@ pub struct Pipeline {
     mono: Option<MonoCamera>,
     /// Runs the independent parts of one frame on two threads ([`Self::set_parallel`]).
     parallel: bool,
+    /// Set by [`Self::same_frame_next`], taken by the next run.
+    same_frame: bool,
+    /// What the last run's contrast maps were made from, besides the frame.
+    contrast_from: Option<ContrastFrom>,
+}
+
+/// What the instance stage's contrast maps depend on besides the frame: the parameters they read
+/// and the mask (the preset's and the ground stage's).
+#[derive(Clone, Debug, PartialEq)]
+struct ContrastFrom {
+    smooth_px: f32,
+    background_sigma: f32,
+    size: (usize, usize),
+    excluded: Option<Vec<bool>>,
+}
+
+impl ContrastFrom {
+    fn of(p: &crate::segment::InstanceParams, mask: Option<&Mask>, size: (usize, usize)) -> Self {
+        Self {
+            smooth_px: p.smooth_px,
+            background_sigma: p.background_sigma,
+            size,
+            excluded: mask.map(|m| m.excluded().to_vec()),
+        }
+    }
 }
 
 impl Pipeline {
@@ -349,6 +374,8 @@ impl Pipeline {
             stereo: None,
             mono: None,
             parallel: false,
+            same_frame: false,
+            contrast_from: None,
         };
         p.set_preset(preset);
         p
@@ -368,6 +395,15 @@ impl Pipeline {
     /// `cairn bench` measures one thread. Off by default.
     pub fn set_parallel(&mut self, on: bool) {
         self.parallel = on;
+    }
+
+    /// Says that the next run is of the frame whose result it will write over, again: a change
+    /// the re-entry points do not cover (equalisation, the model, its pyramid) reruns the frame,
+    /// but the instance stage's contrast maps, which read the raw frame, are kept when their own
+    /// parameters and the mask are unchanged (and with them the contrast regions). For the
+    /// workbench, which knows when the frame is the same; the flag lasts one run.
+    pub fn same_frame_next(&mut self) {
+        self.same_frame = true;
     }
 
     /// Switches to another preset, keeping buffers and plans.
@@ -586,6 +622,19 @@ impl Pipeline {
 
         let t = Instant::now();
         let mask = self.mask_for(out.excluded.as_ref(), w, h);
+        // The contrast maps of the same frame, from the same parameters and mask, are kept.
+        let same_frame = std::mem::take(&mut self.same_frame);
+        let keep_contrast = if self.preset.instances.enabled {
+            let from = ContrastFrom::of(&self.preset.instances, mask.as_deref(), (w, h));
+            let maps = &out.instance_maps.contrast;
+            let keep =
+                same_frame && self.contrast_from.as_ref() == Some(&from) && (maps.width(), maps.height()) == (w, h);
+            self.contrast_from = Some(from);
+            keep
+        } else {
+            self.contrast_from = None;
+            false
+        };
         if self.preset.equalise {
             equalise_rgb_into(img, mask.as_deref(), &mut out.equalised);
             out.timings.set(stage::EQUALISE, t);
@@ -616,7 +665,7 @@ impl Pipeline {
             } else {
                 SaliencyInput::Raw
             };
-            return self.detect_parallel(img, from, is_grey, mask.as_deref(), out);
+            return self.detect_parallel(img, from, is_grey, mask.as_deref(), keep_contrast, out);
         }
         let t = Instant::now();
         let model: &mut dyn SaliencyModel = match self.preset.model {
@@ -630,7 +679,9 @@ impl Pipeline {
             // The raw image, not the equalised one: equalisation turns the sand's texture into
             // contrast (README, Results).
             let t = Instant::now();
-            self.instance_finder.contrast(img, &self.preset.instances, mask.as_deref(), &mut out.instance_maps);
+            if !keep_contrast {
+                self.instance_finder.contrast(img, &self.preset.instances, mask.as_deref(), &mut out.instance_maps);
+            }
             out.timings.set(stage::INSTANCES_CONTRAST, t);
         } else {
             out.instance_maps = crate::segment::InstanceMaps::default();
@@ -648,6 +699,7 @@ impl Pipeline {
         from: SaliencyInput,
         is_grey: bool,
         mask: Option<&Mask>,
+        keep_contrast: bool,
         out: &mut FrameResult,
     ) -> Result<(), String> {
         // The contrast side owns the finder and the maps while it works.
@@ -657,7 +709,9 @@ impl Pipeline {
         let (features, salient, contrast_ms) = std::thread::scope(|scope| {
             let contrast = scope.spawn(|| {
                 let t = Instant::now();
-                finder.contrast(img, &params, mask, &mut maps);
+                if !keep_contrast {
+                    finder.contrast(img, &params, mask, &mut maps);
+                }
                 finder.split_contrast_regions(&maps, &params);
                 t.elapsed().as_secs_f64() * 1e3
             });
@@ -1360,6 +1414,46 @@ mod tests {
             let beside: Beside<'_> = Box::new(|_, _| ran = true);
             assert_eq!(two.update_beside(level, &mut b, Some(beside)), Some(Reentry::Threshold));
             assert!(ran);
+        }
+    }
+
+    #[test]
+    fn the_same_frame_rerun_keeps_its_contrast_maps_and_gives_a_fresh_runs_result() {
+        let other = RgbPlanes::from_fn(320, 240, |x, y| rock_scene_pixel((x + 60) % 320, y));
+        for parallel in [false, true] {
+            let mut p = Pipeline::new(Preset::builtin());
+            p.set_parallel(parallel);
+            let mut out = FrameResult::default();
+            assert!(p.run(&rock_scene(), false, &mut out).is_ok());
+            let maps = out.instance_maps.clone();
+            // Equalisation toggled on the same frame: the result is a fresh run's.
+            let mut eq = Preset::builtin();
+            eq.equalise = !eq.equalise;
+            p.set_preset(eq.clone());
+            p.same_frame_next();
+            assert!(p.run(&rock_scene(), false, &mut out).is_ok());
+            let mut fresh = FrameResult::default();
+            assert!(Pipeline::new(eq.clone()).run(&rock_scene(), false, &mut fresh).is_ok());
+            (out.timings, fresh.timings) = (Timings::default(), Timings::default());
+            assert!(out == fresh, "a rerun of the same frame differs from a fresh run (two threads: {parallel})");
+            // The maps were kept, not made again: told (wrongly) that another image is the same
+            // frame, the pipeline keeps the first one's maps.
+            p.same_frame_next();
+            assert!(p.run(&other, false, &mut out).is_ok());
+            assert!(out.instance_maps == maps, "the contrast maps were made again");
+            // Without the word, or with a contrast parameter changed, they are made again.
+            assert!(p.run(&other, false, &mut out).is_ok());
+            assert!(out.instance_maps != maps);
+            assert!(p.run(&rock_scene(), false, &mut out).is_ok());
+            assert!(out.instance_maps == maps);
+            let mut smooth = eq;
+            smooth.instances.smooth_px += 1.0;
+            p.set_preset(smooth.clone());
+            p.same_frame_next();
+            assert!(p.run(&rock_scene(), false, &mut out).is_ok());
+            let mut fresh = FrameResult::default();
+            assert!(Pipeline::new(smooth).run(&rock_scene(), false, &mut fresh).is_ok());
+            assert!(out.instance_maps == fresh.instance_maps && out.instance_maps != maps);
         }
     }
 

@@ -377,6 +377,10 @@ impl State {
             Some(None) => Work::Nothing,
             Some(Some(r)) if r != Reentry::Features => Work::From(r),
             _ => {
+                if self.a_valid {
+                    // The same frame again, from its features (a new frame clears `a_valid`).
+                    self.a.same_frame_next();
+                }
                 self.a.set_preset(req.preset.clone());
                 if let Err(e) = frame.run(&mut self.a, &mut self.ra) {
                     self.a_valid = false;
