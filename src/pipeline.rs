@@ -2,7 +2,10 @@
 //! intermediate map, so the CLI, the workbench and the viewers read it and nobody recomputes.
 //!
 //! The stages can also be re-entered part way: `recombine` after a weight change reuses the
-//! feature maps, `rethreshold` after a threshold or blob-limit change reuses the final map.
+//! feature maps, `rethreshold` after a threshold or blob-limit change reuses the final map;
+//! `update_beside` does either with a caller's work (the workbench's previews) on a second thread
+//! beside the instance stage, and after `same_frame_next` a rerun of the same frame keeps the
+//! instance stage's contrast maps when nothing they read changed.
 //!
 //! `run_stereo` adds the ground stage and matching where the candidates need depth (with the
 //! ground stage's half-resolution map, not for boxes surely beyond the range rule, and over only
