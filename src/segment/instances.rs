@@ -1388,22 +1388,26 @@ fn gather(
             a.sx += (xs as u64 * len + len * (len - 1) / 2) as f64;
             a.sy += (y as u64 * len) as f64;
             let span = row + xs..row + xe;
+            // One loop for every sum, so that their chains of additions overlap.
+            let planes = z[span.clone()].iter().zip(&sg[span.clone()]).zip(&ch[span.clone()]);
             if has_sal {
-                for &v in &saliency.data()[span.clone()] {
+                for (((&zv, &sv), &cv), &v) in planes.zip(&saliency.data()[span.clone()]) {
                     a.sal += f64::from(v);
                     a.sal_max = a.sal_max.max(v);
+                    a.z += f64::from(zv);
+                    a.z_max = a.z_max.max(zv);
+                    a.signed += f64::from(sv);
+                    a.dark += u64::from(sv < 0.0);
+                    a.chroma += f64::from(cv);
                 }
-            }
-            for &v in &z[span.clone()] {
-                a.z += f64::from(v);
-                a.z_max = a.z_max.max(v);
-            }
-            for &v in &sg[span.clone()] {
-                a.signed += f64::from(v);
-                a.dark += u64::from(v < 0.0);
-            }
-            for &v in &ch[span.clone()] {
-                a.chroma += f64::from(v);
+            } else {
+                for ((&zv, &sv), &cv) in planes {
+                    a.z += f64::from(zv);
+                    a.z_max = a.z_max.max(zv);
+                    a.signed += f64::from(sv);
+                    a.dark += u64::from(sv < 0.0);
+                    a.chroma += f64::from(cv);
+                }
             }
             if let Some(p) = height {
                 heights[k].extend(p.data()[span].iter().copied().filter(|v| v.is_finite()));
