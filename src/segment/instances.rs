@@ -1164,22 +1164,11 @@ fn root(parent: &mut [u32], mut i: u32) -> u32 {
     i
 }
 
-/// Splits the foreground by a watershed of `dist` with markers chosen by their dynamics: pixels
-/// are flooded from the highest distance down; where two basins meet, they stay apart when both
-/// peaks stand above the meeting level by `split_depth` of their height (and at least a pixel),
-/// else the lower joins the higher. Returns a basin label per pixel (`u32::MAX` = background):
-/// the index of the pixel where the basin began, its first pixel at its peak level.
-///
-/// Each pixel holds the basin it was flooded into; the merging of basins is a union-find over
-/// the basins alone, a table small enough to stay in cache, so a pixel's neighbours are read
-/// from the three rows around it and never chased across the frame.
-#[must_use]
-pub fn watershed_split(dist: &[u32], fg: &[bool], w: usize, h: usize, split_depth: f32) -> Vec<u32> {
-    const NONE: u32 = u32::MAX;
-    let n = w * h;
+/// The foreground pixels sorted by distance, stable (raster order within a level), by a counting
+/// sort into one array: `(max, start, order)` with `order[start[l]..start[l + 1]]` the pixels at
+/// level `l`, for `l` up to the largest distance `max`.
+fn by_level(dist: &[u32], fg: &[bool]) -> (usize, Vec<usize>, Vec<u32>) {
     let max_d = dist.iter().copied().max().unwrap_or(0) as usize;
-    // Counting sort of the foreground by distance (stable: raster order within a level), into
-    // one array: `order[start[l]..start[l + 1]]` are the pixels at level `l`.
     let mut start = vec![0usize; max_d + 2];
     for (&f, &d) in fg.iter().zip(dist) {
         if f {
@@ -1197,18 +1186,49 @@ pub fn watershed_split(dist: &[u32], fg: &[bool], w: usize, h: usize, split_dept
             next[d as usize] += 1;
         }
     }
+    (max_d, start, order)
+}
+
+/// Where the basins `roots` (distinct union-find roots) meet at `level`: the one with the highest
+/// peak takes in each other, unless both are rocks of their own, whose peaks stand at least
+/// MIN_PEAK high and above the meeting level by `split_depth` of their height (at least
+/// MIN_DEPTH). Returns the highest.
+fn join_at(roots: &mut [u32], parent: &mut [u32], peak: &[u32], level: u32, split_depth: f32) -> u32 {
+    let significant = |pk: u32| -> bool {
+        let depth = (split_depth * pk as f32).max(MIN_DEPTH);
+        pk >= MIN_PEAK && (pk - level) as f32 >= depth
+    };
+    roots.sort_by_key(|&r| std::cmp::Reverse(peak[r as usize]));
+    let top = roots[0];
+    for &r in &roots[1..] {
+        if significant(peak[r as usize]) && significant(peak[top as usize]) {
+            continue; // two rocks: the saddle is deep enough
+        }
+        parent[r as usize] = top;
+    }
+    top
+}
+
+/// Splits the foreground by a watershed of `dist` with markers chosen by their dynamics: pixels
+/// are flooded from the highest distance down; where two basins meet, they stay apart when both
+/// peaks stand above the meeting level by `split_depth` of their height (and at least a pixel),
+/// else the lower joins the higher. Returns a basin label per pixel (`u32::MAX` = background):
+/// the index of the pixel where the basin began, its first pixel at its peak level.
+///
+/// Each pixel holds the basin it was flooded into; the merging of basins is a union-find over
+/// the basins alone, a table small enough to stay in cache, so a pixel's neighbours are read
+/// from the three rows around it and never chased across the frame.
+#[must_use]
+pub fn watershed_split(dist: &[u32], fg: &[bool], w: usize, h: usize, split_depth: f32) -> Vec<u32> {
+    const NONE: u32 = u32::MAX;
+    let n = w * h;
+    let (max_d, start, order) = by_level(dist, fg);
     // Per pixel, the basin it was flooded into; per basin, its parent in the union-find, its
     // peak level and its first pixel.
     let mut basin: Vec<u32> = vec![NONE; n];
     let mut parent: Vec<u32> = Vec::new();
     let mut peak: Vec<u32> = Vec::new();
     let mut first: Vec<u32> = Vec::new();
-    // A basin counts as a rock of its own when its peak is at least MIN_PEAK and stands above
-    // the meeting level by `split_depth` of its height, at least MIN_DEPTH.
-    let significant = |pk: u32, level: u32| -> bool {
-        let depth = (split_depth * pk as f32).max(MIN_DEPTH);
-        pk >= MIN_PEAK && (pk - level) as f32 >= depth
-    };
     let mut roots: Vec<u32> = Vec::with_capacity(8);
     for level in (0..=max_d).rev() {
         let level32 = level as u32;
@@ -1258,19 +1278,8 @@ pub fn watershed_split(dist: &[u32], fg: &[bool], w: usize, h: usize, split_dept
                 first.push(p);
                 continue;
             };
-            let top = if roots.len() == 1 {
-                only
-            } else {
-                roots.sort_by_key(|&r| std::cmp::Reverse(peak[r as usize]));
-                let top = roots[0];
-                for &r in &roots[1..] {
-                    if significant(peak[r as usize], level32) && significant(peak[top as usize], level32) {
-                        continue; // two rocks: the saddle is deep enough
-                    }
-                    parent[r as usize] = top;
-                }
-                top
-            };
+            let top =
+                if roots.len() == 1 { only } else { join_at(&mut roots, &mut parent, &peak, level32, split_depth) };
             basin[p as usize] = top;
         }
     }
@@ -1757,34 +1766,9 @@ mod tests {
     fn watershed_by_pixels(dist: &[u32], fg: &[bool], w: usize, h: usize, split_depth: f32) -> Vec<u32> {
         const NONE: u32 = u32::MAX;
         let n = w * h;
-        let max_d = dist.iter().copied().max().unwrap_or(0) as usize;
-        // Counting sort of the foreground by distance (stable: raster order within a level), into
-        // one array: `order[start[l]..start[l + 1]]` are the pixels at level `l`.
-        let mut start = vec![0usize; max_d + 2];
-        for (&f, &d) in fg.iter().zip(dist) {
-            if f {
-                start[d as usize + 1] += 1;
-            }
-        }
-        for l in 1..start.len() {
-            start[l] += start[l - 1];
-        }
-        let mut order = vec![0u32; start[max_d + 1]];
-        let mut next = start.clone();
-        for (i, (&f, &d)) in fg.iter().zip(dist).enumerate() {
-            if f {
-                order[next[d as usize]] = i as u32;
-                next[d as usize] += 1;
-            }
-        }
+        let (max_d, start, order) = by_level(dist, fg);
         let mut parent: Vec<u32> = vec![NONE; n];
         let mut peak: Vec<u32> = vec![0; n];
-        // A basin counts as a rock of its own when its peak is at least MIN_PEAK and stands above
-        // the meeting level by `split_depth` of its height, at least MIN_DEPTH.
-        let significant = |pk: u32, level: u32| -> bool {
-            let depth = (split_depth * pk as f32).max(MIN_DEPTH);
-            pk >= MIN_PEAK && (pk - level) as f32 >= depth
-        };
         let mut roots: Vec<u32> = Vec::with_capacity(8);
         for level in (0..=max_d).rev() {
             for &p in &order[start[level]..start[level + 1]] {
@@ -1803,15 +1787,7 @@ mod tests {
                     peak[p as usize] = level;
                     continue;
                 }
-                roots.sort_by_key(|&r| std::cmp::Reverse(peak[r as usize]));
-                let top = roots[0];
-                for &r in &roots[1..] {
-                    if significant(peak[r as usize], level) && significant(peak[top as usize], level) {
-                        continue; // two rocks: the saddle is deep enough
-                    }
-                    parent[r as usize] = top;
-                }
-                parent[p as usize] = top;
+                parent[p as usize] = join_at(&mut roots, &mut parent, &peak, level, split_depth);
             }
         }
         let mut out = vec![NONE; n];
