@@ -5,7 +5,10 @@
 //! one replaced before the UI took it hands its images on to its successor (`Shown::inherit`).
 //! Its result is a display copy (`display_copy`: what the views read, without the instance
 //! stage's working buffers). The pipelines run a frame's independent stages on two threads
-//! (`Pipeline::set_parallel`): the worker computes one frame at a time while the UI waits.
+//! (`Pipeline::set_parallel`): the worker computes one frame at a time while the UI waits. After
+//! a weight or threshold change the saliency and binary previews are made on the second thread
+//! beside the instance stage (`Pipeline::update_beside`), and a rerun of the same frame from its
+//! features (equalisation, the model) keeps the contrast maps (`Pipeline::same_frame_next`).
 
 use std::collections::HashMap;
 use std::sync::{Arc, Condvar, Mutex, PoisonError};
