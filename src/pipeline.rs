@@ -226,9 +226,9 @@ enum SaliencyInput {
     Raw,
 }
 
-/// Work to do with a frame's new saliency and binary maps beside the instance stage
-/// ([`Pipeline::update_beside`]).
-pub type Beside<'a> = Box<dyn FnOnce(&Plane, &BinaryMap) + Send + 'a>;
+/// Work to do with a frame's saliency and new binary maps beside the instance stage
+/// ([`Pipeline::update_beside`]); the flag is true when the saliency map is new too.
+pub type Beside<'a> = Box<dyn FnOnce(&Plane, &BinaryMap, bool) + Send + 'a>;
 
 /// Everything the pipeline made from one frame.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -809,8 +809,14 @@ impl Pipeline {
 
     /// Recomputes the binary map and blobs: after a threshold or blob-limit change.
     pub fn rethreshold(&mut self, out: &mut FrameResult) {
+        self.rethreshold_beside(out, None, false);
+    }
+
+    /// [`Self::rethreshold`], with `beside` ([`Self::reinstance_beside`]); `saliency_new` says the
+    /// saliency map was combined again first.
+    fn rethreshold_beside(&mut self, out: &mut FrameResult, beside: Option<Beside<'_>>, saliency_new: bool) {
         self.threshold_stage(out);
-        self.reinstance(out);
+        self.reinstance_beside(out, beside.map(|f| (f, saliency_new)));
     }
 
     /// The binary map and the saliency blobs.
@@ -838,13 +844,14 @@ impl Pipeline {
         self.reinstance_beside(out, None);
     }
 
-    /// [`Self::reinstance`], with `beside` given the saliency and binary maps; with two threads
-    /// ([`Self::set_parallel`]) it runs on the second while the candidates are made.
-    fn reinstance_beside(&mut self, out: &mut FrameResult, beside: Option<Beside<'_>>) {
+    /// [`Self::reinstance`], with `beside` given the saliency and binary maps (and its flag);
+    /// with two threads ([`Self::set_parallel`]) it runs on the second while the candidates are
+    /// made.
+    fn reinstance_beside(&mut self, out: &mut FrameResult, beside: Option<(Beside<'_>, bool)>) {
         let params = &self.preset.instances;
         if !params.enabled || out.instance_maps.contrast.is_empty() {
-            if let Some(f) = beside {
-                f(&out.saliency, &out.binary);
+            if let Some((f, new)) = beside {
+                f(&out.saliency, &out.binary, new);
             }
             out.instance_ids.clear();
             out.candidate_features.clear();
@@ -862,15 +869,16 @@ impl Pipeline {
         let finder = &mut self.instance_finder;
         let (maps, saliency, binary, ids) = (&out.instance_maps, &out.saliency, &out.binary, &mut out.instance_ids);
         let candidates = match beside {
-            Some(f) if self.parallel => std::thread::scope(|s| {
-                s.spawn(move || f(saliency, binary));
+            Some((f, new)) if self.parallel => std::thread::scope(|s| {
+                s.spawn(move || f(saliency, binary, new));
                 finder.candidates(maps, saliency, binary, height, params, ids)
             }),
-            Some(f) => {
-                f(saliency, binary);
+            beside => {
+                if let Some((f, new)) = beside {
+                    f(saliency, binary, new);
+                }
                 finder.candidates(maps, saliency, binary, height, params, ids)
             }
-            None => finder.candidates(maps, saliency, binary, height, params, ids),
         };
         out.candidate_features = candidates.iter().map(|c| c.features.clone()).collect();
         out.blobs = candidates
@@ -988,13 +996,9 @@ impl Pipeline {
             Some(Reentry::Features) | None => {}
             Some(Reentry::Combine) => {
                 self.combine_stage(out);
-                self.threshold_stage(out);
-                self.reinstance_beside(out, beside);
+                self.rethreshold_beside(out, beside, true);
             }
-            Some(Reentry::Threshold) => {
-                self.threshold_stage(out);
-                self.reinstance_beside(out, beside);
-            }
+            Some(Reentry::Threshold) => self.rethreshold_beside(out, beside, false),
             Some(Reentry::Instances) => self.reinstance(out),
             Some(Reentry::Score) => self.rescore(out),
             Some(Reentry::Depth) => self.redepth(out),
@@ -1403,20 +1407,20 @@ mod tests {
             weight.itti.w_i = 0.3;
             assert_eq!(one.update(weight.clone(), &mut a), Some(Reentry::Combine));
             // The second pipeline gives the new maps to work beside its instance stage.
-            let mut seen: Option<(Plane, BinaryMap)> = None;
-            let beside: Beside<'_> = Box::new(|s, m| seen = Some((s.clone(), m.clone())));
+            let mut seen: Option<(Plane, BinaryMap, bool)> = None;
+            let beside: Beside<'_> = Box::new(|s, m, new| seen = Some((s.clone(), m.clone(), new)));
             assert_eq!(two.update_beside(weight.clone(), &mut b, Some(beside)), Some(Reentry::Combine));
             (a.timings, b.timings) = (Timings::default(), Timings::default());
             assert!(a == b, "after a weight change on a stereo frame");
-            let (s, m) = seen.expect("the work beside ran");
-            assert!(s == b.saliency && m == b.binary, "it saw the new maps");
+            let (s, m, new) = seen.expect("the work beside ran");
+            assert!(s == b.saliency && m == b.binary && new, "it saw the new maps");
             // A threshold change reaches the binary map: the work beside runs again.
             let mut level = weight;
             level.threshold = crate::segment::ThresholdMode::OtsuOffset(-0.02);
             let mut ran = false;
-            let beside: Beside<'_> = Box::new(|_, _| ran = true);
+            let beside: Beside<'_> = Box::new(|_, _, new| ran = !new);
             assert_eq!(two.update_beside(level, &mut b, Some(beside)), Some(Reentry::Threshold));
-            assert!(ran);
+            assert!(ran, "it ran, told the saliency map is the one before");
         }
     }
 

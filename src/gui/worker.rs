@@ -369,10 +369,10 @@ impl State {
         // A change that reaches the saliency or binary map: their previews are made beside the
         // instance stage, on the pipeline's second thread.
         let mut early: Option<Early> = None;
-        let combine = Reentry::between(self.a.preset(), &req.preset) == Some(Reentry::Combine);
-        let beside: crate::pipeline::Beside<'_> = Box::new(|saliency, binary| {
+        let beside: crate::pipeline::Beside<'_> = Box::new(|saliency, binary, saliency_new| {
             early = Some(Early {
-                saliency: combine.then(|| (Arc::new(plane_image(saliency)), histogram(saliency.data()))),
+                saliency: saliency_new.then(|| Arc::new(plane_image(saliency))),
+                histogram: histogram(saliency.data()),
                 binary: Arc::new(binary_image(binary)),
             });
         });
@@ -422,7 +422,8 @@ impl State {
             Work::From(r) => r <= stage,
             Work::Nothing => false,
         };
-        let (early_saliency, early_binary) = early.map_or((None, None), |e| (e.saliency, Some(e.binary)));
+        let (early_saliency, early_histogram, early_binary) =
+            early.map_or((None, None, None), |e| (e.saliency, Some(e.histogram), Some(e.binary)));
         let equalise_changed = features_changed || self.equalise_shown != req.preset.equalise;
         self.equalise_shown = req.preset.equalise;
         let shown = Shown {
@@ -442,10 +443,9 @@ impl State {
                 .then(|| Arc::new(rgb_image(&self.ra.equalised))),
             features: features_changed
                 .then(|| self.ra.features.iter().map(|m| (m.name.clone(), Arc::new(plane_image(&m.map)))).collect()),
-            saliency: redid(Reentry::Combine).then(|| {
-                early_saliency.clone().map_or_else(|| Arc::new(plane_image(&self.ra.saliency)), |(image, _)| image)
-            }),
-            histogram: early_saliency.map_or_else(|| histogram(self.ra.saliency.data()), |(_, counts)| counts),
+            saliency: redid(Reentry::Combine)
+                .then(|| early_saliency.unwrap_or_else(|| Arc::new(plane_image(&self.ra.saliency)))),
+            histogram: early_histogram.unwrap_or_else(|| histogram(self.ra.saliency.data())),
             binary: redid(Reentry::Threshold)
                 .then(|| early_binary.unwrap_or_else(|| Arc::new(binary_image(&self.ra.binary)))),
             disparity: (redid(Reentry::Depth) && !self.ra.disparity.is_empty())
@@ -518,9 +518,10 @@ fn display_copy(r: &FrameResult) -> FrameResult {
 }
 
 /// The previews made beside the instance stage ([`crate::Pipeline::update_beside`]): the
-/// saliency map's and its histogram when the change reached it, and the binary map's.
+/// saliency map's when the change reached it, its histogram, and the binary map's.
 struct Early {
-    saliency: Option<(Arc<ColorImage>, Vec<u64>)>,
+    saliency: Option<Arc<ColorImage>>,
+    histogram: Vec<u64>,
     binary: Arc<ColorImage>,
 }
 

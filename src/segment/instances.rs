@@ -416,7 +416,6 @@ impl InstanceFinder {
     ) -> Vec<Candidate> {
         let (w, h) = (maps.contrast.width(), maps.contrast.height());
         let has_salient = salient.width() == w && salient.height() == h;
-        let salient_fg = || -> Vec<bool> { salient.data().iter().map(|&v| v != 0).collect() };
         let mut offered = self.salient_split.take().filter(|b| b.len() == w * h);
         let height = height.filter(|hr| hr.map.width() == w && hr.map.height() == h);
         let mut height_fg = height.filter(|hr| hr.seed_m > 0.0).map(|hr| {
@@ -435,7 +434,7 @@ impl InstanceFinder {
             let mut fg = if params.regions == RegionSource::Height {
                 height_fg.take().unwrap_or_else(|| vec![false; w * h])
             } else if params.regions == RegionSource::Saliency && has_salient {
-                salient_fg()
+                salient.foreground()
             } else {
                 contrast_foreground(maps, params)
             };
@@ -561,8 +560,7 @@ pub fn takes_salient_split(p: &InstanceParams) -> bool {
 /// distance transform), as [`InstanceFinder::candidates`] splits them.
 #[must_use]
 pub fn salient_regions(salient: &BinaryMap, params: &InstanceParams) -> Vec<u32> {
-    let fg: Vec<bool> = salient.data().iter().map(|&v| v != 0).collect();
-    split_plain(&fg, salient.width(), salient.height(), params.split_depth)
+    split_plain(&salient.foreground(), salient.width(), salient.height(), params.split_depth)
 }
 
 /// `fg` split into one basin per rock by a watershed of its distance transform, with no shadow
@@ -1209,6 +1207,15 @@ fn join_at(roots: &mut [u32], parent: &mut [u32], peak: &[u32], level: u32, spli
     top
 }
 
+/// A basin of its own for pixel `p`, at its peak `level`: its index in the union-find.
+fn new_basin(parent: &mut Vec<u32>, peak: &mut Vec<u32>, first: &mut Vec<u32>, level: u32, p: u32) -> u32 {
+    let b = parent.len() as u32;
+    parent.push(b);
+    peak.push(level);
+    first.push(p);
+    b
+}
+
 /// Splits the foreground by a watershed of `dist` with markers chosen by their dynamics: pixels
 /// are flooded from the highest distance down; where two basins meet, they stay apart when both
 /// peaks stand above the meeting level by `split_depth` of their height (and at least a pixel),
@@ -1250,14 +1257,11 @@ pub fn watershed_split(dist: &[u32], fg: &[bool], w: usize, h: usize, split_dept
                 ];
                 let least = around.iter().copied().fold(NONE, u32::min);
                 if around.iter().all(|&b| b == least || b == NONE) {
-                    if least == NONE {
-                        basin[i] = parent.len() as u32;
-                        parent.push(parent.len() as u32);
-                        peak.push(level32);
-                        first.push(p);
+                    basin[i] = if least == NONE {
+                        new_basin(&mut parent, &mut peak, &mut first, level32, p)
                     } else {
-                        basin[i] = root(&mut parent, least);
-                    }
+                        root(&mut parent, least)
+                    };
                     continue;
                 }
             }
@@ -1272,15 +1276,12 @@ pub fn watershed_split(dist: &[u32], fg: &[bool], w: usize, h: usize, split_dept
                 }
             }
             let Some(&only) = roots.first() else {
-                basin[p as usize] = parent.len() as u32;
-                parent.push(parent.len() as u32);
-                peak.push(level32);
-                first.push(p);
+                basin[i] = new_basin(&mut parent, &mut peak, &mut first, level32, p);
                 continue;
             };
             let top =
                 if roots.len() == 1 { only } else { join_at(&mut roots, &mut parent, &peak, level32, split_depth) };
-            basin[p as usize] = top;
+            basin[i] = top;
         }
     }
     // Every basin's label is its root's first pixel.
@@ -1359,89 +1360,85 @@ fn gather(
     // Each pass takes a row's runs of one basin at a time, the run's accumulator held in
     // registers; within an accumulator the pixels are still added one by one in raster order, so
     // the sums are those of a pass pixel by pixel, to the bit.
-    for y in 0..h {
+    for (y, xs, xe, b) in row_runs(basins, w) {
         let row = y * w;
-        for (xs, xe, b) in basin_runs(&basins[row..row + w]) {
-            if slot[b as usize] == NONE {
-                slot[b as usize] = accs.len() as u32;
-                labels.push(b);
-                accs.push(Acc {
-                    x0: u32::MAX,
-                    y0: u32::MAX,
-                    x1: 0,
-                    y1: 0,
-                    n: 0,
-                    sx: 0.0,
-                    sy: 0.0,
-                    sal: 0.0,
-                    sal_max: 0.0,
-                    z: 0.0,
-                    z_max: 0.0,
-                    signed: 0.0,
-                    dark: 0,
-                    chroma: 0.0,
-                    halves: [(0.0, 0); 4],
-                });
-                heights.push(Vec::new());
-            }
-            let k = slot[b as usize] as usize;
-            let mut a = accs[k];
-            let (x0, x1, yy) = (xs as u32, xe as u32 - 1, y as u32);
-            a.x0 = a.x0.min(x0);
-            a.y0 = a.y0.min(yy);
-            a.x1 = a.x1.max(x1);
-            a.y1 = a.y1.max(yy);
-            let len = (xe - xs) as u64;
-            a.n += len;
-            // Sums of whole numbers, exact in f64 whatever their order.
-            a.sx += (xs as u64 * len + len * (len - 1) / 2) as f64;
-            a.sy += (y as u64 * len) as f64;
-            let span = row + xs..row + xe;
-            // One loop for every sum, so that their chains of additions overlap.
-            let planes = z[span.clone()].iter().zip(&sg[span.clone()]).zip(&ch[span.clone()]);
-            if has_sal {
-                for (((&zv, &sv), &cv), &v) in planes.zip(&saliency.data()[span.clone()]) {
-                    a.sal += f64::from(v);
-                    a.sal_max = a.sal_max.max(v);
-                    a.z += f64::from(zv);
-                    a.z_max = a.z_max.max(zv);
-                    a.signed += f64::from(sv);
-                    a.dark += u64::from(sv < 0.0);
-                    a.chroma += f64::from(cv);
-                }
-            } else {
-                for ((&zv, &sv), &cv) in planes {
-                    a.z += f64::from(zv);
-                    a.z_max = a.z_max.max(zv);
-                    a.signed += f64::from(sv);
-                    a.dark += u64::from(sv < 0.0);
-                    a.chroma += f64::from(cv);
-                }
-            }
-            if let Some(p) = height {
-                heights[k].extend(p.data()[span].iter().copied().filter(|v| v.is_finite()));
-            }
-            accs[k] = a;
+        if slot[b as usize] == NONE {
+            slot[b as usize] = accs.len() as u32;
+            labels.push(b);
+            accs.push(Acc {
+                x0: u32::MAX,
+                y0: u32::MAX,
+                x1: 0,
+                y1: 0,
+                n: 0,
+                sx: 0.0,
+                sy: 0.0,
+                sal: 0.0,
+                sal_max: 0.0,
+                z: 0.0,
+                z_max: 0.0,
+                signed: 0.0,
+                dark: 0,
+                chroma: 0.0,
+                halves: [(0.0, 0); 4],
+            });
+            heights.push(Vec::new());
         }
+        let k = slot[b as usize] as usize;
+        let mut a = accs[k];
+        let (x0, x1, yy) = (xs as u32, xe as u32 - 1, y as u32);
+        a.x0 = a.x0.min(x0);
+        a.y0 = a.y0.min(yy);
+        a.x1 = a.x1.max(x1);
+        a.y1 = a.y1.max(yy);
+        let len = (xe - xs) as u64;
+        a.n += len;
+        // Sums of whole numbers, exact in f64 whatever their order.
+        a.sx += (xs as u64 * len + len * (len - 1) / 2) as f64;
+        a.sy += (y as u64 * len) as f64;
+        let span = row + xs..row + xe;
+        // One loop for every sum, so that their chains of additions overlap.
+        let planes = z[span.clone()].iter().zip(&sg[span.clone()]).zip(&ch[span.clone()]);
+        if has_sal {
+            for (((&zv, &sv), &cv), &v) in planes.zip(&saliency.data()[span.clone()]) {
+                a.sal += f64::from(v);
+                a.sal_max = a.sal_max.max(v);
+                a.z += f64::from(zv);
+                a.z_max = a.z_max.max(zv);
+                a.signed += f64::from(sv);
+                a.dark += u64::from(sv < 0.0);
+                a.chroma += f64::from(cv);
+            }
+        } else {
+            for ((&zv, &sv), &cv) in planes {
+                a.z += f64::from(zv);
+                a.z_max = a.z_max.max(zv);
+                a.signed += f64::from(sv);
+                a.dark += u64::from(sv < 0.0);
+                a.chroma += f64::from(cv);
+            }
+        }
+        if let Some(p) = height {
+            heights[k].extend(p.data()[span].iter().copied().filter(|v| v.is_finite()));
+        }
+        accs[k] = a;
     }
     // Second pass for the halves (needs the boxes).
-    for y in 0..h {
+    for (y, xs, xe, b) in row_runs(basins, w) {
         let row = y * w;
-        for (xs, xe, b) in basin_runs(&basins[row..row + w]) {
-            let k = slot[b as usize] as usize;
-            let mut halves = accs[k].halves;
-            let (cx2, cy2) = (accs[k].x0 + accs[k].x1, accs[k].y0 + accs[k].y1);
-            let hy = 2 + usize::from(2 * y as u32 >= cy2);
-            for (x, &v) in (xs..xe).zip(&sg[row + xs..row + xe]) {
-                let v = f64::from(v);
-                let hx = usize::from(2 * x as u32 >= cx2);
-                halves[hx].0 += v;
-                halves[hx].1 += 1;
-                halves[hy].0 += v;
-                halves[hy].1 += 1;
-            }
-            accs[k].halves = halves;
+        let k = slot[b as usize] as usize;
+        let mut halves = accs[k].halves;
+        let (cx2, cy2) = (accs[k].x0 + accs[k].x1, accs[k].y0 + accs[k].y1);
+        let hy = 2 + usize::from(2 * y as u32 >= cy2);
+        for (x, &v) in (xs..xe).zip(&sg[row + xs..row + xe]) {
+            let v = f64::from(v);
+            let hx = usize::from(2 * x as u32 >= cx2);
+            halves[hx].0 += v;
+            halves[hx].1 += 1;
+            halves[hy].0 += v;
+            halves[hy].1 += 1;
         }
+        accs[k].halves = halves;
     }
     // Keep order stable: raster order of each basin's first pixel.
     let order: Vec<(u32, usize)> = labels.iter().enumerate().map(|(k, &b)| (b, k)).collect();
@@ -1512,20 +1509,18 @@ fn gather(
     // The two ends of each row of each candidate are all the hull needs.
     let mut points: Vec<Vec<[u32; 2]>> = vec![Vec::new(); out.len()];
     let mut span: Vec<Option<(u32, u32, u32)>> = vec![None; out.len()]; // (y, x_min, x_max)
-    for y in 0..h {
+    for (y, xs, xe, b) in row_runs(basins, w) {
         let row = y * w;
-        for (xs, xe, b) in basin_runs(&basins[row..row + w]) {
-            let Some(c) = keep[slot[b as usize] as usize] else { continue };
-            ids[row + xs..row + xe].fill(c as u32 + 1);
-            let (y, x0, x1) = (y as u32, xs as u32, xe as u32 - 1);
-            match &mut span[c] {
-                Some((sy, _, end)) if *sy == y => *end = x1,
-                s => {
-                    if let Some((sy, a, b)) = *s {
-                        points[c].extend([[a, sy], [b, sy]]);
-                    }
-                    *s = Some((y, x0, x1));
+        let Some(c) = keep[slot[b as usize] as usize] else { continue };
+        ids[row + xs..row + xe].fill(c as u32 + 1);
+        let (y, x0, x1) = (y as u32, xs as u32, xe as u32 - 1);
+        match &mut span[c] {
+            Some((sy, _, end)) if *sy == y => *end = x1,
+            s => {
+                if let Some((sy, a, b)) = *s {
+                    points[c].extend([[a, sy], [b, sy]]);
                 }
+                *s = Some((y, x0, x1));
             }
         }
     }
@@ -1541,6 +1536,12 @@ fn gather(
         slot[b as usize] = NONE;
     }
     out
+}
+
+/// The runs of one basin in each row of a frame `w` wide of basin labels, background left out:
+/// `(row, start, end, basin)`, `end` exclusive.
+fn row_runs(basins: &[u32], w: usize) -> impl Iterator<Item = (usize, usize, usize, u32)> + '_ {
+    basins.chunks(w.max(1)).enumerate().flat_map(|(y, row)| basin_runs(row).map(move |(xs, xe, b)| (y, xs, xe, b)))
 }
 
 /// The runs of one basin in a row (or a frame) of basin labels, background left out:

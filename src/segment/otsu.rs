@@ -62,6 +62,12 @@ impl BinaryMap {
         self.height
     }
 
+    /// The salient pixels as a mask.
+    #[must_use]
+    pub fn foreground(&self) -> Vec<bool> {
+        self.data().iter().map(|&v| v != 0).collect()
+    }
+
     /// Row-major 0/1 values.
     #[must_use]
     pub fn data(&self) -> &[u8] {
