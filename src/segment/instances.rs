@@ -1360,7 +1360,7 @@ fn gather(
     // Each pass takes a row's runs of one basin at a time, the run's accumulator held in
     // registers; within an accumulator the pixels are still added one by one in raster order, so
     // the sums are those of a pass pixel by pixel, to the bit.
-    for (y, xs, xe, b) in row_runs(basins, w) {
+    for_row_runs(basins, w, |y, xs, xe, b| {
         let row = y * w;
         if slot[b as usize] == NONE {
             slot[b as usize] = accs.len() as u32;
@@ -1422,9 +1422,9 @@ fn gather(
             heights[k].extend(p.data()[span].iter().copied().filter(|v| v.is_finite()));
         }
         accs[k] = a;
-    }
+    });
     // Second pass for the halves (needs the boxes).
-    for (y, xs, xe, b) in row_runs(basins, w) {
+    for_row_runs(basins, w, |y, xs, xe, b| {
         let row = y * w;
         let k = slot[b as usize] as usize;
         let mut halves = accs[k].halves;
@@ -1439,7 +1439,7 @@ fn gather(
             halves[hy].1 += 1;
         }
         accs[k].halves = halves;
-    }
+    });
     // Keep order stable: raster order of each basin's first pixel.
     let order: Vec<(u32, usize)> = labels.iter().enumerate().map(|(k, &b)| (b, k)).collect();
     let mut keep: Vec<Option<usize>> = vec![None; accs.len()];
@@ -1509,9 +1509,9 @@ fn gather(
     // The two ends of each row of each candidate are all the hull needs.
     let mut points: Vec<Vec<[u32; 2]>> = vec![Vec::new(); out.len()];
     let mut span: Vec<Option<(u32, u32, u32)>> = vec![None; out.len()]; // (y, x_min, x_max)
-    for (y, xs, xe, b) in row_runs(basins, w) {
+    for_row_runs(basins, w, |y, xs, xe, b| {
         let row = y * w;
-        let Some(c) = keep[slot[b as usize] as usize] else { continue };
+        let Some(c) = keep[slot[b as usize] as usize] else { return };
         ids[row + xs..row + xe].fill(c as u32 + 1);
         let (y, x0, x1) = (y as u32, xs as u32, xe as u32 - 1);
         match &mut span[c] {
@@ -1523,7 +1523,7 @@ fn gather(
                 *s = Some((y, x0, x1));
             }
         }
-    }
+    });
     for (c, s) in span.iter().enumerate() {
         if let Some((sy, x0, x1)) = *s {
             points[c].extend([[x0, sy], [x1, sy]]);
@@ -1538,10 +1538,16 @@ fn gather(
     out
 }
 
-/// The runs of one basin in each row of a frame `w` wide of basin labels, background left out:
-/// `(row, start, end, basin)`, `end` exclusive.
-fn row_runs(basins: &[u32], w: usize) -> impl Iterator<Item = (usize, usize, usize, u32)> + '_ {
-    basins.chunks(w.max(1)).enumerate().flat_map(|(y, row)| basin_runs(row).map(move |(xs, xe, b)| (y, xs, xe, b)))
+/// `f(row, start, end, basin)` for the runs of one basin in each row of a frame `w` wide of basin
+/// labels, background left out, `end` exclusive.
+/// (Nested loops: a flattened iterator measured about a millisecond slower on a weight change,
+/// two alternated runs.)
+fn for_row_runs(basins: &[u32], w: usize, mut f: impl FnMut(usize, usize, usize, u32)) {
+    for (y, row) in basins.chunks(w.max(1)).enumerate() {
+        for (xs, xe, b) in basin_runs(row) {
+            f(y, xs, xe, b);
+        }
+    }
 }
 
 /// The runs of one basin in a row (or a frame) of basin labels, background left out:
