@@ -22,6 +22,7 @@ pub struct GaussianBlur {
 
 /// `out[x] = Σ_j kernel[j] · taps[j][x]`, each sum taken from zero in tap order; eight outputs
 /// at a time are held in registers over all the taps (the blur's horizontal and vertical passes).
+#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
 fn weighted_sum(out: &mut [f32], kernel: &[f32], taps: &[&[f32]]) {
     let (chunks, rest) = out.as_chunks_mut::<8>();
     for (c, o) in chunks.iter_mut().enumerate() {
@@ -134,6 +135,7 @@ impl YvvCoefficients {
 /// Runs the causal then the anti-causal recursion down every column at once: each step is a
 /// vectorisable pass over one row that reads the three rows already filtered. Borders start
 /// from the steady state of a replicated edge.
+#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
 fn recursive_columns(img: &mut Plane, c: &YvvCoefficients, edge: &mut Vec<f32>) {
     let (w, h) = (img.width(), img.height());
     let YvvCoefficients { gain, a1, a2, a3 } = *c;

@@ -221,6 +221,45 @@ impl AreaResizer {
     }
 }
 
+/// `out = p + (q − p) · f` pixel by pixel: the blend of two expanded rows.
+#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
+pub fn lerp_rows(out: &mut [f32], p: &[f32], q: &[f32], f: f32) {
+    for ((d, &p), &q) in out.iter_mut().zip(p).zip(q) {
+        *d = p + (q - p) * f;
+    }
+}
+
+/// Each row of `src` expanded to `out`'s width: by `runs` of output columns that share a source
+/// pair when there are few of them (upsampling), else column by column; `(x0, x1, fx)` are each
+/// output column's two source columns and the weight of the second.
+#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
+fn expand_rows(
+    src: &Plane,
+    runs: Option<&[(usize, usize)]>,
+    (x0, x1, fx): (&[usize], &[usize], &[f32]),
+    out: &mut [f32],
+) {
+    let dw = fx.len();
+    for y in 0..src.height() {
+        let row = src.row(y);
+        let out = &mut out[y * dw..(y + 1) * dw];
+        if let Some(runs) = runs {
+            for &(start, end) in runs {
+                let (a, b) = (row[x0[start]], row[x1[start]]);
+                let d = b - a;
+                for (o, &f) in out[start..end].iter_mut().zip(&fx[start..end]) {
+                    *o = a + d * f;
+                }
+            }
+        } else {
+            for (o, d) in out.iter_mut().enumerate() {
+                let (a, b, f) = (row[x0[o]], row[x1[o]], fx[o]);
+                *d = a + (b - a) * f;
+            }
+        }
+    }
+}
+
 /// A reusable bilinear resampler (half-pixel centres, edge samples clamped).
 #[derive(Clone, Debug, Default)]
 pub struct BilinearResizer {
@@ -285,24 +324,8 @@ impl BilinearResizer {
     pub fn expand_rows(&self, src: &Plane, out: &mut Vec<f32>) {
         let dw = self.dst.0;
         out.resize(dw * src.height(), 0.0);
-        for y in 0..src.height() {
-            let row = src.row(y);
-            let out = &mut out[y * dw..(y + 1) * dw];
-            if self.x_runs.len() * 4 <= dw {
-                for &(start, end) in &self.x_runs {
-                    let (a, b) = (row[self.x0[start]], row[self.x1[start]]);
-                    let d = b - a;
-                    for (o, &f) in out[start..end].iter_mut().zip(&self.fx[start..end]) {
-                        *o = a + d * f;
-                    }
-                }
-            } else {
-                for (o, d) in out.iter_mut().enumerate() {
-                    let (a, b, f) = (row[self.x0[o]], row[self.x1[o]], self.fx[o]);
-                    *d = a + (b - a) * f;
-                }
-            }
-        }
+        let runs = (self.x_runs.len() * 4 <= dw).then_some(&self.x_runs[..]);
+        expand_rows(src, runs, (&self.x0, &self.x1, &self.fx), out);
     }
 
     /// The two expanded source rows output row `o` blends, and the weight of the second.
@@ -326,11 +349,7 @@ impl BilinearResizer {
         self.expanded = expanded;
         for o in 0..dh {
             let (a, b, f) = (self.y0[o], self.y1[o], self.fy[o]);
-            let ra = &self.expanded[a * dw..(a + 1) * dw];
-            let rb = &self.expanded[b * dw..(b + 1) * dw];
-            for ((d, &p), &q) in dst.row_mut(o).iter_mut().zip(ra).zip(rb) {
-                *d = p + (q - p) * f;
-            }
+            lerp_rows(dst.row_mut(o), &self.expanded[a * dw..(a + 1) * dw], &self.expanded[b * dw..(b + 1) * dw], f);
         }
     }
 }

@@ -37,7 +37,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::BinaryMap;
-use crate::image::resize::BilinearResizer;
+use crate::image::resize::{BilinearResizer, lerp_rows};
 use crate::image::{GaussianBlur, Plane, RgbPlanes, RgbSource};
 use crate::preprocess::Mask;
 
@@ -357,47 +357,19 @@ impl InstanceFinder {
         // Background and spread are blended from their two expanded coarse rows as each frame row
         // is read (the arithmetic of `BilinearResizer::resize`, so the maps are the same as
         // upsampling them first): six full-resolution planes are never written or read.
-        let blend = |rows: &[f32], (a, b, f): (usize, usize, f32), out: &mut [f32]| {
-            let (ra, rb) = (&rows[a * w..(a + 1) * w], &rows[b * w..(b + 1) * w]);
-            for ((d, &p), &q) in out.iter_mut().zip(ra).zip(rb) {
-                *d = p + (q - p) * f;
-            }
-        };
         let mut row_bufs = vec![0.0f32; 6 * w];
         for y in 0..h {
-            let src = up.row_source(y);
+            let (a, b, f) = up.row_source(y);
             for (c, out) in row_bufs.chunks_exact_mut(w).enumerate() {
                 let rows = if c < 3 { &self.background[c] } else { &self.spread[c - 3] };
-                blend(rows, src, out);
+                lerp_rows(out, &rows[a * w..(a + 1) * w], &rows[b * w..(b + 1) * w], f);
             }
             let [b0, b1, b2, p0, p1, p2]: [&[f32]; 6] = std::array::from_fn(|c| &row_bufs[c * w..(c + 1) * w]);
             let r = y * w..(y + 1) * w;
-            // Every slice cut to the row's length, so the per-pixel reads need no bounds checks;
-            // no branch in the loop (an excluded pixel's value is multiplied away, not skipped),
-            // so the divisions and roots vectorise.
             let sm = self.smooth.planes().map(|p| &p.data()[r.clone()]);
-            let (s0, s1, s2) = (sm[0], sm[1], sm[2]);
-            let keep = &keep[r.clone()];
             let contrast = &mut out.contrast.data_mut()[r.clone()];
-            if all {
-                let signed = &mut out.signed.data_mut()[r.clone()];
-                let chroma = &mut out.chroma.data_mut()[r];
-                for i in 0..w {
-                    let k = keep[i];
-                    let (z0, z1, z2) =
-                        ((s0[i] - b0[i]) / p0[i] * k, (s1[i] - b1[i]) / p1[i] * k, (s2[i] - b2[i]) / p2[i] * k);
-                    contrast[i] = ((z0 * z0 + z1 * z1 + z2 * z2) / 3.0).sqrt();
-                    signed[i] = (z0 + z1 + z2) / 3.0;
-                    chroma[i] = (z0 - z2).abs();
-                }
-            } else {
-                for i in 0..w {
-                    let k = keep[i];
-                    let (z0, z1, z2) =
-                        ((s0[i] - b0[i]) / p0[i] * k, (s1[i] - b1[i]) / p1[i] * k, (s2[i] - b2[i]) / p2[i] * k);
-                    contrast[i] = ((z0 * z0 + z1 * z1 + z2 * z2) / 3.0).sqrt();
-                }
-            }
+            let rest = all.then(|| (&mut out.signed.data_mut()[r.clone()], &mut out.chroma.data_mut()[r.clone()]));
+            contrast_row(sm, [b0, b1, b2], [p0, p1, p2], &keep[r.clone()], contrast, rest);
         }
     }
 
@@ -861,9 +833,45 @@ fn add_uncovered(basins: &mut [u32], extra: &[u32], offset: usize, slot: &mut [u
     }
 }
 
+/// One row of the contrast maps from the smoothed image `s`, the background `b` and the spread
+/// `p` of each channel: the contrast, and with `rest` the signed and chroma maps too. Every slice
+/// is cut to the row's length, so the per-pixel reads need no bounds checks; no branch in the
+/// loop (an excluded pixel's value is multiplied away by `keep`, not skipped), so the divisions
+/// and roots vectorise.
+#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
+fn contrast_row(
+    s: [&[f32]; 3],
+    b: [&[f32]; 3],
+    p: [&[f32]; 3],
+    keep: &[f32],
+    contrast: &mut [f32],
+    rest: Option<(&mut [f32], &mut [f32])>,
+) {
+    let w = contrast.len();
+    let ([s0, s1, s2], [b0, b1, b2], [p0, p1, p2]) = (s.map(|v| &v[..w]), b.map(|v| &v[..w]), p.map(|v| &v[..w]));
+    let keep = &keep[..w];
+    if let Some((signed, chroma)) = rest {
+        let (signed, chroma) = (&mut signed[..w], &mut chroma[..w]);
+        for i in 0..w {
+            let k = keep[i];
+            let (z0, z1, z2) = ((s0[i] - b0[i]) / p0[i] * k, (s1[i] - b1[i]) / p1[i] * k, (s2[i] - b2[i]) / p2[i] * k);
+            contrast[i] = ((z0 * z0 + z1 * z1 + z2 * z2) / 3.0).sqrt();
+            signed[i] = (z0 + z1 + z2) / 3.0;
+            chroma[i] = (z0 - z2).abs();
+        }
+    } else {
+        for i in 0..w {
+            let k = keep[i];
+            let (z0, z1, z2) = ((s0[i] - b0[i]) / p0[i] * k, (s1[i] - b1[i]) / p1[i] * k, (s2[i] - b2[i]) / p2[i] * k);
+            contrast[i] = ((z0 * z0 + z1 * z1 + z2 * z2) / 3.0).sqrt();
+        }
+    }
+}
+
 /// Block means of `src` (`w`×`h`) over [`BACKGROUND_DECIMATION`]² blocks, optionally weighted
 /// (sum of w·v / count). Each block's sum runs from its first pixel on, row by row; the blocks
 /// are fixed-size chunks of the row (the last one shorter), so there is no loop per block.
+#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
 fn decimate(src: &[f32], w: usize, h: usize, weights: Option<&[f32]>, dst: &mut Plane) {
     const F: usize = BACKGROUND_DECIMATION;
     dst.reshape(w.div_ceil(F), h.div_ceil(F));
@@ -907,6 +915,7 @@ fn divide_by_block_area(dst: &mut Plane, w: usize, h: usize, f: usize) {
 }
 
 /// Block means of w·(v − B)², B the coarse background at the block (blocks as in [`decimate`]).
+#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
 fn decimate_sq_residual(src: &[f32], weights: &[f32], w: usize, h: usize, bg: &Plane, dst: &mut Plane) {
     const F: usize = BACKGROUND_DECIMATION;
     dst.data_mut().fill(0.0);

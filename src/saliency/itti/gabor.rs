@@ -132,6 +132,7 @@ pub struct GaborScratch {
 
 /// Gabor energy |even| + |odd| of `src` for `pair`, written into `dst` (same size); borders
 /// reflect-101. Applied as separable passes: about a third of the work of the 9x9 correlation.
+#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
 pub fn energy(src: &Plane, pair: &GaborPair, dst: &mut Plane, sc: &mut GaborScratch) {
     let (w, h) = (src.width(), src.height());
     pad_reflect(src, &mut sc.padded);
