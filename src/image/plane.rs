@@ -116,6 +116,7 @@ impl Plane {
 
 /// Smallest and largest of `values`; (0, 0) when empty. NaN values are ignored.
 #[must_use]
+#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
 pub fn min_max(values: &[f32]) -> (f32, f32) {
     // Sixteen independent lanes, so the reduction vectorises (a branchy select would
     // mispredict on noisy maps; measured 3x slower).

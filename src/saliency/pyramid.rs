@@ -55,13 +55,7 @@ impl PyrDown {
             o[half + 1] = row[reflect101(w as isize, w)];
         }
         e[dw + 1] = row[reflect101(2 * dw as isize, w)];
-        let out = &mut self.tmp.row_mut(y)[..dw];
-        let (e0, e1, e2) = (&e[..dw], &e[1..=dw], &e[2..dw + 2]);
-        let (o0, o1) = (&o[..dw], &o[1..=dw]);
-        for x in 0..dw {
-            // e[x + 1] is sample 2x; o[x] is 2x - 1 and o[x + 1] is 2x + 1.
-            out[x] = K[0] * (e0[x] + e2[x]) + K[1] * (o0[x] + o1[x]) + K[2] * e1[x];
-        }
+        filter_row(&mut self.tmp.row_mut(y)[..dw], e, o);
     }
 
     /// Filters and decimates along y into `dst`.
@@ -72,10 +66,7 @@ impl PyrDown {
         for y in 0..dh {
             let c = 2 * y as isize;
             let rows: [&[f32]; 5] = std::array::from_fn(|i| self.tmp.row(reflect101(c + i as isize - 2, h)));
-            let out = dst.row_mut(y);
-            for (x, o) in out.iter_mut().enumerate() {
-                *o = K[0] * (rows[0][x] + rows[4][x]) + K[1] * (rows[1][x] + rows[3][x]) + K[2] * rows[2][x];
-            }
+            filter_column(dst.row_mut(y), rows);
         }
     }
 
@@ -89,8 +80,29 @@ impl PyrDown {
     }
 }
 
+/// One row of the filter along x: `e` holds the even samples and `o` the odd ones, each with one
+/// reflected sample either side (`e[x + 1]` is sample 2x; `o[x]` is 2x − 1 and `o[x + 1]` 2x + 1).
+#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
+fn filter_row(out: &mut [f32], e: &[f32], o: &[f32]) {
+    let dw = out.len();
+    let (e0, e1, e2) = (&e[..dw], &e[1..=dw], &e[2..dw + 2]);
+    let (o0, o1) = (&o[..dw], &o[1..=dw]);
+    for x in 0..dw {
+        out[x] = K[0] * (e0[x] + e2[x]) + K[1] * (o0[x] + o1[x]) + K[2] * e1[x];
+    }
+}
+
+/// One output row of the filter along y from its five source rows.
+#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
+fn filter_column(out: &mut [f32], rows: [&[f32]; 5]) {
+    for (x, o) in out.iter_mut().enumerate() {
+        *o = K[0] * (rows[0][x] + rows[4][x]) + K[1] * (rows[1][x] + rows[3][x]) + K[2] * rows[2][x];
+    }
+}
+
 /// Bilinear sampling of `src` at `(x * scale + offset, y * scale + offset)` for every pixel
 /// of a `w` x `h` output, edges clamped.
+#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
 fn sample_affine(src: &Plane, w: usize, h: usize, scale: (f64, f64), offset: (f64, f64), dst: &mut Plane) {
     dst.reshape(w, h);
     let (sw, sh) = (src.width(), src.height());

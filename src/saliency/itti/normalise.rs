@@ -17,6 +17,7 @@ const LANES: usize = 8;
 /// A pixel is a local maximum when it is at least its 8 neighbours, that is when it equals the
 /// 3x3 grey dilation of the map (computed separably, so every pass vectorises).
 #[must_use]
+#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
 pub fn weight(map: &Plane) -> f32 {
     let (w, h) = (map.width(), map.height());
     if w == 0 || h == 0 {
