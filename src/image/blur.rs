@@ -212,6 +212,21 @@ fn recursive_rows(img: &mut Plane, c: &YvvCoefficients) {
 mod tests {
     use super::*;
 
+    #[test]
+    fn the_weighted_sum_is_each_output_summed_from_zero_in_tap_order() {
+        // Whichever build of it runs here (AVX2 or the baseline), the same bits as the plain sum.
+        let taps: Vec<Vec<f32>> =
+            (0..7).map(|j| (0..45).map(|x| ((x * 31 + j * 17) % 29) as f32 / 9.0 - 1.3).collect()).collect();
+        let kernel = [0.05f32, 0.11, 0.2, 0.28, 0.2, 0.11, 0.05];
+        let refs: Vec<&[f32]> = taps.iter().map(Vec::as_slice).collect();
+        let mut out = vec![0.0f32; 45];
+        weighted_sum(&mut out, &kernel, &refs);
+        for (x, &o) in out.iter().enumerate() {
+            let want = kernel.iter().zip(&taps).fold(0.0f32, |a, (&k, t)| a + k * t[x]);
+            assert_eq!(o.to_bits(), want.to_bits(), "x = {x}");
+        }
+    }
+
     fn impulse(w: usize, h: usize) -> Plane {
         Plane::from_fn(w, h, |x, y| if x == w / 2 && y == h / 2 { 1.0 } else { 0.0 })
     }

@@ -1678,6 +1678,33 @@ mod tests {
     use super::*;
 
     #[test]
+    fn a_contrast_row_is_the_plain_arithmetic_of_its_background_and_spread() {
+        // Whichever build of it runs here (AVX2 or the baseline), the same bits as the formula.
+        let w = 37;
+        let v = |seed: usize, scale: f32, off: f32| -> Vec<f32> {
+            (0..w).map(|x| ((x * 7919 + seed * 104_729) % 1000) as f32 / 1000.0 * scale + off).collect()
+        };
+        let (s, b, p) = (
+            [v(1, 1.0, 0.0), v(2, 1.0, 0.0), v(3, 1.0, 0.0)],
+            [v(4, 0.8, 0.1), v(5, 0.8, 0.1), v(6, 0.8, 0.1)],
+            [v(7, 0.2, 0.01), v(8, 0.2, 0.01), v(9, 0.2, 0.01)],
+        );
+        let keep: Vec<f32> = (0..w).map(|x| f32::from(u8::from(x % 5 != 3))).collect();
+        let (mut contrast, mut signed, mut chroma) = (vec![0.0f32; w], vec![0.0f32; w], vec![0.0f32; w]);
+        fn refs(a: &[Vec<f32>; 3]) -> [&[f32]; 3] {
+            [a[0].as_slice(), a[1].as_slice(), a[2].as_slice()]
+        }
+        contrast_row(refs(&s), refs(&b), refs(&p), &keep, &mut contrast, Some((&mut signed, &mut chroma)));
+        for i in 0..w {
+            let z = |c: usize| (s[c][i] - b[c][i]) / p[c][i] * keep[i];
+            let (z0, z1, z2) = (z(0), z(1), z(2));
+            assert_eq!(contrast[i].to_bits(), ((z0 * z0 + z1 * z1 + z2 * z2) / 3.0).sqrt().to_bits());
+            assert_eq!(signed[i].to_bits(), ((z0 + z1 + z2) / 3.0).to_bits());
+            assert_eq!(chroma[i].to_bits(), (z0 - z2).abs().to_bits());
+        }
+    }
+
+    #[test]
     fn block_sums_in_fours_equal_the_sums_a_block_at_a_time() {
         // Sizes that leave partial blocks at the right and bottom edges.
         for (w, h) in [(10usize, 7usize), (16, 8), (3, 5), (17, 1)] {
