@@ -489,16 +489,30 @@ fn bench_image(args: &BenchArgs, name: &str, img: &dyn RgbSource, lines: &mut Ve
             &instances,
         ),
     ] {
+        finder.forget_contrast_regions();
         let n = finder.candidates(&maps, &result.saliency, &result.binary, None, params, &mut ids).len();
         emit(
             stage,
             what,
             time_stage(runs(stage), warm, || {
+                // Split again each run, as on a new frame (the finder keeps the split regions of
+                // the same maps for a saliency change).
+                finder.forget_contrast_regions();
                 let _ = finder.candidates(&maps, &result.saliency, &result.binary, None, params, &mut ids);
             }),
             json!({"candidates": n, "shade_join": params.shade_join}),
         );
     }
+    // The candidates again from the regions split above: what a weight or threshold change in
+    // the workbench redoes (the salient regions, the gather of each candidate's features).
+    emit(
+        "instances_candidates_kept",
+        "the candidates from the kept contrast regions (InstanceFinder::candidates after a saliency change)",
+        time_stage(runs("instances_candidates_kept"), warm, || {
+            let _ = finder.candidates(&maps, &result.saliency, &result.binary, None, &instances, &mut ids);
+        }),
+        json!({}),
+    );
     emit(
         "instances_score",
         "the learnt score and cut (Pipeline::rescore)",

@@ -469,6 +469,13 @@ impl InstanceFinder {
         }
     }
 
+    /// Drops the split contrast regions kept from the last call, so that the next call of
+    /// [`Self::candidates`] splits them again as it does on new maps (`cairn bench` times the
+    /// whole stage this way).
+    pub fn forget_contrast_regions(&mut self) {
+        self.contrast_regions = None;
+    }
+
     /// The work of [`Self::split_contrast_regions`], whatever the parameters.
     fn keep_contrast_regions(&mut self, maps: &InstanceMaps, params: &InstanceParams) {
         let key = ContrastKey::of(maps, params);
