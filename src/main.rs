@@ -125,7 +125,7 @@ fn gui(args: GuiArgs) -> anyhow::Result<ExitCode> {
 }
 
 fn main() -> ExitCode {
-    // Freed memory kept for a second (`cairn::allocator`; `MIMALLOC_PURGE_DELAY` overrides).
+    // Freed memory kept until exit (`cairn::allocator`; `MIMALLOC_PURGE_DELAY` overrides).
     cairn::allocator::keep_freed_memory();
     let cli = Cli::parse();
     let result = match cli.command {

@@ -752,6 +752,9 @@ pyo3::create_exception!(
 
 #[pymodule]
 fn _cairn(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    // As the CLI does: freed frame buffers are kept, not returned to the system and faulted in
+    // again every frame.
+    cairn::allocator::keep_freed_memory();
     m.add("CairnError", m.py().get_type::<CairnError>())?;
     m.add("CairnWarning", m.py().get_type::<CairnWarning>())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
