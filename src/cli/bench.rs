@@ -473,6 +473,8 @@ fn bench_image(args: &BenchArgs, name: &str, img: &dyn RgbSource, lines: &mut Ve
         time_stage(runs("instances_contrast"), warm, || finder.contrast(img, &instances, None, &mut maps)),
         json!({}),
     );
+    // The maps the split reads, also when only the split's stages are timed (`--only`).
+    finder.contrast(img, &instances, None, &mut maps);
     let mut ids = Vec::new();
     // The split without the shaded faces joined, then with them (the preset's `shade_join`): the
     // difference is the join's cost.

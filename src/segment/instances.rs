@@ -501,7 +501,7 @@ impl InstanceFinder {
         let dist = chamfer_distance(fg, w, h);
         let mut basins = watershed_split(&dist, fg, w, h, params.split_depth);
         if params.shadow_cut > 0.0 {
-            cut_shadow_tails(&mut basins, maps.signed.data(), w, params.shadow_cut);
+            cut_shadow_tails(&mut basins, maps.signed.data(), w, params.shadow_cut, &mut self.join.slot);
         }
         if params.shade_join > 0.0
             && matches!(params.regions, RegionSource::Contrast | RegionSource::Both | RegionSource::SaliencyFirst)
@@ -652,17 +652,18 @@ fn join_shaded(
     owner.resize(n, NONE);
     d.clear();
     d.resize(n, 0);
+    // Only a bright basin's edge pixels (a neighbour outside every bright basin) can reach
+    // beyond it: they start the search, in raster order.
+    queue.clear();
     for i in 0..n {
         let k = id(basins[i]);
         if bright(k) {
             owner[i] = k;
+            if neighbours(i, w, h).any(|q| !bright(id(basins[q]))) {
+                queue.push_back(i as u32);
+            }
         }
     }
-    // Only a bright basin's edge pixels can reach beyond it.
-    queue.clear();
-    queue.extend(
-        (0..n).filter(|&i| owner[i] != NONE && neighbours(i, w, h).any(|q| owner[q] == NONE)).map(|i| i as u32),
-    );
     claimed.clear();
     while let Some(p) = queue.pop_front() {
         let p = p as usize;
@@ -700,6 +701,9 @@ fn join_shaded(
         basins[q as usize] = all[owner[q as usize] as usize].label;
     }
     // (Only dark basins lose pixels: a bright label is never marked.)
+    if claimed.is_empty() {
+        return;
+    }
     for b in basins.iter_mut() {
         if *b != NONE && all[slot[*b as usize] as usize].lost {
             *b = NONE;
@@ -720,23 +724,51 @@ const SHADOW_CUT_MIN_TAPER: f32 = 1.5;
 /// Cuts each dark basin shaped like a rock and its cast shadow to the rock (see
 /// [`InstanceParams::shadow_cut`]): along its principal axis the pixels beyond `length` × its
 /// greatest width from the wide end are dropped, when that is at least a fifth of them.
-fn cut_shadow_tails(basins: &mut [u32], signed: &[f32], w: usize, length: f32) {
+/// `slot` is scratch (a frame's worth of basin label to dense id).
+fn cut_shadow_tails(basins: &mut [u32], signed: &[f32], w: usize, length: f32, slot: &mut Vec<u32>) {
     const NONE: u32 = u32::MAX;
-    let mut per: std::collections::HashMap<u32, Vec<usize>> = std::collections::HashMap::new();
+    slot.clear();
+    slot.resize(basins.len(), NONE);
+    // Each basin's pixels and dark pixels; only those large and dark enough to be a rock and its
+    // shadow have their pixels listed (in raster order) and are looked at further.
+    let mut counts: Vec<(usize, usize)> = Vec::new();
+    for (i, &b) in basins.iter().enumerate() {
+        if b == NONE {
+            continue;
+        }
+        let s = &mut slot[b as usize];
+        if *s == NONE {
+            *s = counts.len() as u32;
+            counts.push((0, 0));
+        }
+        let c = &mut counts[*s as usize];
+        c.0 += 1;
+        c.1 += usize::from(signed[i] < 0.0);
+    }
+    let mut lists: Vec<Vec<usize>> = Vec::new();
+    let list_of: Vec<u32> = counts
+        .iter()
+        .map(|&(n, dark)| {
+            if n < SHADOW_CUT_MIN_PX || (dark as f32) < SHADOW_CUT_MIN_DARK * n as f32 {
+                return NONE;
+            }
+            lists.push(Vec::with_capacity(n));
+            (lists.len() - 1) as u32
+        })
+        .collect();
+    if lists.is_empty() {
+        return;
+    }
     for (i, &b) in basins.iter().enumerate() {
         if b != NONE {
-            per.entry(b).or_default().push(i);
+            let l = list_of[slot[b as usize] as usize];
+            if l != NONE {
+                lists[l as usize].push(i);
+            }
         }
     }
-    for px in per.values() {
+    for px in &lists {
         let n = px.len();
-        if n < SHADOW_CUT_MIN_PX {
-            continue;
-        }
-        let dark = px.iter().filter(|&&i| signed[i] < 0.0).count();
-        if (dark as f32) < SHADOW_CUT_MIN_DARK * n as f32 {
-            continue;
-        }
         let pos = |i: usize| ((i % w) as f32, (i / w) as f32);
         let (mut mx, mut my) = (0.0f32, 0.0f32);
         for &i in px {
@@ -2071,7 +2103,7 @@ mod tests {
             }
         }
         let before = basins.clone();
-        cut_shadow_tails(&mut basins, &signed, w, 1.2);
+        cut_shadow_tails(&mut basins, &signed, w, 1.2, &mut Vec::new());
         let xs: Vec<usize> = (0..w * h).filter(|&i| basins[i] == 0).map(|i| i % w).collect();
         let (x0, x1) = (xs.iter().min().copied(), xs.iter().max().copied());
         assert_eq!(x0, Some(10), "the rock's far edge stays");
