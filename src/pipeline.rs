@@ -294,13 +294,38 @@ impl FrameResult {
     }
 }
 
+/// The three saliency models, each with its parameters, plans and buffers; the preset's `model`
+/// says which one runs.
+#[derive(Debug, Default)]
+struct Models {
+    spectral: SpectralModel,
+    rudinac: RudinacModel,
+    itti: IttiModel,
+}
+
+impl Models {
+    fn get(&self, kind: ModelKind) -> &dyn SaliencyModel {
+        match kind {
+            ModelKind::SpectralResidual => &self.spectral,
+            ModelKind::Rudinac => &self.rudinac,
+            ModelKind::Itti => &self.itti,
+        }
+    }
+
+    fn get_mut(&mut self, kind: ModelKind) -> &mut dyn SaliencyModel {
+        match kind {
+            ModelKind::SpectralResidual => &mut self.spectral,
+            ModelKind::Rudinac => &mut self.rudinac,
+            ModelKind::Itti => &mut self.itti,
+        }
+    }
+}
+
 /// The detector: a preset and the buffers and FFT plans its stages reuse from frame to frame.
 #[derive(Debug)]
 pub struct Pipeline {
     preset: Preset,
-    spectral: SpectralModel,
-    rudinac: RudinacModel,
-    itti: IttiModel,
+    models: Models,
     /// The rasterised masks for the current frame size, shared so stages can hold it cheaply.
     mask: Arc<Mask>,
     /// The rows lost to a damaged file in the current frame (masked from there down), and the
@@ -357,9 +382,7 @@ impl Pipeline {
     pub fn new(preset: Preset) -> Self {
         let mut p = Self {
             preset: Preset::default(),
-            spectral: SpectralModel::default(),
-            rudinac: RudinacModel::default(),
-            itti: IttiModel::default(),
+            models: Models::default(),
             mask: Arc::default(),
             lost_from: None,
             mask_lost_from: None,
@@ -414,9 +437,9 @@ impl Pipeline {
         if preset.masks != self.preset.masks {
             self.mask = Arc::default();
         }
-        self.spectral.params = preset.spectral.clone();
-        self.rudinac.params = preset.rudinac.clone();
-        self.itti.params = preset.itti.clone();
+        self.models.spectral.params = preset.spectral.clone();
+        self.models.rudinac.params = preset.rudinac.clone();
+        self.models.itti.params = preset.itti.clone();
         self.preset = preset;
     }
 
@@ -671,12 +694,7 @@ impl Pipeline {
             return self.detect_parallel(img, from, is_grey, mask.as_deref(), keep_contrast, out);
         }
         let t = Instant::now();
-        let model: &mut dyn SaliencyModel = match self.preset.model {
-            ModelKind::SpectralResidual => &mut self.spectral,
-            ModelKind::Rudinac => &mut self.rudinac,
-            ModelKind::Itti => &mut self.itti,
-        };
-        model.features(src, is_grey, &mut out.features)?;
+        self.models.get_mut(self.preset.model).features(src, is_grey, &mut out.features)?;
         out.timings.set(stage::FEATURES, t);
         if self.preset.instances.enabled {
             // The raw image, not the equalised one: equalisation turns the sand's texture into
@@ -724,12 +742,7 @@ impl Pipeline {
                 SaliencyInput::Equalised => &out.equalised,
                 SaliencyInput::Raw => img,
             };
-            let model: &mut dyn SaliencyModel = match self.preset.model {
-                ModelKind::SpectralResidual => &mut self.spectral,
-                ModelKind::Rudinac => &mut self.rudinac,
-                ModelKind::Itti => &mut self.itti,
-            };
-            let features = model.features(src, is_grey, &mut out.features);
+            let features = self.models.get_mut(self.preset.model).features(src, is_grey, &mut out.features);
             out.timings.set(stage::FEATURES, t);
             // In the order a run on one thread lists it; its time is known after the join.
             out.timings.set_ms(stage::INSTANCES_CONTRAST, 0.0);
@@ -763,12 +776,7 @@ impl Pipeline {
     /// The saliency map from the feature maps: combined, upsampled, the height channel added.
     fn combine_stage(&mut self, out: &mut FrameResult) {
         let t = Instant::now();
-        let model: &dyn SaliencyModel = match self.preset.model {
-            ModelKind::SpectralResidual => &self.spectral,
-            ModelKind::Rudinac => &self.rudinac,
-            ModelKind::Itti => &self.itti,
-        };
-        model.combine(&out.features, &mut out.working_map);
+        self.models.get(self.preset.model).combine(&out.features, &mut out.working_map);
         out.timings.set(stage::COMBINE, t);
 
         let t = Instant::now();

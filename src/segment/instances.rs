@@ -1718,6 +1718,9 @@ mod tests {
 
     #[test]
     fn a_contrast_row_is_the_plain_arithmetic_of_its_background_and_spread() {
+        fn refs(a: &[Vec<f32>; 3]) -> [&[f32]; 3] {
+            [a[0].as_slice(), a[1].as_slice(), a[2].as_slice()]
+        }
         // Whichever build of it runs here (AVX2 or the baseline), the same bits as the formula.
         let w = 37;
         let v = |seed: usize, scale: f32, off: f32| -> Vec<f32> {
@@ -1730,9 +1733,6 @@ mod tests {
         );
         let keep: Vec<f32> = (0..w).map(|x| f32::from(u8::from(x % 5 != 3))).collect();
         let (mut contrast, mut signed, mut chroma) = (vec![0.0f32; w], vec![0.0f32; w], vec![0.0f32; w]);
-        fn refs(a: &[Vec<f32>; 3]) -> [&[f32]; 3] {
-            [a[0].as_slice(), a[1].as_slice(), a[2].as_slice()]
-        }
         contrast_row(refs(&s), refs(&b), refs(&p), &keep, &mut contrast, Some((&mut signed, &mut chroma)));
         for i in 0..w {
             let z = |c: usize| (s[c][i] - b[c][i]) / p[c][i] * keep[i];
