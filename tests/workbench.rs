@@ -553,6 +553,8 @@ fn a_score_cut_change_sends_only_the_instance_map_and_a_weight_change_the_maps_i
     let Some(s) = h.state().shown() else { panic!("an answer") };
     assert_eq!(s.work, Work::Full);
     assert!(s.all_maps && s.saliency.is_some() && s.binary.is_some() && s.contrast.is_some() && s.instances.is_some());
+    let histogram = s.histogram.clone();
+    assert!(histogram.is_some(), "a full run sends the saliency map's histogram");
 
     // The score cut redoes no map but the kept candidates' colours.
     slide(&mut h, "score cut", 0.7);
@@ -560,6 +562,7 @@ fn a_score_cut_change_sends_only_the_instance_map_and_a_weight_change_the_maps_i
     assert_eq!(s.work, Work::From(cairn::pipeline::Reentry::Score));
     assert!(s.instances.is_some(), "the instance map is made again");
     assert!(!s.all_maps && s.saliency.is_none() && s.binary.is_none() && s.contrast.is_none(), "nothing else is");
+    assert_eq!(s.histogram, histogram, "the histogram shown stands");
 
     // A weight redoes the saliency and binary maps and the candidates, not the contrast.
     slide(&mut h, "w_I", 0.5);

@@ -479,8 +479,12 @@ impl Workbench {
         }
         self.answered = answer.generation();
         match answer {
-            Answer::Shown(s) => {
+            Answer::Shown(mut s) => {
                 self.frame_error = None;
+                // The histogram of a saliency map not made again is the one shown.
+                if s.histogram.is_none() {
+                    s.histogram = self.shown.as_mut().and_then(|p| p.histogram.take());
+                }
                 self.upload(ctx, &s);
                 self.shown = Some(s);
             }

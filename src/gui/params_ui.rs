@@ -492,8 +492,8 @@ impl Workbench {
     fn histogram_ui(&self, ui: &mut egui::Ui) {
         const BINS: usize = super::worker::HISTOGRAM_BINS;
         let Some(s) = &self.shown else { return };
-        let bars: Vec<Bar> = s
-            .histogram
+        let Some(histogram) = &s.histogram else { return };
+        let bars: Vec<Bar> = histogram
             .iter()
             .enumerate()
             .map(|(i, &c)| Bar::new(i as f64 / (BINS - 1) as f64, (c as f64 + 1.0).log10()).width(1.0 / BINS as f64))

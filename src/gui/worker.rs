@@ -107,8 +107,9 @@ pub struct Shown {
     pub features: Option<Vec<(String, Image)>>,
     /// The final saliency map, when it was made again (`None`: the one shown stands).
     pub saliency: Option<Image>,
-    /// Its histogram over [0, 1] in `HISTOGRAM_BINS` bins.
-    pub histogram: Vec<u64>,
+    /// Its histogram over [0, 1] in `HISTOGRAM_BINS` bins, when the map was made again (`None`:
+    /// the one shown stands).
+    pub histogram: Option<Vec<u64>>,
     /// The binary map, when it was made again (`None`: the one shown stands).
     pub binary: Option<Image>,
     /// The disparity map, with stereo, when it was matched again (`None` as for `contrast`).
@@ -157,6 +158,7 @@ impl Shown {
         self.equalised = self.equalised.take().or(older.equalised);
         self.features = self.features.take().or(older.features);
         self.saliency = self.saliency.take().or(older.saliency);
+        self.histogram = self.histogram.take().or(older.histogram);
         self.binary = self.binary.take().or(older.binary);
         if !self.all_maps {
             self.contrast = self.contrast.take().or(older.contrast);
@@ -372,7 +374,7 @@ impl State {
         let beside: crate::pipeline::Beside<'_> = Box::new(|saliency, binary, saliency_new| {
             early = Some(Early {
                 saliency: saliency_new.then(|| Arc::new(plane_image(saliency))),
-                histogram: histogram(saliency.data()),
+                histogram: saliency_new.then(|| histogram(saliency.data())),
                 binary: Arc::new(binary_image(binary)),
             });
         });
@@ -423,7 +425,7 @@ impl State {
             Work::Nothing => false,
         };
         let (early_saliency, early_histogram, early_binary) =
-            early.map_or((None, None, None), |e| (e.saliency, Some(e.histogram), Some(e.binary)));
+            early.map_or((None, None, None), |e| (e.saliency, e.histogram, Some(e.binary)));
         let equalise_changed = features_changed || self.equalise_shown != req.preset.equalise;
         self.equalise_shown = req.preset.equalise;
         let shown = Shown {
@@ -445,7 +447,8 @@ impl State {
                 .then(|| self.ra.features.iter().map(|m| (m.name.clone(), Arc::new(plane_image(&m.map)))).collect()),
             saliency: redid(Reentry::Combine)
                 .then(|| early_saliency.unwrap_or_else(|| Arc::new(plane_image(&self.ra.saliency)))),
-            histogram: early_histogram.unwrap_or_else(|| histogram(self.ra.saliency.data())),
+            histogram: redid(Reentry::Combine)
+                .then(|| early_histogram.unwrap_or_else(|| histogram(self.ra.saliency.data()))),
             binary: redid(Reentry::Threshold)
                 .then(|| early_binary.unwrap_or_else(|| Arc::new(binary_image(&self.ra.binary)))),
             disparity: (redid(Reentry::Depth) && !self.ra.disparity.is_empty())
@@ -518,10 +521,10 @@ fn display_copy(r: &FrameResult) -> FrameResult {
 }
 
 /// The previews made beside the instance stage ([`crate::Pipeline::update_beside`]): the
-/// saliency map's when the change reached it, its histogram, and the binary map's.
+/// saliency map's and its histogram when the change reached it, and the binary map's.
 struct Early {
     saliency: Option<Arc<ColorImage>>,
-    histogram: Vec<u64>,
+    histogram: Option<Vec<u64>>,
     binary: Arc<ColorImage>,
 }
 
