@@ -19,6 +19,10 @@
 //! schemas). Nothing here depends on a GUI, nor on Python: the Python package (`python/`,
 //! cairn-hazards) is its own crate that binds this one. [`allocator`] holds the mimalloc settings
 //! the programs that link cairn share.
+//!
+//! The hot float loops (the contrast maps, the blurs and resampling, Itti's filters) are built
+//! for AVX2 and the x86-64 baseline with `#[multiversion]` and chosen at run time, as the stereo
+//! kernels are by hand (`stereo::sgm`); FMA is never enabled, so both builds give the same bits.
 
 pub mod allocator;
 pub mod batch;
