@@ -14,7 +14,7 @@
 //! Two sweeps cover the paths without keeping eight volumes: down the window (left→right,
 //! right→left, top→bottom, and the two downward diagonals with 8 paths) and back up it
 //! (bottom→top and the two upward diagonals), where each finished row goes straight to the
-//! winner-take-all.
+//! winner-take-all. The costs are made once, in the downward sweep, and kept for the upward one.
 
 // The kernels are `#[inline(always)]` on purpose: they must be compiled into each
 // `#[target_feature]` entry point (AVX-512, AVX2, baseline) to use its instructions.
@@ -215,6 +215,7 @@ pub struct Sgm {
     pub kernel: Kernel,
     left: Census,
     right: Census,
+    /// The window's costs, made in the downward sweep and read again in the upward one.
     cost: Vec<u8>,
     sum: Vec<u16>,
     down: Vec<u8>,
@@ -603,8 +604,9 @@ fn window_impl<const L: usize>(sgm: &mut Sgm, p: &StereoParams, crop: Rect, targ
     let eight = p.paths == Paths::Eight;
 
     // Census codes of the window: left rows, and right rows (from x0 − D + 1) reversed so that
-    // each pixel's candidates are contiguous. Costs are made from them a row at a time, in each
-    // sweep, instead of being kept for the whole window.
+    // each pixel's candidates are contiguous. Costs are made from them a row at a time in the
+    // downward sweep and kept for the upward one (8 bits per disparity, as the downward path
+    // costs are): making them again there took a tenth of a full-frame match.
     let rx0 = crop.x0.saturating_sub(nd - 1);
     let rn = crop.x1 - rx0;
     let s = &mut sgm.scratch;
@@ -617,7 +619,7 @@ fn window_impl<const L: usize>(sgm: &mut Sgm, p: &StereoParams, crop: Rect, targ
         sgm.right.row(ay, rx0, crop.x1, r);
         r.reverse();
     }
-    sgm.cost.resize(cw * nd, 0);
+    sgm.cost.resize(cw * ch * nd, 0);
     // What the upward sweep needs of the downward one, per pixel and disparity.
     if eight {
         sgm.sum.resize(cw * ch * nd, 0);
@@ -654,11 +656,12 @@ fn window_impl<const L: usize>(sgm: &mut Sgm, p: &StereoParams, crop: Rect, targ
         paths.push(RowPaths { rows: [r0, r1, r2], mins: [m0, m1, m2] });
     }
     let s = &mut sgm.scratch;
-    let cost = &mut sgm.cost[..cw * nd];
+    let costs = &mut sgm.cost[..cw * ch * nd];
 
     // Sweep 1, down. With 4 paths L_TB itself is kept for the whole window (8 bits); with 8,
-    // the sum L_TB + L_TL + L_TR (16 bits).
+    // the sum L_TB + L_TL + L_TR (16 bits). Each row's costs are kept for the sweep up.
     for y in 0..ch {
+        let cost = &mut costs[y * cw * nd..(y + 1) * cw * nd];
         cost_row::<L>(
             &s.codes_l[y * cw..(y + 1) * cw],
             &s.codes_r[y * rn..(y + 1) * rn],
@@ -704,15 +707,7 @@ fn window_impl<const L: usize>(sgm: &mut Sgm, p: &StereoParams, crop: Rect, targ
             // Rows above the target feed only rows above the target.
             break;
         }
-        cost_row::<L>(
-            &s.codes_l[y * cw..(y + 1) * cw],
-            &s.codes_r[y * rn..(y + 1) * rn],
-            crop.x0,
-            rx0,
-            nd,
-            max_cost,
-            cost,
-        );
+        let cost = &costs[y * cw * nd..(y + 1) * cw * nd];
         let below = y + 1 < ch;
         let mut lr_min = 0u8;
         for x in 0..cw {
