@@ -63,6 +63,11 @@ pub struct TuneArgs {
     /// score alone, for a few labelled frames that more rounds would learn by heart).
     #[arg(long, default_value_t = cairn::eval::learn::BOOST_ROUNDS)]
     pub boost_rounds: usize,
+    /// With `--score`: each boosting round's depth: 1, a stump (one split of one feature); 2, a
+    /// split and a split of each of its sides, which learns pairs of features (a dark, unshaded
+    /// region is a shadow where it is flat; README, "Boosting rounds of depth two").
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=2))]
+    pub tree_depth: u8,
 }
 
 fn row(name: &str, ev: &MaskEval) -> String {
@@ -356,7 +361,7 @@ fn tune_score(args: &TuneArgs) -> anyhow::Result<ExitCode> {
         println!("| trained on | scored on | cut | P cand | R cand | F1 cand |\n|---|---|---:|---:|---:|---:|");
         let mut rows = Vec::new();
         for (name, train, test, test_set) in [("even", &a, &b, &set_b), ("odd", &b, &a, &set_a)] {
-            let Some((model, cut)) = fit(&train.concat(), args.boost_rounds) else {
+            let Some((model, cut)) = fit(&train.concat(), args.boost_rounds, usize::from(args.tree_depth)) else {
                 anyhow::bail!("the {name} half holds only one class of candidate: label more frames");
             };
             let train_set = if name == "even" { &set_a } else { &set_b };
@@ -374,7 +379,7 @@ fn tune_score(args: &TuneArgs) -> anyhow::Result<ExitCode> {
             }
         }
     }
-    let Some((model, cut)) = fit(&all, args.boost_rounds) else {
+    let Some((model, cut)) = fit(&all, args.boost_rounds, usize::from(args.tree_depth)) else {
         anyhow::bail!("the labelled frames hold only one class of candidate: label more frames");
     };
     let cut = if args.input.is_empty() { best_cut_on_images(&base, &model, cut, &set)? } else { cut };

@@ -167,11 +167,12 @@ pub const PENALTY: f64 = 1e-3;
 /// held-back halves).
 pub const BOOST_ROUNDS: usize = 300;
 
-/// Fits the score to `examples` (the logistic fit, then `boost_rounds` of boosted stumps) and
-/// picks the cut with the best F1 (cuts 0.05 … 0.95); `None` when the examples hold one class.
+/// Fits the score to `examples` (the logistic fit, then `boost_rounds` of boosting, each round a
+/// tree of `depth` 1 or 2) and picks the cut with the best F1 (cuts 0.05 … 0.95); `None` when the
+/// examples hold one class.
 #[must_use]
-pub fn fit(examples: &[Example], boost_rounds: usize) -> Option<(ScoreModel, f32)> {
-    let model = ScoreModel::train_boosted(examples, PENALTY, boost_rounds)?;
+pub fn fit(examples: &[Example], boost_rounds: usize, depth: usize) -> Option<(ScoreModel, f32)> {
+    let model = ScoreModel::train_boosted(examples, PENALTY, boost_rounds, depth)?;
     let cut = (1..20)
         .map(|k| k as f32 * 0.05)
         .map(|c| (c, candidate_scores(&model, c, examples).2))

@@ -7,9 +7,12 @@
 //! so a set with few rocks among many candidates does not learn to say "no rock" everywhere;
 //! then [`ScoreModel::train_boosted`] adds gradient-boosted stumps (one feature, one threshold,
 //! two values added to the logit) fitted to what the weighted sum leaves, which let one score
-//! hold rocks lit from behind (bright) and from the side (neither bright nor dark). The model is
-//! a dozen weights and a few dozen stumps: small enough to read in the preset, and cheap enough
-//! to score every candidate.
+//! hold rocks lit from behind (bright) and from the side (neither bright nor dark). With a depth
+//! of 2 each round is a small tree instead: a split, and a split of each of its sides, stored as
+//! two stumps gated on the first split, which holds what no sum of one-feature terms can (a dark,
+//! unshaded region is a rock's cast shadow where it is flat, a dark rock where it stands up). The
+//! model is a dozen weights and a few dozen stumps: small enough to read in the preset, and cheap
+//! enough to score every candidate.
 
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
@@ -137,6 +140,34 @@ pub struct Stump {
     pub below: f32,
     /// Added at or above it.
     pub above: f32,
+    /// Where the stump applies (none: everywhere); elsewhere it adds nothing. A depth-2 round is
+    /// two stumps gated on the two sides of one split.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gate: Option<Gate>,
+}
+
+/// Where a gated [`Stump`] applies: one side of a split of a feature.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Gate {
+    /// The feature it reads, by name.
+    pub feature: String,
+    /// Where it splits.
+    pub threshold: f32,
+    /// The side: below the threshold (true), or at or above it (false).
+    pub below: bool,
+}
+
+impl Gate {
+    /// Whether features `f` (in the order of [`FEATURE_NAMES`]) fall on the gate's side.
+    fn holds(&self, f: &[f32]) -> bool {
+        feature_at(f, &self.feature).is_some_and(|x| (x < self.threshold) == self.below)
+    }
+}
+
+/// Feature `name` of `f` (in the order of [`FEATURE_NAMES`]).
+fn feature_at(f: &[f32], name: &str) -> Option<f32> {
+    FEATURE_NAMES.iter().position(|n| *n == name).and_then(|i| f.get(i)).copied()
 }
 
 /// Gradient boosting on top of the logistic fit: rounds, shrinkage, candidate thresholds per
@@ -174,13 +205,19 @@ impl ScoreModel {
         if !self.scale.iter().all(|v| v.is_finite() && *v > 0.0) {
             return Err("score model scales must be finite and > 0".into());
         }
-        if let Some(s) = self.stumps.iter().find(|s| !FEATURE_NAMES.contains(&s.feature.as_str())) {
+        let reads =
+            self.stumps.iter().flat_map(|s| std::iter::once(&s.feature).chain(s.gate.as_ref().map(|g| &g.feature)));
+        if let Some(f) = reads.map(String::as_str).find(|f| !FEATURE_NAMES.contains(f)) {
             return Err(format!(
-                "score model has a stump on feature {} that this cairn does not compute; retrain it with cairn tune",
-                s.feature
+                "score model has a stump on feature {f} that this cairn does not compute; retrain it with cairn tune"
             ));
         }
-        if !self.stumps.iter().all(|s| s.threshold.is_finite() && s.below.is_finite() && s.above.is_finite()) {
+        if !self.stumps.iter().all(|s| {
+            s.threshold.is_finite()
+                && s.below.is_finite()
+                && s.above.is_finite()
+                && s.gate.as_ref().is_none_or(|g| g.threshold.is_finite())
+        }) {
             return Err("score model holds a stump with a number that is not finite".into());
         }
         Ok(())
@@ -196,10 +233,11 @@ impl ScoreModel {
     /// The score's logit for features `f` (in the order of [`FEATURE_NAMES`]).
     #[must_use]
     pub fn logit(&self, f: &[f32]) -> f32 {
-        let at = |name: &str| FEATURE_NAMES.iter().position(|n| *n == name).and_then(|i| f.get(i)).copied();
+        let at = |name: &str| feature_at(f, name);
         let boost: f32 = self
             .stumps
             .iter()
+            .filter(|s| s.gate.as_ref().is_none_or(|g| g.holds(f)))
             .map(|s| match at(&s.feature) {
                 Some(x) if x < s.threshold => s.below,
                 Some(_) => s.above,
@@ -294,9 +332,11 @@ impl ScoreModel {
     /// its logit: each round fits one split of one feature to the gradient of the (class-
     /// weighted) log-likelihood by a Newton step, shrunk by a tenth. The stumps let the score
     /// hold classes that no single weighted sum of the features separates (a rock lit from the
-    /// side is neither bright nor dark; one lit from behind is bright).
+    /// side is neither bright nor dark; one lit from behind is bright). With `depth` 2 each round
+    /// then splits each side of its split again where that gains most (two stumps gated on the
+    /// first split): pairs of features, which no sum of one-feature terms holds.
     #[must_use]
-    pub fn train_boosted(samples: &[(Vec<f32>, bool)], lambda: f64, rounds: usize) -> Option<Self> {
+    pub fn train_boosted(samples: &[(Vec<f32>, bool)], lambda: f64, rounds: usize, depth: usize) -> Option<Self> {
         let mut model = Self::train(samples, lambda)?;
         let n = samples.len();
         let d = FEATURE_NAMES.len();
@@ -322,60 +362,122 @@ impl ScoreModel {
                 g[i] = w * (f64::from(u8::from(*y)) - p);
                 hs[i] = w * (p * (1.0 - p)).max(1e-9);
             }
-            let (gt, ht): (f64, f64) = (g.iter().sum(), hs.iter().sum());
-            let mut best: Option<(f64, usize, usize, f64, f64)> = None;
-            for j in 0..d {
-                let m = cuts[j].len();
-                if m == 0 {
-                    continue;
-                }
-                let (mut gb, mut hb) = (vec![0.0f64; m + 1], vec![0.0f64; m + 1]);
-                for i in 0..n {
-                    let b = bins[j][i] as usize;
-                    gb[b] += g[i];
-                    hb[b] += hs[i];
-                }
-                let (mut gl, mut hl) = (0.0, 0.0);
-                // A split at cut k sends bins 0..=k below it (values below cuts[k]).
-                for k in 0..m {
-                    gl += gb[k];
-                    hl += hb[k];
-                    let (gr, hr) = (gt - gl, ht - hl);
-                    if hl < BOOST_MIN_SIDE * ht || hr < BOOST_MIN_SIDE * ht {
-                        continue;
-                    }
-                    let gain = gl * gl / (hl + lambda) + gr * gr / (hr + lambda) - gt * gt / (ht + lambda);
-                    if best.is_none_or(|b| gain > b.0) {
-                        best = Some((gain, j, k, gl / (hl + lambda), gr / (hr + lambda)));
-                    }
-                }
-            }
-            let Some((gain, j, k, below, above)) = best else { break };
-            if gain <= 1e-9 * ht {
+            let Some(Split { gain, total_h, feature: j, cut: k, below, above }) =
+                best_split(&g, &hs, &bins, &cuts, lambda, |_| true)
+            else {
+                break;
+            };
+            if gain <= 1e-9 * total_h {
                 break;
             }
-            let (below, above) = (BOOST_SHRINKAGE * below, BOOST_SHRINKAGE * above);
-            for i in 0..n {
-                logit[i] += if (bins[j][i] as usize) <= k { below } else { above };
-            }
-            // Rounds that split where an earlier one did add to its stump: the same function,
-            // a few dozen lines in the preset instead of one per round.
-            let (feature, threshold) = (FEATURE_NAMES[j], cuts[j][k]);
-            match model.stumps.iter_mut().find(|s| s.feature == feature && s.threshold == threshold) {
-                Some(s) => {
-                    s.below += below as f32;
-                    s.above += above as f32;
+            let mut add = |feature: usize, cut: usize, below: f64, above: f64, gate: Option<Gate>| {
+                let (feature, threshold) = (FEATURE_NAMES[feature], cuts[feature][cut]);
+                let (below, above) = (below as f32, above as f32);
+                // Rounds that split where an earlier one did add to its stump: the same function,
+                // a few dozen lines in the preset instead of one per round.
+                match model
+                    .stumps
+                    .iter_mut()
+                    .find(|s| s.feature == feature && s.threshold == threshold && s.gate == gate)
+                {
+                    Some(s) => {
+                        s.below += below;
+                        s.above += above;
+                    }
+                    None => model.stumps.push(Stump { feature: feature.to_string(), threshold, below, above, gate }),
                 }
-                None => model.stumps.push(Stump {
-                    feature: feature.to_string(),
-                    threshold,
-                    below: below as f32,
-                    above: above as f32,
-                }),
+            };
+            if depth < 2 {
+                let (below, above) = (BOOST_SHRINKAGE * below, BOOST_SHRINKAGE * above);
+                for i in 0..n {
+                    logit[i] += if (bins[j][i] as usize) <= k { below } else { above };
+                }
+                add(j, k, below, above, None);
+                continue;
+            }
+            // Depth 2: each side of the split split again where that gains most (a side with no
+            // split left takes its own Newton step).
+            for side_below in [true, false] {
+                let inside = |i: usize| ((bins[j][i] as usize) <= k) == side_below;
+                let gate =
+                    Some(Gate { feature: FEATURE_NAMES[j].to_string(), threshold: cuts[j][k], below: side_below });
+                let own = if side_below { below } else { above };
+                let (j2, k2, b2, a2) = best_split(&g, &hs, &bins, &cuts, lambda, inside)
+                    .map_or((j, k, own, own), |c| (c.feature, c.cut, c.below, c.above));
+                let (b2, a2) = (BOOST_SHRINKAGE * b2, BOOST_SHRINKAGE * a2);
+                for i in (0..n).filter(|&i| inside(i)) {
+                    logit[i] += if (bins[j2][i] as usize) <= k2 { b2 } else { a2 };
+                }
+                add(j2, k2, b2, a2, gate);
             }
         }
         Some(model)
     }
+}
+
+/// A boosting round's best split: its gain, the Hessian weight of what it split, the feature and
+/// cut (bins `..=cut` below it), and the Newton step on each side.
+struct Split {
+    gain: f64,
+    total_h: f64,
+    feature: usize,
+    cut: usize,
+    below: f64,
+    above: f64,
+}
+
+/// The best split of the samples `inside` under gradients `g` and Hessians `hs`, by each
+/// feature's binned values; `None` when no split leaves [`BOOST_MIN_SIDE`] of the weight on
+/// each side.
+fn best_split(
+    g: &[f64],
+    hs: &[f64],
+    bins: &[Vec<u8>],
+    cuts: &[Vec<f32>],
+    lambda: f64,
+    inside: impl Fn(usize) -> bool,
+) -> Option<Split> {
+    let n = g.len();
+    let (mut gt, mut ht) = (0.0f64, 0.0f64);
+    for i in (0..n).filter(|&i| inside(i)) {
+        gt += g[i];
+        ht += hs[i];
+    }
+    let mut best: Option<Split> = None;
+    for (j, c) in cuts.iter().enumerate() {
+        let m = c.len();
+        if m == 0 {
+            continue;
+        }
+        let (mut gb, mut hb) = (vec![0.0f64; m + 1], vec![0.0f64; m + 1]);
+        for i in (0..n).filter(|&i| inside(i)) {
+            let b = bins[j][i] as usize;
+            gb[b] += g[i];
+            hb[b] += hs[i];
+        }
+        let (mut gl, mut hl) = (0.0, 0.0);
+        // A split at cut k sends bins 0..=k below it (values below cuts[k]).
+        for k in 0..m {
+            gl += gb[k];
+            hl += hb[k];
+            let (gr, hr) = (gt - gl, ht - hl);
+            if hl < BOOST_MIN_SIDE * ht || hr < BOOST_MIN_SIDE * ht {
+                continue;
+            }
+            let gain = gl * gl / (hl + lambda) + gr * gr / (hr + lambda) - gt * gt / (ht + lambda);
+            if best.as_ref().is_none_or(|b| gain > b.gain) {
+                best = Some(Split {
+                    gain,
+                    total_h: ht,
+                    feature: j,
+                    cut: k,
+                    below: gl / (hl + lambda),
+                    above: gr / (hr + lambda),
+                });
+            }
+        }
+    }
+    best
 }
 
 #[cfg(test)]
@@ -425,7 +527,7 @@ mod tests {
             .collect();
         let right = |m: &ScoreModel| samples.iter().filter(|(f, c)| (m.score(f) >= 0.5) == *c).count() as f64 / 600.0;
         let plain = ScoreModel::train(&samples, 1e-3).unwrap_or_else(|| panic!("no model"));
-        let boosted = ScoreModel::train_boosted(&samples, 1e-3, 300).unwrap_or_else(|| panic!("no model"));
+        let boosted = ScoreModel::train_boosted(&samples, 1e-3, 300, 1).unwrap_or_else(|| panic!("no model"));
         assert!(boosted.validate().is_ok());
         assert!(right(&plain) < 0.75, "the logistic fit alone: {}", right(&plain));
         assert!(right(&boosted) > 0.95, "with stumps: {}", right(&boosted));
@@ -441,6 +543,44 @@ mod tests {
         let back: ScoreModel =
             ron::from_str(&ron::to_string(&boosted).unwrap_or_default()).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(back, boosted);
+    }
+
+    #[test]
+    fn rounds_of_depth_two_learn_a_class_two_features_make_together() {
+        // The class is where f0 and f1 have the same sign: each feature alone sees half of each
+        // class on either side of any cut, so the logistic fit and its stumps stay near chance;
+        // rounds of depth two (a split, and a split of each side) learn it.
+        let mut seed = 11u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+            ((seed >> 33) as f64 / f64::from(1u32 << 31)) as f32
+        };
+        let samples: Vec<(Vec<f32>, bool)> = (0..800)
+            .map(|_| {
+                let mut f: Vec<f32> = (0..FEATURE_NAMES.len()).map(|_| rnd()).collect();
+                (f[0], f[1]) = (2.0 * rnd() - 1.0, 2.0 * rnd() - 1.0);
+                let class = (f[0] > 0.0) == (f[1] > 0.0);
+                (f, class)
+            })
+            .collect();
+        let right = |m: &ScoreModel| samples.iter().filter(|(f, c)| (m.score(f) >= 0.5) == *c).count() as f64 / 800.0;
+        let stumps = ScoreModel::train_boosted(&samples, 1e-3, 300, 1).unwrap_or_else(|| panic!("no model"));
+        let trees = ScoreModel::train_boosted(&samples, 1e-3, 300, 2).unwrap_or_else(|| panic!("no model"));
+        assert!(right(&stumps) < 0.7, "stumps: {}", right(&stumps));
+        assert!(right(&trees) > 0.95, "depth two: {}", right(&trees));
+        assert!(trees.validate().is_ok());
+        assert!(trees.stumps.iter().any(|s| s.gate.is_some()) && stumps.stumps.iter().all(|s| s.gate.is_none()));
+        // The gates survive the preset's RON; a stump without one is written as before.
+        let back: ScoreModel =
+            ron::from_str(&ron::to_string(&trees).unwrap_or_default()).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(back, trees);
+        assert!(!ron::to_string(&stumps).unwrap_or_default().contains("gate"));
+        // A gate on a feature this cairn does not compute is named.
+        let mut bad = trees.clone();
+        if let Some(g) = bad.stumps.iter_mut().find_map(|s| s.gate.as_mut()) {
+            g.feature = "no_such_feature".into();
+        }
+        assert!(bad.validate().is_err_and(|e| e.contains("no_such_feature")));
     }
 
     #[test]
