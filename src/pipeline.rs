@@ -915,8 +915,9 @@ impl Pipeline {
         let params = &self.preset.instances;
         if params.enabled && !out.instance_ids.is_empty() {
             let t = Instant::now();
-            for (b, f) in out.blobs.iter_mut().zip(&out.candidate_features) {
-                b.score = params.score.as_ref().map(|m| m.score(f));
+            let scores = params.score.as_ref().map(|m| m.scores(&out.candidate_features));
+            for (k, b) in out.blobs.iter_mut().take(out.candidate_features.len()).enumerate() {
+                b.score = scores.as_ref().and_then(|s| s.get(k).copied());
                 b.status = match b.score {
                     Some(s) if s < params.min_score => BlobStatus::LowScore,
                     _ => BlobStatus::Kept,

@@ -230,6 +230,47 @@ impl ScoreModel {
         1.0 / (1.0 + (-self.logit(f)).exp())
     }
 
+    /// [`Self::score`] of each of `fs`, the same numbers, with each stump's features found by name
+    /// once for all of them instead of once per candidate (a model of a few hundred gated stumps
+    /// on a frame's hundred candidates).
+    #[must_use]
+    pub fn scores(&self, fs: &[Vec<f32>]) -> Vec<f32> {
+        let index = |name: &str| FEATURE_NAMES.iter().position(|n| *n == name);
+        let stumps: Vec<Indexed<'_>> = self
+            .stumps
+            .iter()
+            .map(|s| (s, index(&s.feature), s.gate.as_ref().map(|g| (index(&g.feature), g))))
+            .collect();
+        let linear: Vec<(Option<usize>, f32, f32, f32)> = self
+            .features
+            .iter()
+            .zip(&self.mean)
+            .zip(&self.scale)
+            .zip(&self.weights)
+            .map(|(((name, &m), &sc), &w)| (index(name), m, sc, w))
+            .collect();
+        fs.iter()
+            .map(|f| {
+                let at = |i: Option<usize>| i.and_then(|i| f.get(i)).copied();
+                let boost: f32 = stumps
+                    .iter()
+                    .filter(|(_, _, gate)| {
+                        gate.is_none_or(|(gi, g)| at(gi).is_some_and(|x| (x < g.threshold) == g.below))
+                    })
+                    .map(|(s, i, _)| match at(*i) {
+                        Some(x) if x < s.threshold => s.below,
+                        Some(_) => s.above,
+                        None => 0.0,
+                    })
+                    .sum();
+                let logit = boost
+                    + self.bias
+                    + linear.iter().map(|&(i, m, sc, w)| w * (at(i).unwrap_or(m) - m) / sc).sum::<f32>();
+                1.0 / (1.0 + (-logit).exp())
+            })
+            .collect()
+    }
+
     /// The score's logit for features `f` (in the order of [`FEATURE_NAMES`]).
     #[must_use]
     pub fn logit(&self, f: &[f32]) -> f32 {
@@ -415,6 +456,9 @@ impl ScoreModel {
     }
 }
 
+/// A stump with its feature's index, and its gate's (for [`ScoreModel::scores`]).
+type Indexed<'m> = (&'m Stump, Option<usize>, Option<(Option<usize>, &'m Gate)>);
+
 /// A boosting round's best split: its gain, the Hessian weight of what it split, the feature and
 /// cut (bins `..=cut` below it), and the Newton step on each side.
 struct Split {
@@ -581,6 +625,10 @@ mod tests {
             g.feature = "no_such_feature".into();
         }
         assert!(bad.validate().is_err_and(|e| e.contains("no_such_feature")));
+        // Scoring many at once gives each one's score to the bit.
+        let fs: Vec<Vec<f32>> = samples.iter().map(|(f, _)| f.clone()).collect();
+        let one_by_one: Vec<u32> = fs.iter().map(|f| trees.score(f).to_bits()).collect();
+        assert_eq!(trees.scores(&fs).iter().map(|v| v.to_bits()).collect::<Vec<_>>(), one_by_one);
     }
 
     #[test]
