@@ -158,18 +158,6 @@ pub struct Gate {
     pub below: bool,
 }
 
-impl Gate {
-    /// Whether features `f` (in the order of [`FEATURE_NAMES`]) fall on the gate's side.
-    fn holds(&self, f: &[f32]) -> bool {
-        feature_at(f, &self.feature).is_some_and(|x| (x < self.threshold) == self.below)
-    }
-}
-
-/// Feature `name` of `f` (in the order of [`FEATURE_NAMES`]).
-fn feature_at(f: &[f32], name: &str) -> Option<f32> {
-    FEATURE_NAMES.iter().position(|n| *n == name).and_then(|i| f.get(i)).copied()
-}
-
 /// Gradient boosting on top of the logistic fit: rounds, shrinkage, candidate thresholds per
 /// feature (quantiles), and the least share of the total Hessian weight a side of a split holds.
 const BOOST_SHRINKAGE: f64 = 0.1;
@@ -227,74 +215,43 @@ impl ScoreModel {
     #[must_use]
     /// `f` holds every feature in the order of [`FEATURE_NAMES`]; the model reads its own.
     pub fn score(&self, f: &[f32]) -> f32 {
-        1.0 / (1.0 + (-self.logit(f)).exp())
+        sigmoid(self.logit(f))
     }
 
-    /// [`Self::score`] of each of `fs`, the same numbers, with each stump's features found by name
-    /// once for all of them instead of once per candidate (a model of a few hundred gated stumps
-    /// on a frame's hundred candidates).
+    /// [`Self::score`] of each of `fs`, with each stump's features found by name once for all of
+    /// them instead of once per candidate (a model of a few hundred gated stumps on a frame's
+    /// hundred candidates).
     #[must_use]
     pub fn scores(&self, fs: &[Vec<f32>]) -> Vec<f32> {
-        let index = |name: &str| FEATURE_NAMES.iter().position(|n| *n == name);
-        let stumps: Vec<Indexed<'_>> = self
-            .stumps
-            .iter()
-            .map(|s| (s, index(&s.feature), s.gate.as_ref().map(|g| (index(&g.feature), g))))
-            .collect();
-        let linear: Vec<(Option<usize>, f32, f32, f32)> = self
-            .features
-            .iter()
-            .zip(&self.mean)
-            .zip(&self.scale)
-            .zip(&self.weights)
-            .map(|(((name, &m), &sc), &w)| (index(name), m, sc, w))
-            .collect();
-        fs.iter()
-            .map(|f| {
-                let at = |i: Option<usize>| i.and_then(|i| f.get(i)).copied();
-                let boost: f32 = stumps
-                    .iter()
-                    .filter(|(_, _, gate)| {
-                        gate.is_none_or(|(gi, g)| at(gi).is_some_and(|x| (x < g.threshold) == g.below))
-                    })
-                    .map(|(s, i, _)| match at(*i) {
-                        Some(x) if x < s.threshold => s.below,
-                        Some(_) => s.above,
-                        None => 0.0,
-                    })
-                    .sum();
-                let logit = boost
-                    + self.bias
-                    + linear.iter().map(|&(i, m, sc, w)| w * (at(i).unwrap_or(m) - m) / sc).sum::<f32>();
-                1.0 / (1.0 + (-logit).exp())
-            })
-            .collect()
+        let ix = self.indexed();
+        fs.iter().map(|f| sigmoid(ix.logit(f))).collect()
     }
 
     /// The score's logit for features `f` (in the order of [`FEATURE_NAMES`]).
     #[must_use]
     pub fn logit(&self, f: &[f32]) -> f32 {
-        let at = |name: &str| feature_at(f, name);
-        let boost: f32 = self
-            .stumps
-            .iter()
-            .filter(|s| s.gate.as_ref().is_none_or(|g| g.holds(f)))
-            .map(|s| match at(&s.feature) {
-                Some(x) if x < s.threshold => s.below,
-                Some(_) => s.above,
-                None => 0.0,
-            })
-            .sum();
-        boost
-            + self.bias
-            + self
+        self.indexed().logit(f)
+    }
+
+    /// The model with the index of each feature it reads.
+    fn indexed(&self) -> Indexed<'_> {
+        let index = |name: &str| FEATURE_NAMES.iter().position(|n| *n == name);
+        Indexed {
+            stumps: self
+                .stumps
+                .iter()
+                .map(|s| (s, index(&s.feature), s.gate.as_ref().map(|g| (index(&g.feature), g))))
+                .collect(),
+            linear: self
                 .features
                 .iter()
                 .zip(&self.mean)
                 .zip(&self.scale)
                 .zip(&self.weights)
-                .map(|(((name, m), s), w)| w * (at(name).unwrap_or(*m) - m) / s)
-                .sum::<f32>()
+                .map(|(((name, &m), &sc), &w)| (index(name), m, sc, w))
+                .collect(),
+            bias: self.bias,
+        }
     }
 
     /// Fits a model to `samples` (features, is-of-the-class) with L2 penalty `lambda` on the
@@ -456,8 +413,40 @@ impl ScoreModel {
     }
 }
 
-/// A stump with its feature's index, and its gate's (for [`ScoreModel::scores`]).
-type Indexed<'m> = (&'m Stump, Option<usize>, Option<(Option<usize>, &'m Gate)>);
+/// A gate with its feature's index.
+type GateAt<'m> = (Option<usize>, &'m Gate);
+
+/// A model with the index of each feature it reads: each stump with its feature's and its gate's,
+/// and each weighted feature with its mean, scale and weight.
+struct Indexed<'m> {
+    stumps: Vec<(&'m Stump, Option<usize>, Option<GateAt<'m>>)>,
+    linear: Vec<(Option<usize>, f32, f32, f32)>,
+    bias: f32,
+}
+
+impl Indexed<'_> {
+    /// The logit for features `f` (in the order of [`FEATURE_NAMES`]): the gated stumps that
+    /// apply, the intercept, the weighted standardised features (a feature `f` lacks counts as
+    /// its mean).
+    fn logit(&self, f: &[f32]) -> f32 {
+        let at = |i: Option<usize>| i.and_then(|i| f.get(i)).copied();
+        let boost: f32 = self
+            .stumps
+            .iter()
+            .filter(|(_, _, gate)| gate.is_none_or(|(gi, g)| at(gi).is_some_and(|x| (x < g.threshold) == g.below)))
+            .map(|(s, i, _)| match at(*i) {
+                Some(x) if x < s.threshold => s.below,
+                Some(_) => s.above,
+                None => 0.0,
+            })
+            .sum();
+        boost + self.bias + self.linear.iter().map(|&(i, m, sc, w)| w * (at(i).unwrap_or(m) - m) / sc).sum::<f32>()
+    }
+}
+
+fn sigmoid(t: f32) -> f32 {
+    1.0 / (1.0 + (-t).exp())
+}
 
 /// A boosting round's best split: its gain, the Hessian weight of what it split, the feature and
 /// cut (bins `..=cut` below it), and the Newton step on each side.
@@ -552,15 +541,24 @@ mod tests {
         assert!(m.weights[0] > 0.0 && m.weights[3] < 0.0, "{:?}", m.weights);
     }
 
+    /// Uniform numbers in [0, 1) from a linear congruential generator seeded with `seed`.
+    fn uniform(mut seed: u64) -> impl FnMut() -> f32 {
+        move || {
+            seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+            ((seed >> 33) as f64 / f64::from(1u32 << 31)) as f32
+        }
+    }
+
+    /// The share of `samples` that `m` puts on the right side of 0.5.
+    fn accuracy(m: &ScoreModel, samples: &[(Vec<f32>, bool)]) -> f64 {
+        samples.iter().filter(|(f, c)| (m.score(f) >= 0.5) == *c).count() as f64 / samples.len() as f64
+    }
+
     #[test]
     fn boosted_stumps_learn_a_class_no_weighted_sum_separates() {
         // The class is a band of one feature (|f0| < 1): no single weighted sum separates it, so
         // the logistic fit alone is near chance; the stumps on top of it learn the band.
-        let mut seed = 7u64;
-        let mut rnd = || {
-            seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
-            ((seed >> 33) as f64 / f64::from(1u32 << 31)) as f32
-        };
+        let mut rnd = uniform(7);
         let samples: Vec<(Vec<f32>, bool)> = (0..600)
             .map(|_| {
                 let mut f: Vec<f32> = (0..FEATURE_NAMES.len()).map(|_| rnd()).collect();
@@ -569,7 +567,7 @@ mod tests {
                 (f, class)
             })
             .collect();
-        let right = |m: &ScoreModel| samples.iter().filter(|(f, c)| (m.score(f) >= 0.5) == *c).count() as f64 / 600.0;
+        let right = |m: &ScoreModel| accuracy(m, &samples);
         let plain = ScoreModel::train(&samples, 1e-3).unwrap_or_else(|| panic!("no model"));
         let boosted = ScoreModel::train_boosted(&samples, 1e-3, 300, 1).unwrap_or_else(|| panic!("no model"));
         assert!(boosted.validate().is_ok());
@@ -594,11 +592,7 @@ mod tests {
         // The class is where f0 and f1 have the same sign: each feature alone sees half of each
         // class on either side of any cut, so the logistic fit and its stumps stay near chance;
         // rounds of depth two (a split, and a split of each side) learn it.
-        let mut seed = 11u64;
-        let mut rnd = || {
-            seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
-            ((seed >> 33) as f64 / f64::from(1u32 << 31)) as f32
-        };
+        let mut rnd = uniform(11);
         let samples: Vec<(Vec<f32>, bool)> = (0..800)
             .map(|_| {
                 let mut f: Vec<f32> = (0..FEATURE_NAMES.len()).map(|_| rnd()).collect();
@@ -607,7 +601,7 @@ mod tests {
                 (f, class)
             })
             .collect();
-        let right = |m: &ScoreModel| samples.iter().filter(|(f, c)| (m.score(f) >= 0.5) == *c).count() as f64 / 800.0;
+        let right = |m: &ScoreModel| accuracy(m, &samples);
         let stumps = ScoreModel::train_boosted(&samples, 1e-3, 300, 1).unwrap_or_else(|| panic!("no model"));
         let trees = ScoreModel::train_boosted(&samples, 1e-3, 300, 2).unwrap_or_else(|| panic!("no model"));
         assert!(right(&stumps) < 0.7, "stumps: {}", right(&stumps));
