@@ -915,7 +915,7 @@ impl Pipeline {
         let params = &self.preset.instances;
         if params.enabled && !out.instance_ids.is_empty() {
             let t = Instant::now();
-            let scores = params.score.as_ref().map(|m| m.scores(&out.candidate_features));
+            let scores = params.score.as_ref().map(|m| m.scores(out.candidate_features.iter().map(Vec::as_slice)));
             for (k, b) in out.blobs.iter_mut().take(out.candidate_features.len()).enumerate() {
                 b.score = scores.as_ref().and_then(|s| s.get(k).copied());
                 b.status = match b.score {

@@ -147,8 +147,9 @@ pub fn examples_from_sequence(preset: &Preset, seq: &Path) -> Result<Vec<Vec<Exa
 #[must_use]
 pub fn candidate_scores(model: &ScoreModel, cut: f32, examples: &[Example]) -> (f64, f64, f64) {
     let mut c = ObjectCounts::default();
-    for (f, rock) in examples {
-        match (model.score(f) >= cut, *rock) {
+    let scores = model.scores(examples.iter().map(|(f, _)| f.as_slice()));
+    for (s, (_, rock)) in scores.into_iter().zip(examples) {
+        match (s >= cut, *rock) {
             (true, true) => c.tp += 1,
             (true, false) => c.fp += 1,
             (false, true) => c.fn_ += 1,

@@ -222,9 +222,9 @@ impl ScoreModel {
     /// them instead of once per candidate (a model of a few hundred gated stumps on a frame's
     /// hundred candidates).
     #[must_use]
-    pub fn scores(&self, fs: &[Vec<f32>]) -> Vec<f32> {
+    pub fn scores<'f>(&self, fs: impl IntoIterator<Item = &'f [f32]>) -> Vec<f32> {
         let ix = self.indexed();
-        fs.iter().map(|f| sigmoid(ix.logit(f))).collect()
+        fs.into_iter().map(|f| sigmoid(ix.logit(f))).collect()
     }
 
     /// The score's logit for features `f` (in the order of [`FEATURE_NAMES`]).
@@ -622,7 +622,10 @@ mod tests {
         // Scoring many at once gives each one's score to the bit.
         let fs: Vec<Vec<f32>> = samples.iter().map(|(f, _)| f.clone()).collect();
         let one_by_one: Vec<u32> = fs.iter().map(|f| trees.score(f).to_bits()).collect();
-        assert_eq!(trees.scores(&fs).iter().map(|v| v.to_bits()).collect::<Vec<_>>(), one_by_one);
+        assert_eq!(
+            trees.scores(fs.iter().map(Vec::as_slice)).iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+            one_by_one
+        );
     }
 
     #[test]
