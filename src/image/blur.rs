@@ -15,7 +15,6 @@ const MAX_TAPS: usize = 17;
 pub struct GaussianBlur {
     kernel: Vec<f32>,
     kernel_sigma: f32,
-    padded: Vec<f32>,
     tmp: Plane,
     state: Vec<f32>,
 }
@@ -72,33 +71,38 @@ impl GaussianBlur {
         let r = self.kernel.len() / 2;
         let (w, h) = (img.width(), img.height());
 
-        // Horizontal: pad each row by replication, then accumulate tap by tap so the inner
-        // loop runs along x and vectorises.
-        self.padded.resize(w + 2 * r, 0.0);
+        // Horizontal, into `tmp`: the outputs whose taps all lie in the row sum slices of it; the
+        // `r` at each end clamp their taps to the edge pixel (a replicated border). Each output is
+        // summed from zero in tap order either way, so the result does not depend on which.
         let n = self.kernel.len();
-        for y in 0..h {
-            let row = img.row_mut(y);
-            let (first, last) = (row[0], row[w - 1]);
-            self.padded[..r].fill(first);
-            self.padded[r..r + w].copy_from_slice(row);
-            self.padded[r + w..].fill(last);
-            let mut taps: [&[f32]; MAX_TAPS] = [&[]; MAX_TAPS];
-            for (j, t) in taps[..n].iter_mut().enumerate() {
-                *t = &self.padded[j..j + w];
-            }
-            weighted_sum(row, &self.kernel, &taps[..n]);
-        }
-
-        // Vertical: each output row is a weighted sum of clamped input rows.
         self.tmp.reshape(w, h);
         for y in 0..h {
+            let (src, dst) = (img.row(y), self.tmp.row_mut(y));
+            let inner = w.saturating_sub(2 * r);
+            if inner > 0 {
+                let mut taps: [&[f32]; MAX_TAPS] = [&[]; MAX_TAPS];
+                for (j, t) in taps[..n].iter_mut().enumerate() {
+                    *t = &src[j..j + inner];
+                }
+                weighted_sum(&mut dst[r..r + inner], &self.kernel, &taps[..n]);
+            }
+            let edge = |x: usize| {
+                self.kernel.iter().enumerate().fold(0.0f32, |a, (j, &kj)| a + kj * src[(x + j).saturating_sub(r).min(w - 1)])
+            };
+            let (left, right) = if inner > 0 { (r, r + inner) } else { (w, w) };
+            for x in (0..left).chain(right..w) {
+                dst[x] = edge(x);
+            }
+        }
+
+        // Vertical, back into `img`: each output row is a weighted sum of clamped rows.
+        for y in 0..h {
             let mut taps: [&[f32]; MAX_TAPS] = [&[]; MAX_TAPS];
             for (j, t) in taps[..n].iter_mut().enumerate() {
-                *t = img.row((y + j).saturating_sub(r).min(h - 1));
+                *t = self.tmp.row((y + j).saturating_sub(r).min(h - 1));
             }
-            weighted_sum(self.tmp.row_mut(y), &self.kernel, &taps[..n]);
+            weighted_sum(img.row_mut(y), &self.kernel, &taps[..n]);
         }
-        std::mem::swap(img, &mut self.tmp);
     }
 
     fn recursive(&mut self, img: &mut Plane, sigma: f32) {
