@@ -254,6 +254,15 @@ impl Workbench {
             );
             slider(
                 ui,
+                "shade band",
+                &mut ins.shade_band,
+                0.0..=4.0,
+                " × thickness",
+                s.shade_band,
+                "A lit region crosses this many times its thickness of smooth terminator (its region's pixels the edge trim left out) to reach its shaded face (0: a gap of a few pixels only)",
+            );
+            slider(
+                ui,
                 "shadow cut",
                 &mut ins.shadow_cut,
                 0.0..=4.0,

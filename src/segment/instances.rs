@@ -118,6 +118,13 @@ pub struct InstanceParams {
     /// a low sun stands out by several local deviations, a brighter patch of sand beside a dark
     /// rock by little more than `seed_z`.
     pub shade_lit_z: f32,
+    /// The terminator band a lit face may cross to its shaded face, up to this many times its
+    /// thickness (0: only a gap of a few pixels). On a rounded rock under a low sun the shading
+    /// runs smoothly from the lit face through the sand's brightness to the shaded face: the
+    /// band between stands out a little (one hysteresis region holds both faces) but less than
+    /// `edge_share` of the region's peak, so the trim cuts the rock in two with a band wider
+    /// than the gap between them. The band is the region's pixels the trim left out.
+    pub shade_band: f32,
     /// A dark candidate shaped like a rock and its cast shadow (elongated, wide at one end and
     /// tapering to the other) keeps its wide end only, this many times its greatest width long
     /// along its axis (0: off). A rock backlit or lit from the side runs into its own shadow as
@@ -152,6 +159,7 @@ impl Default for InstanceParams {
             split_depth: 0.5,
             shade_join: 0.0,
             shade_lit_z: 5.0,
+            shade_band: 0.0,
             shadow_cut: 0.0,
             min_area_px: 30,
             max_area_frac: 0.1,
@@ -180,6 +188,7 @@ impl InstanceParams {
         unit("edge_share", self.edge_share, 0.0, 1.0)?;
         unit("shade_join", self.shade_join, 0.0, 4.0)?;
         unit("shade_lit_z", self.shade_lit_z, 0.0, 100.0)?;
+        unit("shade_band", self.shade_band, 0.0, 4.0)?;
         unit("shadow_cut", self.shadow_cut, 0.0, 4.0)?;
         unit("max_area_frac", self.max_area_frac, 0.0, 1.0)?;
         unit("min_score", self.min_score, 0.0, 1.0)?;
@@ -258,6 +267,8 @@ struct JoinScratch {
     gather_clean: bool,
     owner: Vec<u32>,
     d: Vec<u8>,
+    /// The terminator band pixels crossed on the way (with `shade_band`).
+    t: Vec<u8>,
     queue: std::collections::VecDeque<u32>,
     claimed: Vec<u32>,
 }
@@ -506,14 +517,17 @@ impl InstanceFinder {
         if params.shade_join > 0.0
             && matches!(params.regions, RegionSource::Contrast | RegionSource::Both | RegionSource::SaliencyFirst)
         {
+            // The contrast regions before the edge trim: the bands a lit face may cross.
+            let band = (params.shade_band > 0.0)
+                .then(|| hysteresis(maps.contrast.data(), w, h, params.seed_z, params.grow_z));
             join_shaded(
                 &mut basins,
                 &dist,
                 maps.signed.data(),
                 w,
                 h,
-                params.shade_join,
-                params.shade_lit_z,
+                ShadeReach { join: params.shade_join, lit_z: params.shade_lit_z, band: params.shade_band },
+                band.as_deref(),
                 &mut self.join,
             );
         }
@@ -562,7 +576,7 @@ fn contrast_foreground(maps: &InstanceMaps, params: &InstanceParams) -> Vec<bool
 #[derive(Clone, Debug, PartialEq)]
 struct ContrastKey {
     planes: [(usize, usize); 2],
-    params: [u32; 7],
+    params: [u32; 8],
     regions: RegionSource,
 }
 
@@ -571,7 +585,7 @@ impl ContrastKey {
         let plane = |m: &Plane| (m.data().as_ptr() as usize, m.data().len());
         Self {
             planes: [plane(&maps.contrast), plane(&maps.signed)],
-            params: [p.seed_z, p.grow_z, p.edge_share, p.split_depth, p.shadow_cut, p.shade_join, p.shade_lit_z]
+            params: [p.seed_z, p.grow_z, p.edge_share, p.split_depth, p.shadow_cut, p.shade_join, p.shade_lit_z, p.shade_band]
                 .map(f32::to_bits),
             regions: p.regions,
         }
@@ -582,6 +596,16 @@ impl ContrastKey {
 /// terminator between a lit and a shaded face is as bright as the sand).
 const SHADE_GAP_MAX: u32 = 4;
 
+/// How far [`join_shaded`] reaches: `join` × a lit basin's thickness into the dark basins,
+/// from basins whose signed contrast reaches `lit_z`, across `band` × its thickness of
+/// terminator band.
+#[derive(Clone, Copy, Debug)]
+struct ShadeReach {
+    join: f32,
+    lit_z: f32,
+    band: f32,
+}
+
 /// Joins each bright basin's shaded side to it. A breadth-first search from every bright basin
 /// (one whose signed contrast reaches `lit_z` somewhere), from all their pixels at once, crosses
 /// a gap of background (a third of the basin's thickness, 2 to [`SHADE_GAP_MAX`] px), then runs
@@ -590,7 +614,9 @@ const SHADE_GAP_MAX: u32 = 4;
 /// bright basin. What no bright basin reached of a dark basin that lost pixels to one is the
 /// cast shadow beyond the rock, and is dropped (measured: precision under a low sun 0.87 → 0.90
 /// with stereo, 0.73 → 0.76 from the left image alone, README); a dark basin no bright one
-/// reached stays a candidate of its own (a dark rock).
+/// reached stays a candidate of its own (a dark rock). With `band` (the regions before the
+/// edge trim), a bright basin also crosses up to `reach.band` × its thickness of band pixels
+/// (the smooth terminator of a rounded rock), which count towards neither limit.
 #[allow(clippy::too_many_arguments)]
 fn join_shaded(
     basins: &mut [u32],
@@ -598,10 +624,11 @@ fn join_shaded(
     signed: &[f32],
     w: usize,
     h: usize,
-    reach: f32,
-    lit_z: f32,
+    reach: ShadeReach,
+    band: Option<&[bool]>,
     scratch: &mut JoinScratch,
 ) {
+    let ShadeReach { join: reach, lit_z, band: band_reach } = reach;
     const NONE: u32 = u32::MAX;
     #[derive(Clone, Copy)]
     struct Basin {
@@ -615,7 +642,8 @@ fn join_shaded(
     if signed.len() != n || basins.len() != n || dist.len() != n {
         return;
     }
-    let JoinScratch { slot, owner, d, queue, claimed, .. } = scratch;
+    let band = band.filter(|b| b.len() == n);
+    let JoinScratch { slot, owner, d, t, queue, claimed, .. } = scratch;
     // Dense ids of the basins (labels are pixel indices), with their signed sum and peak and
     // their largest chamfer distance.
     slot.clear();
@@ -639,12 +667,13 @@ fn join_shaded(
     let bright = |k: u32| k != NONE && all[k as usize].sum > 0.0 && all[k as usize].top >= lit_z;
     let dark = |k: u32| k != NONE && all[k as usize].sum < 0.0;
     // Limits in whole pixels per bright basin: thickness = 2 × peak / 3 (chamfer units).
-    let limits: Vec<(u8, u8)> = all
+    let limits: Vec<(u8, u8, u8)> = all
         .iter()
         .map(|e| {
             let thick = 2.0 * e.peak as f32 / 3.0;
             let gap = ((thick / 3.0).round() as u32).clamp(2, SHADE_GAP_MAX);
-            (gap as u8, (gap + (reach * thick).round() as u32).min(255) as u8)
+            let band_max = if band.is_some() { (band_reach * thick).round().min(255.0) as u8 } else { 0 };
+            (gap as u8, (gap + (reach * thick).round() as u32).min(255) as u8, band_max)
         })
         .collect();
     // The owner (a bright basin's dense id) of each pixel reached, and its distance.
@@ -652,6 +681,10 @@ fn join_shaded(
     owner.resize(n, NONE);
     d.clear();
     d.resize(n, 0);
+    t.clear();
+    if band.is_some() {
+        t.resize(n, 0);
+    }
     // Only a bright basin's edge pixels (a neighbour outside every bright basin) can reach
     // beyond it: they start the search, in raster order.
     queue.clear();
@@ -668,15 +701,20 @@ fn join_shaded(
     while let Some(p) = queue.pop_front() {
         let p = p as usize;
         let o = owner[p];
-        let (gap, limit) = limits[o as usize];
+        let (gap, limit, band_max) = limits[o as usize];
         let next = d[p].saturating_add(1);
         let in_dark = dark(id(basins[p]));
+        let banded = if band.is_some() { t[p] } else { 0 };
         for q in neighbours(p, w, h) {
             if owner[q] != NONE {
                 continue;
             }
             let k = id(basins[q]);
-            let ok = if k == NONE {
+            // A band pixel is crossed from the bright side without counting towards the gap.
+            let on_band = k == NONE && !in_dark && banded < band_max && band.is_some_and(|b| b[q]);
+            let ok = if on_band {
+                true
+            } else if k == NONE {
                 // Background: only on the way from the bright side, within the gap.
                 !in_dark && next <= gap
             } else {
@@ -684,7 +722,10 @@ fn join_shaded(
             };
             if ok {
                 owner[q] = o;
-                d[q] = next;
+                d[q] = if on_band { d[p] } else { next };
+                if band.is_some() {
+                    t[q] = banded + u8::from(on_band);
+                }
                 queue.push_back(q as u32);
                 if k != NONE {
                     claimed.push(q as u32);
@@ -2072,6 +2113,39 @@ mod tests {
         let shadow = lit_only.iter().any(|c| c.bbox[0] as f32 >= cx && c.bbox[2] as f32 > 2.0 * r);
         assert!(shadow, "without the join the cast shadow is a candidate of its own: {lit_only:?}");
         assert_eq!(joined.len(), 1, "with it, what is left of the shadow is dropped: {joined:?}");
+    }
+
+    /// A rounded rock under a low sun from the left: its shading runs smoothly from its lit limb
+    /// through the sand's brightness to its shaded limb, and its cast shadow reaches to the right.
+    fn smooth_dome(w: usize, h: usize, cx: f32, cy: f32, r: f32) -> RgbPlanes {
+        RgbPlanes::from_fn(w, h, |x, y| {
+            let n = (((x * 7919 + y * 104_729) % 97) as f32 / 97.0 - 0.5) * 0.03;
+            let (fx, fy) = (x as f32, y as f32);
+            if disc(fx, fy, cx, cy, r) {
+                let s = -0.28 * (fx - cx) / r; // +0.28 at the lit limb, -0.28 at the shaded one
+                [0.6 + s + n, 0.47 + s + n, 0.36 + s + n]
+            } else if fx > cx && fx < cx + 3.0 * r && (fy - cy).abs() < r * 0.8 {
+                [0.42 + n, 0.33 + n, 0.25 + n]
+            } else {
+                [0.6 + n, 0.47 + n, 0.36 + n]
+            }
+        })
+    }
+
+    #[test]
+    fn a_lit_face_crosses_a_smooth_terminator_band_to_its_shaded_face() {
+        let (cx, r) = (60.0, 12.0);
+        let img = smooth_dome(200, 120, cx, 60.0, r);
+        let joined = InstanceParams { enabled: true, shade_join: 1.0, ..InstanceParams::default() };
+        // The trim leaves a band wider than the join's gap in the middle: two pieces.
+        let apart = run(&img, &joined);
+        let lit = apart.iter().find(|c| c.bbox[0] + c.bbox[2] <= cx as u32);
+        assert!(lit.is_some(), "without the band the lit face is a candidate of its own: {apart:?}");
+        let banded = run(&img, &InstanceParams { shade_band: 1.0, ..joined });
+        let rock = banded.iter().find(|c| c.bbox[0] <= (cx - r + 1.0) as u32).expect("the rock is a candidate");
+        let width = rock.bbox[2] as f32;
+        assert!((width - 2.0 * r - 1.0).abs() <= 2.0, "the box spans the dome: {rock:?} of {banded:?}");
+        assert_eq!(banded.len(), 1, "one candidate, what is left of the shadow dropped: {banded:?}");
     }
 
     #[test]
