@@ -414,17 +414,17 @@ impl InstanceFinder {
             // Borrowed: the saliency-first regions only read them.
             std::borrow::Cow::Borrowed(self.contrast_regions.as_ref().map_or(&[][..], |(_, b)| b.as_slice()))
         } else {
-            let mut fg = if params.regions == RegionSource::Height {
-                height_fg.take().unwrap_or_else(|| vec![false; w * h])
+            let (mut fg, band) = if params.regions == RegionSource::Height {
+                (height_fg.take().unwrap_or_else(|| vec![false; w * h]), None)
             } else if params.regions == RegionSource::Saliency && has_salient {
-                salient.foreground()
+                (salient.foreground(), None)
             } else {
                 contrast_foreground(maps, params)
             };
             if gated {
                 keep_touching(&mut fg, salient.data(), w, h);
             }
-            std::borrow::Cow::Owned(self.split_regions(&fg, maps, params))
+            std::borrow::Cow::Owned(self.split_regions(&fg, band.as_deref(), maps, params))
         };
         // `slot` maps basin labels to compact indices for `add_uncovered` and `gather`.
         let (slot, clean) = (&mut self.join.gather_slot, &mut self.join.gather_clean);
@@ -493,7 +493,8 @@ impl InstanceFinder {
         if self.contrast_regions.as_ref().is_some_and(|(k, _)| *k == key) {
             return;
         }
-        let b = self.split_regions(&contrast_foreground(maps, params), maps, params);
+        let (fg, band) = contrast_foreground(maps, params);
+        let b = self.split_regions(&fg, band.as_deref(), maps, params);
         self.contrast_regions = Some((key, b));
     }
 
@@ -506,8 +507,14 @@ impl InstanceFinder {
 
     /// `fg` split into one basin per rock, each dark basin cut from the shadow it runs into
     /// (`shadow_cut`), and with contrast regions each lit basin joined to its shaded face
-    /// (`shade_join`).
-    fn split_regions(&mut self, fg: &[bool], maps: &InstanceMaps, params: &InstanceParams) -> Vec<u32> {
+    /// (`shade_join`, across the terminator bands of `band`, the regions before their trim).
+    fn split_regions(
+        &mut self,
+        fg: &[bool],
+        band: Option<&[bool]>,
+        maps: &InstanceMaps,
+        params: &InstanceParams,
+    ) -> Vec<u32> {
         let (w, h) = (maps.contrast.width(), maps.contrast.height());
         let dist = chamfer_distance(fg, w, h);
         let mut basins = watershed_split(&dist, fg, w, h, params.split_depth);
@@ -517,9 +524,6 @@ impl InstanceFinder {
         if params.shade_join > 0.0
             && matches!(params.regions, RegionSource::Contrast | RegionSource::Both | RegionSource::SaliencyFirst)
         {
-            // The contrast regions before the edge trim: the bands a lit face may cross.
-            let band = (params.shade_band > 0.0)
-                .then(|| hysteresis(maps.contrast.data(), w, h, params.seed_z, params.grow_z));
             join_shaded(
                 &mut basins,
                 &dist,
@@ -527,7 +531,7 @@ impl InstanceFinder {
                 w,
                 h,
                 ShadeReach { join: params.shade_join, lit_z: params.shade_lit_z, band: params.shade_band },
-                band.as_deref(),
+                band,
                 &mut self.join,
             );
         }
@@ -564,10 +568,21 @@ fn split_plain(fg: &[bool], w: usize, h: usize, split_depth: f32) -> Vec<u32> {
 
 /// The contrast regions before their split: hysteresis on the contrast map, trimmed to the
 /// edge, holes filled.
-fn contrast_foreground(maps: &InstanceMaps, params: &InstanceParams) -> Vec<bool> {
+/// With `shade_band`, also the regions before the trim (the terminator bands a lit face may
+/// cross, [`join_shaded`]).
+fn contrast_foreground(maps: &InstanceMaps, params: &InstanceParams) -> (Vec<bool>, Option<Vec<bool>>) {
     let (w, h) = (maps.contrast.width(), maps.contrast.height());
-    let fg = hysteresis_trimmed(maps.contrast.data(), w, h, params.seed_z, params.grow_z, params.edge_share);
-    fill_holes(&fg, w, h, (w * h) / 400)
+    let mut band = (params.shade_band > 0.0).then(Vec::new);
+    let fg = hysteresis_and_untrimmed(
+        maps.contrast.data(),
+        w,
+        h,
+        params.seed_z,
+        params.grow_z,
+        params.edge_share,
+        band.as_mut(),
+    );
+    (fill_holes(&fg, w, h, (w * h) / 400), band)
 }
 
 /// What the contrast regions of [`InstanceFinder::candidates`] depend on, besides the contrast
@@ -1064,7 +1079,24 @@ pub fn hysteresis(z: &[f32], w: usize, h: usize, high: f32, low: f32) -> Vec<boo
 /// smoothing and the sand's calm let a faint halo pass the growing threshold). The regions are
 /// the 8-connected runs of `z ≥ low` joined by a union-find: one pass over the pixels.
 fn hysteresis_trimmed(z: &[f32], w: usize, h: usize, high: f32, low: f32, share: f32) -> Vec<bool> {
+    hysteresis_and_untrimmed(z, w, h, high, low, share, None)
+}
+
+/// [`hysteresis_trimmed`], and in `untrimmed` (when given) the regions before the trim.
+fn hysteresis_and_untrimmed(
+    z: &[f32],
+    w: usize,
+    h: usize,
+    high: f32,
+    low: f32,
+    share: f32,
+    mut untrimmed: Option<&mut Vec<bool>>,
+) -> Vec<bool> {
     let mut out = vec![false; w * h];
+    if let Some(u) = untrimmed.as_deref_mut() {
+        u.clear();
+        u.resize(w * h, false);
+    }
     let mut r = Runs::of(w, h, |i| z[i] >= low, true);
     let n = r.runs.len();
     let (mut seeded, mut peak) = (vec![false; n], vec![0.0f32; n]);
@@ -1082,8 +1114,12 @@ fn hysteresis_trimmed(z: &[f32], w: usize, h: usize, high: f32, low: f32, share:
         if seeded[k] {
             let o = y as usize * w;
             let cut = share * peak[k];
-            for (d, &v) in out[o + x0 as usize..o + x1 as usize].iter_mut().zip(&z[o + x0 as usize..o + x1 as usize]) {
+            let run = o + x0 as usize..o + x1 as usize;
+            for (d, &v) in out[run.clone()].iter_mut().zip(&z[run.clone()]) {
                 *d = share <= 0.0 || v >= cut;
+            }
+            if let Some(u) = untrimmed.as_deref_mut() {
+                u[run].fill(true);
             }
         }
     }
