@@ -229,13 +229,48 @@ pub fn lerp_rows(out: &mut [f32], p: &[f32], q: &[f32], f: f32) {
     }
 }
 
+/// A stretch of [`BilinearResizer`]'s column runs that are all four columns long, with the same
+/// four weights, each from the source pair after the last's: a fourfold upsampling's runs
+/// between its two edges.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct FourfoldRuns {
+    /// The first of these runs, and how many there are.
+    first: usize,
+    count: usize,
+    /// The first run's first output column and first source column.
+    out_start: usize,
+    src_start: usize,
+    /// The weights of the second source column in every run.
+    weights: [f32; 4],
+}
+
+impl FourfoldRuns {
+    /// The stretch of `runs` between the first and the last, when it is one.
+    fn find(runs: &[(usize, usize)], x0: &[usize], x1: &[usize], fx: &[f32]) -> Option<Self> {
+        let inner = runs.get(1..runs.len().checked_sub(1)?)?;
+        let &(out_start, _) = inner.first()?;
+        let weights: [f32; 4] = fx.get(out_start..out_start + 4)?.try_into().ok()?;
+        let src_start = x0[out_start];
+        let regular = inner.iter().enumerate().all(|(k, &(s, e))| {
+            e == s + 4
+                && s == out_start + 4 * k
+                && x0[s] == src_start + k
+                && x1[s] == x0[s] + 1
+                && fx[s..e].iter().zip(&weights).all(|(a, b)| a.to_bits() == b.to_bits())
+        });
+        regular.then_some(Self { first: 1, count: inner.len(), out_start, src_start, weights })
+    }
+}
+
 /// Each row of `src` expanded to `out`'s width: by `runs` of output columns that share a source
 /// pair when there are few of them (upsampling), else column by column; `(x0, x1, fx)` are each
-/// output column's two source columns and the weight of the second.
+/// output column's two source columns and the weight of the second. A [`FourfoldRuns`] stretch
+/// is written four columns at a time (the same arithmetic, `a + (b − a) · f`).
 #[multiversion::multiversion(targets("x86_64+avx+avx2"))]
 fn expand_rows(
     src: &Plane,
     runs: Option<&[(usize, usize)]>,
+    fourfold: Option<FourfoldRuns>,
     (x0, x1, fx): (&[usize], &[usize], &[f32]),
     out: &mut [f32],
 ) {
@@ -244,12 +279,32 @@ fn expand_rows(
         let row = src.row(y);
         let out = &mut out[y * dw..(y + 1) * dw];
         if let Some(runs) = runs {
-            for &(start, end) in runs {
+            let run = |out: &mut [f32], start: usize, end: usize| {
                 let (a, b) = (row[x0[start]], row[x1[start]]);
                 let d = b - a;
                 for (o, &f) in out[start..end].iter_mut().zip(&fx[start..end]) {
                     *o = a + d * f;
                 }
+            };
+            let Some(r) = fourfold else {
+                for &(start, end) in runs {
+                    run(out, start, end);
+                }
+                continue;
+            };
+            for &(start, end) in &runs[..r.first] {
+                run(out, start, end);
+            }
+            let block = &mut out[r.out_start..r.out_start + 4 * r.count];
+            let pairs = &row[r.src_start..r.src_start + r.count + 1];
+            for (o, p) in block.chunks_exact_mut(4).zip(pairs.windows(2)) {
+                let (a, d) = (p[0], p[1] - p[0]);
+                for j in 0..4 {
+                    o[j] = a + d * r.weights[j];
+                }
+            }
+            for &(start, end) in &runs[r.first + r.count..] {
+                run(out, start, end);
             }
         } else {
             for (o, d) in out.iter_mut().enumerate() {
@@ -273,6 +328,8 @@ pub struct BilinearResizer {
     fy: Vec<f32>,
     /// Ranges of output columns with the same source pair.
     x_runs: Vec<(usize, usize)>,
+    /// Where those ranges are a fourfold upsampling's.
+    fourfold: Option<FourfoldRuns>,
     /// Each source row expanded to the output width.
     expanded: Vec<f32>,
 }
@@ -307,7 +364,8 @@ impl BilinearResizer {
                 start = o;
             }
         }
-        Self { src: (src_w, src_h), dst: (dst_w, dst_h), x0, x1, fx, y0, y1, fy, x_runs, expanded: Vec::new() }
+        let fourfold = FourfoldRuns::find(&x_runs, &x0, &x1, &fx);
+        Self { src: (src_w, src_h), dst: (dst_w, dst_h), x0, x1, fx, y0, y1, fy, x_runs, fourfold, expanded: Vec::new() }
     }
 
     /// True when this resampler maps `src` to `dst`.
@@ -325,7 +383,7 @@ impl BilinearResizer {
         let dw = self.dst.0;
         out.resize(dw * src.height(), 0.0);
         let runs = (self.x_runs.len() * 4 <= dw).then_some(&self.x_runs[..]);
-        expand_rows(src, runs, (&self.x0, &self.x1, &self.fx), out);
+        expand_rows(src, runs, self.fourfold.filter(|_| runs.is_some()), (&self.x0, &self.x1, &self.fx), out);
     }
 
     /// The two expanded source rows output row `o` blends, and the weight of the second.
@@ -384,6 +442,27 @@ mod tests {
         let mean_src: f32 = src.data().iter().sum::<f32>() / 35.0;
         let mean_dst: f32 = dst.data().iter().sum::<f32>() / 6.0;
         assert!((mean_src - mean_dst).abs() < 1e-5, "{mean_src} vs {mean_dst}");
+    }
+
+    #[test]
+    fn expanded_rows_are_each_column_blended_from_its_pair_to_the_bit() {
+        // Fourfold (the four-at-a-time stretch), near-fourfold and other factors, and downsampling.
+        for (sw, dw) in [(160usize, 640usize), (256, 1024), (5, 20), (2, 8), (7, 27), (40, 121), (33, 11)] {
+            let src = Plane::from_fn(sw, 3, |x, y| ((x * 37 + y * 11) % 23) as f32 / 7.0 - 1.1);
+            let r = BilinearResizer::new(sw, 3, dw, 5);
+            if sw * 4 == dw && sw >= 4 {
+                assert!(r.fourfold.is_some(), "{sw} -> {dw} is a fourfold upsampling");
+            }
+            let mut out = Vec::new();
+            r.expand_rows(&src, &mut out);
+            for y in 0..3 {
+                for o in 0..dw {
+                    let (a, b) = (src.row(y)[r.x0[o]], src.row(y)[r.x1[o]]);
+                    let want = a + (b - a) * r.fx[o];
+                    assert_eq!(out[y * dw + o].to_bits(), want.to_bits(), "{sw} -> {dw}, row {y}, column {o}");
+                }
+            }
+        }
     }
 
     #[test]
