@@ -119,18 +119,25 @@ impl Plane {
 #[multiversion::multiversion(targets("x86_64+avx+avx2"))]
 pub fn min_max(values: &[f32]) -> (f32, f32) {
     // Sixteen independent lanes, so the reduction vectorises (a branchy select would
-    // mispredict on noisy maps; measured 3x slower).
+    // mispredict on noisy maps; measured 3x slower). Each lane keeps `v` where `v < lo` (the
+    // packed minimum's own rule, so it vectorises; `f32::min`'s did not): a NaN compares false
+    // and is ignored, as `f32::min` ignores it.
     const LANES: usize = 16;
     let mut lo = [f32::INFINITY; LANES];
     let mut hi = [f32::NEG_INFINITY; LANES];
-    let mut chunks = values.chunks_exact(LANES);
-    for c in &mut chunks {
-        for k in 0..LANES {
-            lo[k] = lo[k].min(c[k]);
-            hi[k] = hi[k].max(c[k]);
+    let (chunks, rest) = values.as_chunks::<LANES>();
+    // The two reductions in two loops: as one, the vectoriser interleaved and reversed them.
+    for c in chunks {
+        for (l, &v) in lo.iter_mut().zip(c) {
+            *l = if v < *l { v } else { *l };
         }
     }
-    for &v in chunks.remainder() {
+    for c in chunks {
+        for (h, &v) in hi.iter_mut().zip(c) {
+            *h = if v > *h { v } else { *h };
+        }
+    }
+    for &v in rest {
         lo[0] = lo[0].min(v);
         hi[0] = hi[0].max(v);
     }
@@ -228,5 +235,26 @@ impl RgbPlanes {
         for (((d, &r), &g), &b) in dst.data_mut().iter_mut().zip(self.r.data()).zip(self.g.data()).zip(self.b.data()) {
             *d = (r + g + b) * third;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn min_max_is_the_fold_of_min_and_max_and_ignores_nan() {
+        // Lengths below, at and past the sixteen lanes, with a remainder; NaN anywhere.
+        for n in [0usize, 1, 5, 16, 17, 40, 203] {
+            let mut v: Vec<f32> = (0..n).map(|i| ((i * 7919) % 61) as f32 / 3.0 - 9.5).collect();
+            for i in (3..n).step_by(11) {
+                v[i] = f32::NAN;
+            }
+            let lo = v.iter().copied().fold(f32::INFINITY, f32::min);
+            let hi = v.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+            let want = if lo > hi { (0.0, 0.0) } else { (lo, hi) };
+            assert_eq!(min_max(&v), want, "n = {n}");
+        }
+        assert_eq!(min_max(&[f32::NAN, f32::NAN]), (0.0, 0.0));
     }
 }
