@@ -260,7 +260,11 @@ pub struct InstanceFinder {
 /// distances would otherwise be allocated and zeroed on every call).
 #[derive(Clone, Debug, Default)]
 struct JoinScratch {
+    /// Basin label to dense id for the shadow cut and the shade join: all `u32::MAX` between
+    /// calls ...
     slot: Vec<u32>,
+    /// ... when this is true (false before the first call, and if a call was cut short).
+    slot_clean: bool,
     /// `gather`'s table from basin label to accumulator: all `u32::MAX` between calls.
     gather_slot: Vec<u32>,
     /// `gather_slot` is all `u32::MAX` (false before the first call, and if a call was cut short).
@@ -518,6 +522,12 @@ impl InstanceFinder {
         let (w, h) = (maps.contrast.width(), maps.contrast.height());
         let dist = chamfer_distance(fg, w, h);
         let mut basins = watershed_split(&dist, fg, w, h, params.split_depth);
+        // The shadow cut and the shade join share `slot`, all NONE between calls unless one
+        // was cut short.
+        if !self.join.slot_clean {
+            self.join.slot.clear();
+        }
+        self.join.slot_clean = false;
         if params.shadow_cut > 0.0 {
             cut_shadow_tails(&mut basins, maps.signed.data(), w, params.shadow_cut, &mut self.join.slot);
         }
@@ -535,6 +545,7 @@ impl InstanceFinder {
                 &mut self.join,
             );
         }
+        self.join.slot_clean = true;
         basins
     }
 }
@@ -629,7 +640,8 @@ struct ShadeReach {
 /// bright basin. What no bright basin reached of a dark basin that lost pixels to one is the
 /// cast shadow beyond the rock, and is dropped (measured: precision under a low sun 0.87 → 0.90
 /// with stereo, 0.73 → 0.76 from the left image alone, README); a dark basin no bright one
-/// reached stays a candidate of its own (a dark rock). With `band` (the regions before the
+/// reached stays a candidate of its own (a dark rock). `scratch.slot` is all `u32::MAX` on entry
+/// (or not a frame's size), and is again on return. With `band` (the regions before the
 /// edge trim), a bright basin also crosses up to `reach.band` × its thickness of band pixels
 /// (the smooth terminator of a rounded rock), which count towards neither limit.
 #[allow(clippy::too_many_arguments)]
@@ -660,23 +672,23 @@ fn join_shaded(
     let band = band.filter(|b| b.len() == n);
     let JoinScratch { slot, owner, d, t, queue, claimed, .. } = scratch;
     // Dense ids of the basins (labels are pixel indices), with their signed sum and peak and
-    // their largest chamfer distance.
-    slot.clear();
-    slot.resize(n, NONE);
+    // their largest chamfer distance; taken a run of one basin at a time, in raster order.
+    if slot.len() != n {
+        slot.clear();
+        slot.resize(n, NONE);
+    }
     let mut all: Vec<Basin> = Vec::new();
-    for i in 0..n {
-        let b = basins[i];
-        if b == NONE {
-            continue;
-        }
+    for (xs, xe, b) in basin_runs(basins) {
         if slot[b as usize] == NONE {
             slot[b as usize] = all.len() as u32;
             all.push(Basin { label: b, sum: 0.0, top: f32::MIN, peak: 0, lost: false });
         }
         let e = &mut all[slot[b as usize] as usize];
-        e.sum += signed[i];
-        e.top = e.top.max(signed[i]);
-        e.peak = e.peak.max(dist[i]);
+        for i in xs..xe {
+            e.sum += signed[i];
+            e.top = e.top.max(signed[i]);
+            e.peak = e.peak.max(dist[i]);
+        }
     }
     let id = |b: u32| if b == NONE { NONE } else { slot[b as usize] };
     let bright = |k: u32| k != NONE && all[k as usize].sum > 0.0 && all[k as usize].top >= lit_z;
@@ -703,9 +715,12 @@ fn join_shaded(
     // Only a bright basin's edge pixels (a neighbour outside every bright basin) can reach
     // beyond it: they start the search, in raster order.
     queue.clear();
-    for i in 0..n {
-        let k = id(basins[i]);
-        if bright(k) {
+    for (xs, xe, b) in basin_runs(basins) {
+        let k = id(b);
+        if !bright(k) {
+            continue;
+        }
+        for i in xs..xe {
             owner[i] = k;
             if neighbours(i, w, h).any(|q| !bright(id(basins[q]))) {
                 queue.push_back(i as u32);
@@ -757,13 +772,17 @@ fn join_shaded(
         basins[q as usize] = all[owner[q as usize] as usize].label;
     }
     // (Only dark basins lose pixels: a bright label is never marked.)
-    if claimed.is_empty() {
-        return;
-    }
-    for b in basins.iter_mut() {
-        if *b != NONE && all[slot[*b as usize] as usize].lost {
-            *b = NONE;
+    if !claimed.is_empty() {
+        let lost: Vec<(usize, usize)> = basin_runs(basins)
+            .filter(|&(_, _, b)| all[slot[b as usize] as usize].lost)
+            .map(|(xs, xe, _)| (xs, xe))
+            .collect();
+        for (xs, xe) in lost {
+            basins[xs..xe].fill(NONE);
         }
+    }
+    for e in &all {
+        slot[e.label as usize] = NONE;
     }
 }
 
@@ -780,26 +799,29 @@ const SHADOW_CUT_MIN_TAPER: f32 = 1.5;
 /// Cuts each dark basin shaped like a rock and its cast shadow to the rock (see
 /// [`InstanceParams::shadow_cut`]): along its principal axis the pixels beyond `length` × its
 /// greatest width from the wide end are dropped, when that is at least a fifth of them.
-/// `slot` is scratch (a frame's worth of basin label to dense id).
+/// `slot` is scratch (a frame's worth of basin label to dense id): all `u32::MAX` on entry (or
+/// not the frame's size), and again on return.
 fn cut_shadow_tails(basins: &mut [u32], signed: &[f32], w: usize, length: f32, slot: &mut Vec<u32>) {
     const NONE: u32 = u32::MAX;
-    slot.clear();
-    slot.resize(basins.len(), NONE);
-    // Each basin's pixels and dark pixels; only those large and dark enough to be a rock and its
-    // shadow have their pixels listed (in raster order) and are looked at further.
+    if slot.len() != basins.len() {
+        slot.clear();
+        slot.resize(basins.len(), NONE);
+    }
+    // Each basin's pixels and dark pixels, a run of one basin at a time; only those large and
+    // dark enough to be a rock and its shadow have their pixels listed (in raster order) and are
+    // looked at further.
     let mut counts: Vec<(usize, usize)> = Vec::new();
-    for (i, &b) in basins.iter().enumerate() {
-        if b == NONE {
-            continue;
-        }
+    let mut labels: Vec<u32> = Vec::new();
+    for (xs, xe, b) in basin_runs(basins) {
         let s = &mut slot[b as usize];
         if *s == NONE {
             *s = counts.len() as u32;
             counts.push((0, 0));
+            labels.push(b);
         }
         let c = &mut counts[*s as usize];
-        c.0 += 1;
-        c.1 += usize::from(signed[i] < 0.0);
+        c.0 += xe - xs;
+        c.1 += signed[xs..xe].iter().filter(|&&v| v < 0.0).count();
     }
     let mut lists: Vec<Vec<usize>> = Vec::new();
     let list_of: Vec<u32> = counts
@@ -812,16 +834,16 @@ fn cut_shadow_tails(basins: &mut [u32], signed: &[f32], w: usize, length: f32, s
             (lists.len() - 1) as u32
         })
         .collect();
-    if lists.is_empty() {
-        return;
-    }
-    for (i, &b) in basins.iter().enumerate() {
-        if b != NONE {
+    if !lists.is_empty() {
+        for (xs, xe, b) in basin_runs(basins) {
             let l = list_of[slot[b as usize] as usize];
             if l != NONE {
-                lists[l as usize].push(i);
+                lists[l as usize].extend(xs..xe);
             }
         }
+    }
+    for b in labels {
+        slot[b as usize] = NONE;
     }
     for px in &lists {
         let n = px.len();
