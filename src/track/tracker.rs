@@ -5,7 +5,9 @@
 //! median displacement of last frame's matches, since static rocks all move with the camera),
 //! gate each track–hazard pair by distance ≤ `gate_m` + `gate_diameters` · diameter, assign
 //! globally ([`super::assign`]) in two rounds (a matching cascade: the tracks with two hits or
-//! more first, then the tracks born on the last frame from the hazards left), update matched
+//! more first, then the tracks born on the last frame from the hazards left), a track left
+//! unmatched costing its gate (so one more match never moves its neighbours' detections along
+//! to neighbouring tracks), update matched
 //! tracks with the Kalman gain K = P / (P + R), R = (`measurement_noise_rel` · range)², start a
 //! tentative track for each unmatched hazard, confirm a track after `confirm_hits` hits and end it
 //! after more than `max_misses` misses in a row (a tentative track ends at its first miss).
@@ -218,12 +220,24 @@ impl Tracker {
         let (old, young): (Vec<usize>, Vec<usize>) = (0..self.tracks.len()).partition(|&t| self.tracks[t].hits >= 2);
         let mut matched = vec![None; self.tracks.len()];
         let mut taken = vec![false; dets.len()];
+        // Leaving a track unmatched costs its gate (a column of its own at that cost): the
+        // assignment does not take a far pair, and move every other track's detection to a
+        // neighbour's, only to match one more track.
         for round in [old, young] {
+            let k = round.len();
             let rows: Vec<Vec<f64>> = round
                 .iter()
-                .map(|&t| cost[t].iter().zip(&taken).map(|(&c, &used)| if used { FORBIDDEN } else { c }).collect())
+                .enumerate()
+                .map(|(r, &t)| {
+                    let miss = p.gate_m + p.gate_diameters * self.tracks[t].diameter;
+                    let mut row: Vec<f64> =
+                        cost[t].iter().zip(&taken).map(|(&c, &used)| if used { FORBIDDEN } else { c }).collect();
+                    row.extend((0..k).map(|j| if j == r { miss } else { FORBIDDEN }));
+                    row
+                })
                 .collect();
             for (&t, m) in round.iter().zip(assign(&rows)) {
+                let m = m.filter(|&d| d < dets.len());
                 if let Some(d) = m {
                     taken[d] = true;
                 }
@@ -391,6 +405,29 @@ mod tests {
         let mut hs = vec![hz(3.2, 0.0, 0.2)];
         t.update(&mut hs);
         assert_eq!(hs[0].track_id, first);
+    }
+
+    #[test]
+    fn a_rock_missed_for_a_frame_does_not_pull_its_neighbours_detections_along() {
+        // Rocks A, B (0.5 m apart) seen twice; C, 0.5 m from A on the other side, once. Then
+        // B is missed: matching every old track (A to C's detection, B to A's) would cost
+        // 1.0 m against A's 0.0 and B left unmatched at its gate (0.6 m), so each keeps its own.
+        let p = TrackParams { confirm_hits: 1, gate_m: 0.6, gate_diameters: 0.0, ..TrackParams::default() };
+        let mut t = Tracker::new(p);
+        let (a, b, c) = ((3.0, 0.0), (3.0, -0.5), (3.0, 0.5));
+        let mut ids = Vec::new();
+        for frame in 0..2 {
+            let mut hs = vec![hz(a.0, a.1, 0.1), hz(b.0, b.1, 0.1)];
+            if frame == 1 {
+                hs.push(hz(c.0, c.1, 0.1));
+            }
+            t.update(&mut hs);
+            ids = hs.iter().map(|h| h.track_id).collect();
+        }
+        let mut hs = vec![hz(a.0, a.1, 0.1), hz(c.0, c.1, 0.1)];
+        t.update(&mut hs);
+        assert_eq!(hs[0].track_id, ids[0], "A keeps its track");
+        assert_eq!(hs[1].track_id, ids[2], "C keeps its track");
     }
 
     #[test]
