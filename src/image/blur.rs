@@ -87,7 +87,10 @@ impl GaussianBlur {
                 weighted_sum(&mut dst[r..r + inner], &self.kernel, &taps[..n]);
             }
             let edge = |x: usize| {
-                self.kernel.iter().enumerate().fold(0.0f32, |a, (j, &kj)| a + kj * src[(x + j).saturating_sub(r).min(w - 1)])
+                self.kernel
+                    .iter()
+                    .enumerate()
+                    .fold(0.0f32, |a, (j, &kj)| a + kj * src[(x + j).saturating_sub(r).min(w - 1)])
             };
             let (left, right) = if inner > 0 { (r, r + inner) } else { (w, w) };
             for x in (0..left).chain(right..w) {

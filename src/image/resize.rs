@@ -296,7 +296,7 @@ fn expand_rows(
                 run(out, start, end);
             }
             let block = &mut out[r.out_start..r.out_start + 4 * r.count];
-            let pairs = &row[r.src_start..r.src_start + r.count + 1];
+            let pairs = &row[r.src_start..=r.src_start + r.count];
             for (o, p) in block.chunks_exact_mut(4).zip(pairs.windows(2)) {
                 let (a, d) = (p[0], p[1] - p[0]);
                 for j in 0..4 {
@@ -365,7 +365,19 @@ impl BilinearResizer {
             }
         }
         let fourfold = FourfoldRuns::find(&x_runs, &x0, &x1, &fx);
-        Self { src: (src_w, src_h), dst: (dst_w, dst_h), x0, x1, fx, y0, y1, fy, x_runs, fourfold, expanded: Vec::new() }
+        Self {
+            src: (src_w, src_h),
+            dst: (dst_w, dst_h),
+            x0,
+            x1,
+            fx,
+            y0,
+            y1,
+            fy,
+            x_runs,
+            fourfold,
+            expanded: Vec::new(),
+        }
     }
 
     /// True when this resampler maps `src` to `dst`.

@@ -611,8 +611,17 @@ impl ContrastKey {
         let plane = |m: &Plane| (m.data().as_ptr() as usize, m.data().len());
         Self {
             planes: [plane(&maps.contrast), plane(&maps.signed)],
-            params: [p.seed_z, p.grow_z, p.edge_share, p.split_depth, p.shadow_cut, p.shade_join, p.shade_lit_z, p.shade_band]
-                .map(f32::to_bits),
+            params: [
+                p.seed_z,
+                p.grow_z,
+                p.edge_share,
+                p.split_depth,
+                p.shadow_cut,
+                p.shade_join,
+                p.shade_lit_z,
+                p.shade_band,
+            ]
+            .map(f32::to_bits),
             regions: p.regions,
         }
     }
@@ -655,7 +664,6 @@ fn join_shaded(
     band: Option<&[bool]>,
     scratch: &mut JoinScratch,
 ) {
-    let ShadeReach { join: reach, lit_z, band: band_reach } = reach;
     const NONE: u32 = u32::MAX;
     #[derive(Clone, Copy)]
     struct Basin {
@@ -665,6 +673,7 @@ fn join_shaded(
         peak: u32,
         lost: bool,
     }
+    let ShadeReach { join: reach, lit_z, band: band_reach } = reach;
     let n = w * h;
     if signed.len() != n || basins.len() != n || dist.len() != n {
         return;
