@@ -37,10 +37,10 @@ const EXPECTED: &[(&str, &str, usize, f64)] = &[
     ("itti.ron", "1401_1401ML0068650120601763E01_DXXX", 14, 0.6635),
     ("itti.ron", "1524_1524ML0077720070604331E01_DXXX", 7, 0.5402),
     ("itti.ron", "522_0522ML0020620010203098E01_DXXX", 9, 0.5299),
-    ("mars_mastcam.ron", "1044_1044MR0045730190204467E01_DXXX", 31, 0.699),
-    ("mars_mastcam.ron", "1401_1401ML0068650120601763E01_DXXX", 31, 0.733),
-    ("mars_mastcam.ron", "1524_1524ML0077720070604331E01_DXXX", 14, 0.658),
-    ("mars_mastcam.ron", "522_0522ML0020620010203098E01_DXXX", 27, 0.558),
+    ("mars_mastcam.ron", "1044_1044MR0045730190204467E01_DXXX", 29, 0.7015),
+    ("mars_mastcam.ron", "1401_1401ML0068650120601763E01_DXXX", 29, 0.7354),
+    ("mars_mastcam.ron", "1524_1524ML0077720070604331E01_DXXX", 14, 0.6579),
+    ("mars_mastcam.ron", "522_0522ML0020620010203098E01_DXXX", 28, 0.5565),
 ];
 
 fn measure(preset: &str, stem: &str) -> (usize, f64) {
