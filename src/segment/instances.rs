@@ -20,7 +20,9 @@
 //!    (a rock backlit or lit from the side, run into its cast shadow) keeps its wide end, about
 //!    as long as it is wide (`cut_shadow_tails`). With `shade_join`, a lit basin then claims the
 //!    shaded face beyond its terminator (a low sun splits a rock into a bright and a dark half),
-//!    and the rest of that dark region, the rock's cast shadow, is dropped.
+//!    and the rest of that dark region, the rock's cast shadow, is dropped; with `shade_band` it
+//!    also crosses a rounded rock's smooth terminator, the band of its region the edge trim left
+//!    out.
 //! 4. **Candidates.** Each piece gets its box, area, outline (the convex hull of its pixels) and
 //!    the features the candidate score reads (see [`super::score::FEATURE_NAMES`]); two of them
 //!    read the frame's sun side, which the other candidates' shading sets.
