@@ -279,6 +279,9 @@ impl Workbench {
                 s.min_area_px,
                 "Smaller candidates are dropped",
             );
+            ui.checkbox(&mut ins.shade_side, "Shade on the far side only").on_hover_text(
+                "A lit region claims only what lies on the side it darkens towards: its shaded face, not a neighbour's cast shadow on its sunlit side",
+            );
             ui.checkbox(&mut ins.drop_top_band, "Drop the top band").on_hover_text(
                 "Candidates reaching the frame's top, left and right edges (the sky, the horizon band) are not rocks",
             );

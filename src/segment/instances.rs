@@ -22,7 +22,7 @@
 //!    shaded face beyond its terminator (a low sun splits a rock into a bright and a dark half),
 //!    and the rest of that dark region, the rock's cast shadow, is dropped; with `shade_band` it
 //!    also crosses a rounded rock's smooth terminator, the band of its region the edge trim left
-//!    out.
+//!    out, and with `shade_side` it claims only on the side it darkens towards.
 //! 4. **Candidates.** Each piece gets its box, area, outline (the convex hull of its pixels) and
 //!    the features the candidate score reads (see [`super::score::FEATURE_NAMES`]); two of them
 //!    read the frame's sun side, which the other candidates' shading sets.
@@ -127,6 +127,10 @@ pub struct InstanceParams {
     /// `edge_share` of the region's peak, so the trim cuts the rock in two with a band wider
     /// than the gap between them. The band is the region's pixels the trim left out.
     pub shade_band: f32,
+    /// A lit face claims only what lies on the side it darkens towards (beyond its centroid,
+    /// away from its brightest part): its shaded face, not the cast shadow of a neighbour that
+    /// reaches its sunlit side.
+    pub shade_side: bool,
     /// A dark candidate shaped like a rock and its cast shadow (elongated, wide at one end and
     /// tapering to the other) keeps its wide end only, this many times its greatest width long
     /// along its axis (0: off). A rock backlit or lit from the side runs into its own shadow as
@@ -162,6 +166,7 @@ impl Default for InstanceParams {
             shade_join: 0.0,
             shade_lit_z: 5.0,
             shade_band: 0.0,
+            shade_side: false,
             shadow_cut: 0.0,
             min_area_px: 30,
             max_area_frac: 0.1,
@@ -542,7 +547,12 @@ impl InstanceFinder {
                 maps.signed.data(),
                 w,
                 h,
-                ShadeReach { join: params.shade_join, lit_z: params.shade_lit_z, band: params.shade_band },
+                ShadeReach {
+                    join: params.shade_join,
+                    lit_z: params.shade_lit_z,
+                    band: params.shade_band,
+                    side: params.shade_side,
+                },
                 band,
                 &mut self.join,
             );
@@ -604,7 +614,7 @@ fn contrast_foreground(maps: &InstanceMaps, params: &InstanceParams) -> (Vec<boo
 #[derive(Clone, Debug, PartialEq)]
 struct ContrastKey {
     planes: [(usize, usize); 2],
-    params: [u32; 8],
+    params: [u32; 9],
     regions: RegionSource,
 }
 
@@ -622,6 +632,7 @@ impl ContrastKey {
                 p.shade_join,
                 p.shade_lit_z,
                 p.shade_band,
+                f32::from(u8::from(p.shade_side)),
             ]
             .map(f32::to_bits),
             regions: p.regions,
@@ -641,6 +652,8 @@ struct ShadeReach {
     join: f32,
     lit_z: f32,
     band: f32,
+    /// Only on the side each lit basin darkens towards.
+    side: bool,
 }
 
 /// Joins each bright basin's shaded side to it. A breadth-first search from every bright basin
@@ -674,8 +687,11 @@ fn join_shaded(
         top: f32,
         peak: u32,
         lost: bool,
+        // Pixel count, coordinate sums, and coordinate sums weighted by the positive signed
+        // contrast (with `side`).
+        moments: [f64; 6],
     }
-    let ShadeReach { join: reach, lit_z, band: band_reach } = reach;
+    let ShadeReach { join: reach, lit_z, band: band_reach, side } = reach;
     let n = w * h;
     if signed.len() != n || basins.len() != n || dist.len() != n {
         return;
@@ -692,7 +708,7 @@ fn join_shaded(
     for (xs, xe, b) in basin_runs(basins) {
         if slot[b as usize] == NONE {
             slot[b as usize] = all.len() as u32;
-            all.push(Basin { label: b, sum: 0.0, top: f32::MIN, peak: 0, lost: false });
+            all.push(Basin { label: b, sum: 0.0, top: f32::MIN, peak: 0, lost: false, moments: [0.0; 6] });
         }
         let e = &mut all[slot[b as usize] as usize];
         for i in xs..xe {
@@ -700,10 +716,42 @@ fn join_shaded(
             e.top = e.top.max(signed[i]);
             e.peak = e.peak.max(dist[i]);
         }
+        if side {
+            for i in xs..xe {
+                let (x, y, v) = ((i % w) as f64, (i / w) as f64, f64::from(signed[i].max(0.0)));
+                let m = &mut e.moments;
+                m[0] += 1.0;
+                m[1] += x;
+                m[2] += y;
+                m[3] += v;
+                m[4] += v * x;
+                m[5] += v * y;
+            }
+        }
     }
     let id = |b: u32| if b == NONE { NONE } else { slot[b as usize] };
     let bright = |k: u32| k != NONE && all[k as usize].sum > 0.0 && all[k as usize].top >= lit_z;
     let dark = |k: u32| k != NONE && all[k as usize].sum < 0.0;
+    // With `side`, per basin its centroid and the direction from its brightest part to it (the
+    // way it darkens); none where its brightness is even (the shift under a tenth of a pixel).
+    let towards: Vec<Option<([f64; 2], [f64; 2])>> = all
+        .iter()
+        .map(|e| {
+            let m = &e.moments;
+            if !side || m[0] == 0.0 || m[3] <= 0.0 {
+                return None;
+            }
+            let c = [m[1] / m[0], m[2] / m[0]];
+            let d = [c[0] - m[4] / m[3], c[1] - m[5] / m[3]];
+            (d[0].hypot(d[1]) >= 0.1).then_some((c, d))
+        })
+        .collect();
+    let on_side = |o: u32, q: usize| {
+        towards[o as usize].is_none_or(|(c, d)| {
+            let (x, y) = ((q % w) as f64, (q / w) as f64);
+            (x - c[0]) * d[0] + (y - c[1]) * d[1] > 0.0
+        })
+    };
     // Limits in whole pixels per bright basin: thickness = 2 × peak / 3 (chamfer units).
     let limits: Vec<(u8, u8, u8)> = all
         .iter()
@@ -753,7 +801,9 @@ fn join_shaded(
             let k = id(basins[q]);
             // A band pixel is crossed from the bright side without counting towards the gap.
             let on_band = k == NONE && !in_dark && banded < band_max && band.is_some_and(|b| b[q]);
-            let ok = if on_band {
+            let ok = if side && !on_side(o, q) {
+                false
+            } else if on_band {
                 true
             } else if k == NONE {
                 // Background: only on the way from the bright side, within the gap.
@@ -2215,6 +2265,43 @@ mod tests {
         let width = rock.bbox[2] as f32;
         assert!((width - 2.0 * r - 1.0).abs() <= 2.0, "the box spans the dome: {rock:?} of {banded:?}");
         assert_eq!(banded.len(), 1, "one candidate, what is left of the shadow dropped: {banded:?}");
+    }
+
+    #[test]
+    fn with_shade_side_a_lit_face_claims_the_dark_beyond_its_terminator_only() {
+        // A lit face (x 20-29) brightest at its left limb, darkening to the right; its shaded face
+        // (x 32-41) beyond a 2 px gap on the right, and a neighbour's cast shadow (x 8-17) the
+        // same gap away on its sunlit left.
+        let (w, h) = (50usize, 20usize);
+        let (mut basins, mut signed) = (vec![u32::MAX; w * h], vec![0.0f32; w * h]);
+        for y in 5..15 {
+            for x in 8..42 {
+                let i = y * w + x;
+                let (label, v) = match x {
+                    8..18 => (5 * w + 8, -6.0),
+                    20..30 => (5 * w + 20, 12.0 - (x - 20) as f32),
+                    32..42 => (5 * w + 32, -6.0),
+                    _ => continue,
+                };
+                basins[i] = label as u32;
+                signed[i] = v;
+            }
+        }
+        let fg: Vec<bool> = basins.iter().map(|&b| b != u32::MAX).collect();
+        let dist = chamfer_distance(&fg, w, h);
+        let run = |side: bool| {
+            let mut b = basins.clone();
+            let reach = ShadeReach { join: 2.0, lit_z: 5.0, band: 0.0, side };
+            join_shaded(&mut b, &dist, &signed, w, h, reach, None, &mut JoinScratch::default());
+            b
+        };
+        let lit = (5 * w + 20) as u32;
+        let both = run(false);
+        assert_eq!(both[10 * w + 33], lit, "the shaded face joins the lit face");
+        assert_ne!(both[10 * w + 16], (5 * w + 8) as u32, "without the side rule the shadow is taken too");
+        let one = run(true);
+        assert_eq!(one[10 * w + 33], lit, "the shaded face joins the lit face");
+        assert_eq!(one[10 * w + 16], (5 * w + 8) as u32, "the neighbour's shadow on the sunlit side stays");
     }
 
     #[test]
