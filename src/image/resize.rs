@@ -229,13 +229,12 @@ pub fn lerp_rows(out: &mut [f32], p: &[f32], q: &[f32], f: f32) {
     }
 }
 
-/// A stretch of [`BilinearResizer`]'s column runs that are all four columns long, with the same
-/// four weights, each from the source pair after the last's: a fourfold upsampling's runs
-/// between its two edges.
+/// The column runs of [`BilinearResizer`] between its first and its last when they are all four
+/// columns long, with the same four weights, each from the source pair after the last's: a
+/// fourfold upsampling's runs between its two edges.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct FourfoldRuns {
-    /// The first of these runs, and how many there are.
-    first: usize,
+    /// How many there are (from the second run on).
     count: usize,
     /// The first run's first output column and first source column.
     out_start: usize,
@@ -258,7 +257,7 @@ impl FourfoldRuns {
                 && x1[s] == x0[s] + 1
                 && fx[s..e].iter().zip(&weights).all(|(a, b)| a.to_bits() == b.to_bits())
         });
-        regular.then_some(Self { first: 1, count: inner.len(), out_start, src_start, weights })
+        regular.then_some(Self { count: inner.len(), out_start, src_start, weights })
     }
 }
 
@@ -292,7 +291,7 @@ fn expand_rows(
                 }
                 continue;
             };
-            for &(start, end) in &runs[..r.first] {
+            for &(start, end) in &runs[..1] {
                 run(out, start, end);
             }
             let block = &mut out[r.out_start..r.out_start + 4 * r.count];
@@ -303,7 +302,7 @@ fn expand_rows(
                     o[j] = a + d * r.weights[j];
                 }
             }
-            for &(start, end) in &runs[r.first + r.count..] {
+            for &(start, end) in &runs[1 + r.count..] {
                 run(out, start, end);
             }
         } else {

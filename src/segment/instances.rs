@@ -682,7 +682,6 @@ fn join_shaded(
     const NONE: u32 = u32::MAX;
     #[derive(Clone, Copy)]
     struct Basin {
-        label: u32,
         sum: f32,
         top: f32,
         peak: u32,
@@ -705,12 +704,12 @@ fn join_shaded(
         slot.resize(n, NONE);
     }
     let mut all: Vec<Basin> = Vec::new();
-    for (xs, xe, b) in basin_runs(basins) {
-        if slot[b as usize] == NONE {
-            slot[b as usize] = all.len() as u32;
-            all.push(Basin { label: b, sum: 0.0, top: f32::MIN, peak: 0, lost: false, moments: [0.0; 6] });
+    let mut labels: Vec<u32> = Vec::new();
+    dense_ids(basins, slot, &mut labels, |xs, xe, k| {
+        if k == all.len() {
+            all.push(Basin { sum: 0.0, top: f32::MIN, peak: 0, lost: false, moments: [0.0; 6] });
         }
-        let e = &mut all[slot[b as usize] as usize];
+        let e = &mut all[k];
         for i in xs..xe {
             e.sum += signed[i];
             e.top = e.top.max(signed[i]);
@@ -728,7 +727,7 @@ fn join_shaded(
                 m[5] += v * y;
             }
         }
-    }
+    });
     let id = |b: u32| if b == NONE { NONE } else { slot[b as usize] };
     let bright = |k: u32| k != NONE && all[k as usize].sum > 0.0 && all[k as usize].top >= lit_z;
     let dark = |k: u32| k != NONE && all[k as usize].sum < 0.0;
@@ -830,7 +829,7 @@ fn join_shaded(
         all[k as usize].lost = true;
     }
     for &q in claimed.iter() {
-        basins[q as usize] = all[owner[q as usize] as usize].label;
+        basins[q as usize] = labels[owner[q as usize] as usize];
     }
     // (Only dark basins lose pixels: a bright label is never marked.)
     if !claimed.is_empty() {
@@ -842,9 +841,7 @@ fn join_shaded(
             basins[xs..xe].fill(NONE);
         }
     }
-    for e in &all {
-        slot[e.label as usize] = NONE;
-    }
+    forget_dense_ids(slot, &labels);
 }
 
 /// [`cut_shadow_tails`] looks at candidates of at least this many pixels ...
@@ -873,17 +870,13 @@ fn cut_shadow_tails(basins: &mut [u32], signed: &[f32], w: usize, length: f32, s
     // looked at further.
     let mut counts: Vec<(usize, usize)> = Vec::new();
     let mut labels: Vec<u32> = Vec::new();
-    for (xs, xe, b) in basin_runs(basins) {
-        let s = &mut slot[b as usize];
-        if *s == NONE {
-            *s = counts.len() as u32;
+    dense_ids(basins, slot, &mut labels, |xs, xe, k| {
+        if k == counts.len() {
             counts.push((0, 0));
-            labels.push(b);
         }
-        let c = &mut counts[*s as usize];
-        c.0 += xe - xs;
-        c.1 += signed[xs..xe].iter().filter(|&&v| v < 0.0).count();
-    }
+        counts[k].0 += xe - xs;
+        counts[k].1 += signed[xs..xe].iter().filter(|&&v| v < 0.0).count();
+    });
     let mut lists: Vec<Vec<usize>> = Vec::new();
     let list_of: Vec<u32> = counts
         .iter()
@@ -903,9 +896,7 @@ fn cut_shadow_tails(basins: &mut [u32], signed: &[f32], w: usize, length: f32, s
             }
         }
     }
-    for b in labels {
-        slot[b as usize] = NONE;
-    }
+    forget_dense_ids(slot, &labels);
     for px in &lists {
         let n = px.len();
         let pos = |i: usize| ((i % w) as f32, (i / w) as f32);
@@ -975,6 +966,29 @@ fn cut_shadow_tails(basins: &mut [u32], signed: &[f32], w: usize, length: f32, s
     }
 }
 
+/// Gives the basins of `basins` (labels are pixel indices) dense ids 0, 1, … in the order their
+/// first runs come, in `slot` (indexed by label: all `u32::MAX` on entry; [`forget_dense_ids`]
+/// makes it so again) and in `labels` (each id's label). `each(start, end, id)` is called for every
+/// run of one basin, in raster order; a new basin's id is the number of basins before it.
+fn dense_ids(basins: &[u32], slot: &mut [u32], labels: &mut Vec<u32>, mut each: impl FnMut(usize, usize, usize)) {
+    labels.clear();
+    for (xs, xe, b) in basin_runs(basins) {
+        let s = &mut slot[b as usize];
+        if *s == u32::MAX {
+            *s = labels.len() as u32;
+            labels.push(b);
+        }
+        each(xs, xe, *s as usize);
+    }
+}
+
+/// Sets `slot` back to all `u32::MAX` after [`dense_ids`] gave `labels` their ids.
+fn forget_dense_ids(slot: &mut [u32], labels: &[u32]) {
+    for &b in labels {
+        slot[b as usize] = u32::MAX;
+    }
+}
+
 /// Adds to `basins` each basin of `extra` whose pixels are less than half covered by `basins`,
 /// on its uncovered pixels, labelled `offset` + its own label so the sets never collide (the
 /// labels are pixel indices: offsets of one and two frame sizes keep the saliency and the height
@@ -987,17 +1001,13 @@ fn add_uncovered(basins: &mut [u32], extra: &[u32], offset: usize, slot: &mut [u
     let extra = &extra[..extra.len().min(basins.len())];
     let mut counts: Vec<[u32; 2]> = Vec::new();
     let mut labels: Vec<u32> = Vec::new();
-    for (xs, xe, e) in basin_runs(extra) {
-        let s = &mut slot[e as usize];
-        if *s == NONE {
-            *s = counts.len() as u32;
+    dense_ids(extra, slot, &mut labels, |xs, xe, k| {
+        if k == counts.len() {
             counts.push([0, 0]);
-            labels.push(e);
         }
-        let c = &mut counts[*s as usize];
-        c[0] += (xe - xs) as u32;
-        c[1] += basins[xs..xe].iter().map(|&b| u32::from(b != NONE)).sum::<u32>();
-    }
+        counts[k][0] += (xe - xs) as u32;
+        counts[k][1] += basins[xs..xe].iter().map(|&b| u32::from(b != NONE)).sum::<u32>();
+    });
     for (xs, xe, e) in basin_runs(extra) {
         let [total, covered] = counts[slot[e as usize] as usize];
         if 2 * covered < total {
@@ -1006,9 +1016,7 @@ fn add_uncovered(basins: &mut [u32], extra: &[u32], offset: usize, slot: &mut [u
             }
         }
     }
-    for e in labels {
-        slot[e as usize] = NONE;
-    }
+    forget_dense_ids(slot, &labels);
 }
 
 /// One row of the contrast maps from the smoothed image `s`, the background `b` and the spread

@@ -549,6 +549,23 @@ mod tests {
         }
     }
 
+    /// `n` samples from the generator seeded with `seed`: every feature uniform in [0, 1), then
+    /// `class` sets the features it is about from the same stream and says the class.
+    fn labelled(
+        seed: u64,
+        n: usize,
+        class: impl Fn(&mut [f32], &mut dyn FnMut() -> f32) -> bool,
+    ) -> Vec<(Vec<f32>, bool)> {
+        let mut rnd = uniform(seed);
+        (0..n)
+            .map(|_| {
+                let mut f: Vec<f32> = (0..FEATURE_NAMES.len()).map(|_| rnd()).collect();
+                let c = class(&mut f, &mut rnd);
+                (f, c)
+            })
+            .collect()
+    }
+
     /// The share of `samples` that `m` puts on the right side of 0.5.
     fn accuracy(m: &ScoreModel, samples: &[(Vec<f32>, bool)]) -> f64 {
         samples.iter().filter(|(f, c)| (m.score(f) >= 0.5) == *c).count() as f64 / samples.len() as f64
@@ -558,15 +575,10 @@ mod tests {
     fn boosted_stumps_learn_a_class_no_weighted_sum_separates() {
         // The class is a band of one feature (|f0| < 1): no single weighted sum separates it, so
         // the logistic fit alone is near chance; the stumps on top of it learn the band.
-        let mut rnd = uniform(7);
-        let samples: Vec<(Vec<f32>, bool)> = (0..600)
-            .map(|_| {
-                let mut f: Vec<f32> = (0..FEATURE_NAMES.len()).map(|_| rnd()).collect();
-                f[0] = -3.0 + 6.0 * rnd();
-                let class = f[0].abs() < 1.0;
-                (f, class)
-            })
-            .collect();
+        let samples = labelled(7, 600, |f, rnd| {
+            f[0] = -3.0 + 6.0 * rnd();
+            f[0].abs() < 1.0
+        });
         let right = |m: &ScoreModel| accuracy(m, &samples);
         let plain = ScoreModel::train(&samples, 1e-3).unwrap_or_else(|| panic!("no model"));
         let boosted = ScoreModel::train_boosted(&samples, 1e-3, 300, 1).unwrap_or_else(|| panic!("no model"));
@@ -592,15 +604,10 @@ mod tests {
         // The class is where f0 and f1 have the same sign: each feature alone sees half of each
         // class on either side of any cut, so the logistic fit and its stumps stay near chance;
         // rounds of depth two (a split, and a split of each side) learn it.
-        let mut rnd = uniform(11);
-        let samples: Vec<(Vec<f32>, bool)> = (0..800)
-            .map(|_| {
-                let mut f: Vec<f32> = (0..FEATURE_NAMES.len()).map(|_| rnd()).collect();
-                (f[0], f[1]) = (2.0 * rnd() - 1.0, 2.0 * rnd() - 1.0);
-                let class = (f[0] > 0.0) == (f[1] > 0.0);
-                (f, class)
-            })
-            .collect();
+        let samples = labelled(11, 800, |f, rnd| {
+            (f[0], f[1]) = (2.0 * rnd() - 1.0, 2.0 * rnd() - 1.0);
+            (f[0] > 0.0) == (f[1] > 0.0)
+        });
         let right = |m: &ScoreModel| accuracy(m, &samples);
         let stumps = ScoreModel::train_boosted(&samples, 1e-3, 300, 1).unwrap_or_else(|| panic!("no model"));
         let trees = ScoreModel::train_boosted(&samples, 1e-3, 300, 2).unwrap_or_else(|| panic!("no model"));
