@@ -369,7 +369,7 @@ fn left_only_detects_from_one_camera_and_places_on_the_mounts_ground() {
     let field = |k: &str| -> f64 {
         last.split_whitespace().find_map(|t| t.strip_prefix(k)).and_then(|v| v.parse().ok()).unwrap_or(f64::NAN)
     };
-    // Measured: P 0.987, R 0.897, mean position error 2.5 % of range (stereo: 0.99 / 0.91 / 1.9 %).
+    // Measured: P 0.987, R 0.886, mean position error 2.4 % of range (stereo: 0.99 / 0.91 / 1.9 %).
     assert!(field("P=") >= 0.95 && field("R=") >= 0.75 && field("rel_loc_err=") <= 0.05, "{last}");
     let r = cairn().args(["run", "--left-only", "--input"]).arg(assets().join("images")).output().unwrap();
     let err = String::from_utf8_lossy(&r.stderr);
