@@ -74,6 +74,12 @@ impl TrackParams {
         }
         Ok(())
     }
+
+    /// How far a detection may lie from a track of a rock `size` m wide and still match it (m);
+    /// also what leaving that track unmatched costs in the assignment.
+    fn gate(&self, size: f64) -> f64 {
+        self.gate_m + self.gate_diameters * size
+    }
 }
 
 #[derive(Clone, Debug)]
@@ -209,7 +215,7 @@ impl Tracker {
                         let z = position(h).unwrap_or_default();
                         let d = (z - t.x).norm();
                         let size = t.diameter.max(h.diameter_m.unwrap_or(0.0));
-                        if d <= p.gate_m + p.gate_diameters * size { d } else { FORBIDDEN }
+                        if d <= p.gate(size) { d } else { FORBIDDEN }
                     })
                     .collect()
             })
@@ -229,7 +235,7 @@ impl Tracker {
                 .iter()
                 .enumerate()
                 .map(|(r, &t)| {
-                    let miss = p.gate_m + p.gate_diameters * self.tracks[t].diameter;
+                    let miss = p.gate(self.tracks[t].diameter);
                     let mut row: Vec<f64> =
                         cost[t].iter().zip(&taken).map(|(&c, &used)| if used { FORBIDDEN } else { c }).collect();
                     row.extend((0..k).map(|j| if j == r { miss } else { FORBIDDEN }));
