@@ -1055,37 +1055,43 @@ fn contrast_row(
 }
 
 /// Block means of `src` (`w`×`h`) over [`BACKGROUND_DECIMATION`]² blocks, optionally weighted
-/// (sum of w·v / count). Each block's sum runs from its first pixel on, row by row; the blocks
-/// are fixed-size chunks of the row (the last one shorter), so there is no loop per block.
+/// (sum of w·v / count). A block row's pixels are summed down each column first, a whole frame
+/// row at a time into one row of column sums (which vectorises), and then across each block's
+/// columns: the sums of a block taken a row at a time along each row, as before, ran a short
+/// dependent chain per block and were a tenth of the hazard-camera frame.
 #[multiversion::multiversion(targets("x86_64+avx+avx2"))]
 fn decimate(src: &[f32], w: usize, h: usize, weights: Option<&[f32]>, dst: &mut Plane) {
     const F: usize = BACKGROUND_DECIMATION;
     dst.reshape(w.div_ceil(F), h.div_ceil(F));
-    dst.data_mut().fill(0.0);
-    for y in 0..h {
-        let row = &src[y * w..(y + 1) * w];
-        let out = dst.row_mut(y / F);
-        let (blocks, last) = row.as_chunks::<F>();
-        if let Some(wt) = weights {
-            let (wblocks, wlast) = wt[y * w..(y + 1) * w].as_chunks::<F>();
-            let dot = |r: &[f32], k: &[f32]| r.iter().zip(k).fold(0.0f32, |acc, (&v, &k)| acc + v * k);
-            for ((o, r), k) in out.iter_mut().zip(blocks).zip(wblocks) {
-                *o += dot(r, k);
-            }
-            if let Some(o) = out.get_mut(blocks.len()) {
-                *o += dot(last, wlast);
-            }
-        } else {
-            let sum = |r: &[f32]| r.iter().fold(0.0f32, |acc, &v| acc + v);
-            for (o, r) in out.iter_mut().zip(blocks) {
-                *o += sum(r);
-            }
-            if let Some(o) = out.get_mut(blocks.len()) {
-                *o += sum(last);
+    let mut cols = vec![0.0f32; w];
+    for by in 0..h.div_ceil(F) {
+        cols.fill(0.0);
+        for y in by * F..((by + 1) * F).min(h) {
+            let row = &src[y * w..(y + 1) * w];
+            if let Some(wt) = weights {
+                for ((c, &v), &k) in cols.iter_mut().zip(row).zip(&wt[y * w..(y + 1) * w]) {
+                    *c += v * k;
+                }
+            } else {
+                for (c, &v) in cols.iter_mut().zip(row) {
+                    *c += v;
+                }
             }
         }
+        sum_column_blocks(&cols, dst.row_mut(by));
     }
     divide_by_block_area(dst, w, h, F);
+}
+
+/// Each block's sum of its [`BACKGROUND_DECIMATION`] column sums (fewer in the last block).
+fn sum_column_blocks(cols: &[f32], out: &mut [f32]) {
+    let (blocks, last) = cols.as_chunks::<BACKGROUND_DECIMATION>();
+    for (o, b) in out.iter_mut().zip(blocks) {
+        *o = b.iter().sum();
+    }
+    if let Some(o) = out.get_mut(blocks.len()) {
+        *o = last.iter().sum();
+    }
 }
 
 /// Turns block sums into block means: blocks are f × f inside, smaller along the right and
@@ -1100,28 +1106,26 @@ fn divide_by_block_area(dst: &mut Plane, w: usize, h: usize, f: usize) {
     }
 }
 
-/// Block means of w·(v − B)², B the coarse background at the block (blocks as in [`decimate`]).
+/// Block means of w·(v − B)², B the coarse background at the block (blocks and order of the
+/// sums as in [`decimate`]; B is spread over its block's columns once per block row).
 #[multiversion::multiversion(targets("x86_64+avx+avx2"))]
 fn decimate_sq_residual(src: &[f32], weights: &[f32], w: usize, h: usize, bg: &Plane, dst: &mut Plane) {
     const F: usize = BACKGROUND_DECIMATION;
-    dst.data_mut().fill(0.0);
-    let term = |r: &[f32], k: &[f32], bv: f32| {
-        r.iter().zip(k).fold(0.0f32, |acc, (&v, &k)| {
-            let d = v - bv;
-            acc + k * d * d
-        })
-    };
-    for y in 0..h {
-        let (blocks, last) = src[y * w..(y + 1) * w].as_chunks::<F>();
-        let (wblocks, wlast) = weights[y * w..(y + 1) * w].as_chunks::<F>();
-        let b = bg.row(y / F);
-        let out = dst.row_mut(y / F);
-        for (((o, r), k), &bv) in out.iter_mut().zip(blocks).zip(wblocks).zip(b) {
-            *o += term(r, k, bv);
+    let mut cols = vec![0.0f32; w];
+    let mut b = vec![0.0f32; w];
+    for by in 0..h.div_ceil(F) {
+        cols.fill(0.0);
+        for (spread, &bv) in b.chunks_mut(F).zip(bg.row(by)) {
+            spread.fill(bv);
         }
-        if let (Some(o), Some(&bv)) = (out.get_mut(blocks.len()), b.get(blocks.len())) {
-            *o += term(last, wlast, bv);
+        for y in by * F..((by + 1) * F).min(h) {
+            let (row, wt) = (&src[y * w..(y + 1) * w], &weights[y * w..(y + 1) * w]);
+            for (((c, &v), &k), &bv) in cols.iter_mut().zip(row).zip(wt).zip(&b) {
+                let d = v - bv;
+                *c += k * d * d;
+            }
         }
+        sum_column_blocks(&cols, dst.row_mut(by));
     }
     divide_by_block_area(dst, w, h, F);
 }
@@ -1912,13 +1916,14 @@ mod tests {
     }
 
     #[test]
-    fn block_sums_in_fours_equal_the_sums_a_block_at_a_time() {
+    fn block_sums_by_columns_equal_the_sums_a_block_at_a_time() {
         // Sizes that leave partial blocks at the right and bottom edges.
         for (w, h) in [(10usize, 7usize), (16, 8), (3, 5), (17, 1)] {
             let v: Vec<f32> = (0..w * h).map(|i| ((i * 37) % 23) as f32 / 7.0).collect();
             let k: Vec<f32> = (0..w * h).map(|i| f32::from(u8::from(i % 5 != 2))).collect();
             // The reference: each block's sum in raster order within each of its rows, rows in
-            // order, then the mean over the block's area.
+            // order, then the mean over the block's area; the sums down the columns first agree
+            // to the rounding of a few additions.
             let reference = |f: &dyn Fn(usize) -> f32| -> Vec<f32> {
                 let (sw, sh) = (w.div_ceil(4), h.div_ceil(4));
                 let mut out = vec![0.0f32; sw * sh];
@@ -1937,9 +1942,15 @@ mod tests {
             };
             let mut d = Plane::default();
             decimate(&v, w, h, Some(&k), &mut d);
-            assert_eq!(d.data(), reference(&|i| v[i] * k[i]).as_slice(), "{w}x{h} weighted");
+            let close = |got: &[f32], want: &[f32], what: &str| {
+                assert_eq!(got.len(), want.len(), "{w}x{h} {what}");
+                for (g, r) in got.iter().zip(want) {
+                    assert!((g - r).abs() <= 1e-5 * r.abs().max(1.0), "{w}x{h} {what}: {g} against {r}");
+                }
+            };
+            close(d.data(), &reference(&|i| v[i] * k[i]), "weighted");
             decimate(&v, w, h, None, &mut d);
-            assert_eq!(d.data(), reference(&|i| v[i]).as_slice(), "{w}x{h}");
+            close(d.data(), &reference(&|i| v[i]), "plain");
             let mut bg = Plane::default();
             bg.reshape(w.div_ceil(4), h.div_ceil(4));
             for (i, b) in bg.data_mut().iter_mut().enumerate() {
@@ -1954,7 +1965,7 @@ mod tests {
                 let dv = v[i] - b;
                 k[i] * dv * dv
             });
-            assert_eq!(sq.data(), want.as_slice(), "{w}x{h} squared residual");
+            close(sq.data(), &want, "squared residual");
         }
     }
 
