@@ -1055,18 +1055,12 @@ fn contrast_row(
 }
 
 /// Block means of `src` (`w`×`h`) over [`BACKGROUND_DECIMATION`]² blocks, optionally weighted
-/// (sum of w·v / count). A block row's pixels are summed down each column first, a whole frame
-/// row at a time into one row of column sums (which vectorises), and then across each block's
-/// columns: the sums of a block taken a row at a time along each row, as before, ran a short
-/// dependent chain per block and were a tenth of the hazard-camera frame.
+/// (sum of w·v / count), summed as [`block_means`] sums.
 #[multiversion::multiversion(targets("x86_64+avx+avx2"))]
 fn decimate(src: &[f32], w: usize, h: usize, weights: Option<&[f32]>, dst: &mut Plane) {
-    const F: usize = BACKGROUND_DECIMATION;
-    dst.reshape(w.div_ceil(F), h.div_ceil(F));
-    let mut cols = vec![0.0f32; w];
-    for by in 0..h.div_ceil(F) {
-        cols.fill(0.0);
-        for y in by * F..((by + 1) * F).min(h) {
+    dst.reshape(w.div_ceil(BACKGROUND_DECIMATION), h.div_ceil(BACKGROUND_DECIMATION));
+    block_means(w, h, dst, |_, rows, cols| {
+        for y in rows {
             let row = &src[y * w..(y + 1) * w];
             if let Some(wt) = weights {
                 for ((c, &v), &k) in cols.iter_mut().zip(row).zip(&wt[y * w..(y + 1) * w]) {
@@ -1078,20 +1072,55 @@ fn decimate(src: &[f32], w: usize, h: usize, weights: Option<&[f32]>, dst: &mut 
                 }
             }
         }
-        sum_column_blocks(&cols, dst.row_mut(by));
-    }
-    divide_by_block_area(dst, w, h, F);
+    });
 }
 
-/// Each block's sum of its [`BACKGROUND_DECIMATION`] column sums (fewer in the last block).
-fn sum_column_blocks(cols: &[f32], out: &mut [f32]) {
-    let (blocks, last) = cols.as_chunks::<BACKGROUND_DECIMATION>();
-    for (o, b) in out.iter_mut().zip(blocks) {
-        *o = b.iter().sum();
+/// Block means of w·(v − B)², B the coarse background at the block (summed as [`block_means`]
+/// sums; B is spread over its block's columns once per block row).
+#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
+fn decimate_sq_residual(src: &[f32], weights: &[f32], w: usize, h: usize, bg: &Plane, dst: &mut Plane) {
+    let mut b = vec![0.0f32; w];
+    block_means(w, h, dst, |by, rows, cols| {
+        for (spread, &bv) in b.chunks_mut(BACKGROUND_DECIMATION).zip(bg.row(by)) {
+            spread.fill(bv);
+        }
+        for y in rows {
+            let (row, wt) = (&src[y * w..(y + 1) * w], &weights[y * w..(y + 1) * w]);
+            for (((c, &v), &k), &bv) in cols.iter_mut().zip(row).zip(wt).zip(&b) {
+                let d = v - bv;
+                *c += k * d * d;
+            }
+        }
+    });
+}
+
+/// Block means into `dst` (already of the coarse grid's size): for each block row `by`,
+/// `add_rows(by, its frame rows, column sums)` adds its frame rows into one row of column sums, a
+/// whole frame row at a time (which vectorises), and each block's mean is then the sum of its
+/// columns over its area. Inlined into its callers, so the additions run under their target
+/// features.
+#[inline(always)]
+fn block_means(
+    w: usize,
+    h: usize,
+    dst: &mut Plane,
+    mut add_rows: impl FnMut(usize, std::ops::Range<usize>, &mut [f32]),
+) {
+    const F: usize = BACKGROUND_DECIMATION;
+    let mut cols = vec![0.0f32; w];
+    for by in 0..h.div_ceil(F) {
+        cols.fill(0.0);
+        add_rows(by, by * F..((by + 1) * F).min(h), &mut cols);
+        let (blocks, last) = cols.as_chunks::<F>();
+        let out = dst.row_mut(by);
+        for (o, b) in out.iter_mut().zip(blocks) {
+            *o = b.iter().sum();
+        }
+        if let Some(o) = out.get_mut(blocks.len()) {
+            *o = last.iter().sum();
+        }
     }
-    if let Some(o) = out.get_mut(blocks.len()) {
-        *o = last.iter().sum();
-    }
+    divide_by_block_area(dst, w, h, F);
 }
 
 /// Turns block sums into block means: blocks are f × f inside, smaller along the right and
@@ -1104,30 +1133,6 @@ fn divide_by_block_area(dst: &mut Plane, w: usize, h: usize, f: usize) {
             *d /= (rows * cols) as f32;
         }
     }
-}
-
-/// Block means of w·(v − B)², B the coarse background at the block (blocks and order of the
-/// sums as in [`decimate`]; B is spread over its block's columns once per block row).
-#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
-fn decimate_sq_residual(src: &[f32], weights: &[f32], w: usize, h: usize, bg: &Plane, dst: &mut Plane) {
-    const F: usize = BACKGROUND_DECIMATION;
-    let mut cols = vec![0.0f32; w];
-    let mut b = vec![0.0f32; w];
-    for by in 0..h.div_ceil(F) {
-        cols.fill(0.0);
-        for (spread, &bv) in b.chunks_mut(F).zip(bg.row(by)) {
-            spread.fill(bv);
-        }
-        for y in by * F..((by + 1) * F).min(h) {
-            let (row, wt) = (&src[y * w..(y + 1) * w], &weights[y * w..(y + 1) * w]);
-            for (((c, &v), &k), &bv) in cols.iter_mut().zip(row).zip(wt).zip(&b) {
-                let d = v - bv;
-                *c += k * d * d;
-            }
-        }
-        sum_column_blocks(&cols, dst.row_mut(by));
-    }
-    divide_by_block_area(dst, w, h, F);
 }
 
 const NEIGHBOURS8: [(isize, isize); 8] = [(-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1)];
