@@ -344,6 +344,15 @@ impl Workbench {
         );
         slider(
             ui,
+            "range margin",
+            &mut h.range_margin_px,
+            0.0..=2.0,
+            " px",
+            s.range_margin_px,
+            "A stereo rock is too far only if it would still be beyond the max range with this much more disparity (the matching's error)",
+        );
+        slider(
+            ui,
             "height ratio",
             &mut h.height_ratio,
             0.1..=1.0,

@@ -166,7 +166,8 @@ impl Hazard {
             // margin comes out a little smaller than asked, never larger).
             let [_, _, w, bh] = self.bbox;
             let per_px = d / f64::from(w.max(bh).max(1));
-            self.status = super::rock::judge(d, h, r, per_px, params);
+            let range = super::rock::Range { range_m: r, disparity_px: self.disparity_px };
+            self.status = super::rock::judge(d, h, range, per_px, params);
         }
     }
 }

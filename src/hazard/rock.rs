@@ -22,6 +22,13 @@ pub struct HazardParams {
     pub max_diameter_m: f64,
     /// Hazards beyond this range are left to a later frame (m); the rover plans legs of 4-5 m.
     pub max_range_m: f64,
+    /// The range rule's allowance for the measurement (disparity px): a rock placed by stereo is
+    /// too far only when it would still be beyond `max_range_m` with this much more disparity.
+    /// At the limit a rock's range rests on a disparity of a few pixels (12 px at 5 m for a
+    /// 0.12 m baseline), where a quarter pixel is 2 % of the range: a rock just inside the limit
+    /// measures just beyond it. 0: the measured range alone; hazards with no disparity (one
+    /// camera, the ground plane) always have the measured range alone.
+    pub range_margin_px: f64,
     /// Rocks lower than this are no hazard: the rover's clearance (m; 0 turns the rule off).
     /// Measured heights when the ground stage gives them, else the Golombek height.
     pub min_height_m: f64,
@@ -35,6 +42,7 @@ impl Default for HazardParams {
             size_margin_px: 0.0,
             max_diameter_m: 3.0,
             max_range_m: 5.0,
+            range_margin_px: 0.0,
             min_height_m: 0.0,
         }
     }
@@ -52,6 +60,7 @@ impl HazardParams {
             ("max_range_m", self.max_range_m),
             ("min_height_m", self.min_height_m),
             ("size_margin_px", self.size_margin_px),
+            ("range_margin_px", self.range_margin_px),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err((key, format!("{key} must be a finite number >= 0, got {v}")));
@@ -73,13 +82,41 @@ impl HazardParams {
     }
 }
 
+/// Where a rock was measured: its range, and the disparity that range rests on (full-resolution
+/// px; `None` without stereo), for `range_margin_px`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Range {
+    /// Distance from the camera to the rock's centre (m).
+    pub range_m: f64,
+    /// The disparity it was measured at (px).
+    pub disparity_px: Option<f64>,
+}
+
+impl Range {
+    /// A range with no disparity behind it (no allowance).
+    #[must_use]
+    pub fn measured(range_m: f64) -> Self {
+        Self { range_m, disparity_px: None }
+    }
+
+    /// The range the rock would have with `margin_px` more disparity: range · d / (d + margin)
+    /// (depth is inversely proportional to disparity along the ray).
+    #[must_use]
+    pub fn nearest(&self, margin_px: f64) -> f64 {
+        match self.disparity_px {
+            Some(d) if d.is_finite() && d > 0.0 && margin_px > 0.0 => self.range_m * d / (d + margin_px),
+            _ => self.range_m,
+        }
+    }
+}
+
 /// The verdict on a rock of this diameter and height at this range, `metres_per_px` the size of
 /// a pixel at the rock (for `size_margin_px`).
 #[must_use]
 pub fn judge(
     diameter_m: f64,
     height_m: f64,
-    range_m: f64,
+    range: Range,
     metres_per_px: f64,
     params: &HazardParams,
 ) -> super::HazardStatus {
@@ -87,7 +124,7 @@ pub fn judge(
     let margin_m = if metres_per_px.is_finite() { params.size_margin_px * metres_per_px } else { 0.0 };
     if diameter_m + margin_m < params.min_diameter_m {
         HazardStatus::TooSmall
-    } else if range_m > params.max_range_m {
+    } else if range.nearest(params.range_margin_px) > params.max_range_m {
         HazardStatus::TooFar
     } else if diameter_m > params.max_diameter_m {
         HazardStatus::TooLarge
@@ -121,20 +158,37 @@ mod tests {
         // 0.095 m over 12 px: 7.9 mm a pixel. One pixel more makes it 0.103 m.
         let per_px = 0.095 / 12.0;
         let mut p = HazardParams::default();
-        assert_eq!(judge(0.095, 0.05, 3.0, per_px, &p), HazardStatus::TooSmall);
+        assert_eq!(judge(0.095, 0.05, Range::measured(3.0), per_px, &p), HazardStatus::TooSmall);
         p.size_margin_px = 1.0;
-        assert_eq!(judge(0.095, 0.05, 3.0, per_px, &p), HazardStatus::Kept);
+        assert_eq!(judge(0.095, 0.05, Range::measured(3.0), per_px, &p), HazardStatus::Kept);
         // Half a pixel is not enough, and a rock well under the limit stays too small.
         p.size_margin_px = 0.5;
-        assert_eq!(judge(0.095, 0.05, 3.0, per_px, &p), HazardStatus::TooSmall);
+        assert_eq!(judge(0.095, 0.05, Range::measured(3.0), per_px, &p), HazardStatus::TooSmall);
         p.size_margin_px = 1.0;
-        assert_eq!(judge(0.06, 0.03, 3.0, 0.06 / 8.0, &p), HazardStatus::TooSmall);
+        assert_eq!(judge(0.06, 0.03, Range::measured(3.0), 0.06 / 8.0, &p), HazardStatus::TooSmall);
         // The margin is for the size rule only: the largest size stays as measured.
         p.max_diameter_m = 0.3;
-        assert_eq!(judge(0.299, 0.1, 3.0, 0.01, &p), HazardStatus::Kept);
-        assert_eq!(judge(0.31, 0.1, 3.0, 0.01, &p), HazardStatus::TooLarge);
+        assert_eq!(judge(0.299, 0.1, Range::measured(3.0), 0.01, &p), HazardStatus::Kept);
+        assert_eq!(judge(0.31, 0.1, Range::measured(3.0), 0.01, &p), HazardStatus::TooLarge);
         let bad = HazardParams { size_margin_px: f64::NAN, ..HazardParams::default() };
         assert_eq!(bad.validate().unwrap_err().0, "size_margin_px");
+    }
+
+    #[test]
+    fn a_stereo_rock_just_beyond_the_limit_is_kept_within_the_range_margin() {
+        use crate::hazard::HazardStatus;
+        // 5.05 m measured at 12 px: with a quarter pixel more it would be 4.95 m.
+        let at = Range { range_m: 5.05, disparity_px: Some(12.0) };
+        let mut p = HazardParams::default();
+        assert_eq!(judge(0.2, 0.1, at, 0.01, &p), HazardStatus::TooFar);
+        p.range_margin_px = 0.25;
+        assert!((at.nearest(0.25) - 5.05 * 12.0 / 12.25).abs() < 1e-12);
+        assert_eq!(judge(0.2, 0.1, at, 0.01, &p), HazardStatus::Kept);
+        // A rock well beyond stays too far, and one with no disparity has no allowance.
+        assert_eq!(judge(0.2, 0.1, Range { range_m: 5.3, disparity_px: Some(12.0) }, 0.01, &p), HazardStatus::TooFar);
+        assert_eq!(judge(0.2, 0.1, Range::measured(5.05), 0.01, &p), HazardStatus::TooFar);
+        let bad = HazardParams { range_margin_px: -1.0, ..HazardParams::default() };
+        assert_eq!(bad.validate().unwrap_err().0, "range_margin_px");
     }
 
     #[test]
@@ -154,9 +208,9 @@ mod tests {
     #[test]
     fn a_rock_lower_than_the_clearance_is_too_low_and_the_range_rule_comes_first() {
         let p = HazardParams { min_height_m: 0.1, ..HazardParams::default() };
-        assert_eq!(judge(0.4, 0.05, 3.0, 0.01, &p), crate::hazard::HazardStatus::TooLow);
-        assert_eq!(judge(0.4, 0.2, 3.0, 0.01, &p), crate::hazard::HazardStatus::Kept);
-        assert_eq!(judge(0.4, 0.05, 9.0, 0.01, &p), crate::hazard::HazardStatus::TooFar);
+        assert_eq!(judge(0.4, 0.05, Range::measured(3.0), 0.01, &p), crate::hazard::HazardStatus::TooLow);
+        assert_eq!(judge(0.4, 0.2, Range::measured(3.0), 0.01, &p), crate::hazard::HazardStatus::Kept);
+        assert_eq!(judge(0.4, 0.05, Range::measured(9.0), 0.01, &p), crate::hazard::HazardStatus::TooFar);
     }
 
     #[test]
