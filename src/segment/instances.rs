@@ -18,7 +18,8 @@
 //!    lower peak (the dynamics criterion), so two touching rocks give two candidates and one
 //!    elongated rock stays one. With `shadow_cut`, a dark basin that tapers away from a wide end
 //!    (a rock backlit or lit from the side, run into its cast shadow) keeps its wide end, about
-//!    as long as it is wide (`cut_shadow_tails`). With `shade_join`, a lit basin then claims the
+//!    as long as it is wide (`cut_shadow_tails`), unless it lies along the frame's bottom edge
+//!    (the top of a rock leaving the view, whose taper is the edge's doing). With `shade_join`, a lit basin then claims the
 //!    shaded face beyond its terminator (a low sun splits a rock into a bright and a dark half),
 //!    and the rest of that dark region, the rock's cast shadow, is dropped; with `shade_band` it
 //!    also crosses a rounded rock's smooth terminator, the band of its region the edge trim left
@@ -134,7 +135,8 @@ pub struct InstanceParams {
     /// A dark candidate shaped like a rock and its cast shadow (elongated, wide at one end and
     /// tapering to the other) keeps its wide end only, this many times its greatest width long
     /// along its axis (0: off). A rock backlit or lit from the side runs into its own shadow as
-    /// one dark region whose box is three to five times the rock's.
+    /// one dark region whose box is three to five times the rock's. A region lying along the
+    /// frame's bottom edge and touching it is left whole: the edge cuts it across its width.
     pub shadow_cut: f32,
     /// Candidates with fewer pixels are dropped.
     pub min_area_px: u32,
@@ -923,6 +925,12 @@ fn cut_shadow_tails(basins: &mut [u32], signed: &[f32], w: usize, length: f32, s
         }
         let theta = 0.5 * (2.0 * b).atan2(a - d);
         let (ex, ey) = (theta.cos(), theta.sin());
+        // The frame's bottom edge along the axis cuts the region across its width: what is seen
+        // of a rock the rover is leaving below the view (a dome's top) is as wide as the edge
+        // lets it be, and its taper says nothing of a shadow.
+        if ex.abs() >= ey.abs() && px.iter().any(|&i| i / w + 1 == basins.len() / w) {
+            continue;
+        }
         let ts: Vec<f32> = px
             .iter()
             .map(|&i| {
@@ -2326,6 +2334,41 @@ mod tests {
         let one = run(true);
         assert_eq!(one[10 * w + 33], lit, "the shaded face joins the lit face");
         assert_eq!(one[10 * w + 16], (5 * w + 8) as u32, "the neighbour's shadow on the sunlit side stays");
+    }
+
+    #[test]
+    fn a_rock_the_bottom_edge_cuts_stays_whole_and_a_shadow_running_into_it_is_cut() {
+        // Basin 0: what is seen of a dark dome leaving the view at the bottom edge, four rows
+        // tall, thinner at its right end (it tapers as a rock and its shadow do). Basin 1: a
+        // disc of radius 10 with a shadow tapering down from it into the bottom edge.
+        let (w, h) = (200, 120);
+        let mut basins = vec![u32::MAX; w * h];
+        let mut signed = vec![0.0f32; w * h];
+        for (y, (x0, x1)) in [(116, (23, 34)), (117, (21, 35)), (118, (20, 37)), (119, (20, 38))] {
+            for x in x0..=x1 {
+                basins[y * w + x] = 0;
+                signed[y * w + x] = -3.0;
+            }
+        }
+        for y in 0..h {
+            for x in 0..w {
+                let (xf, yf) = (x as f32, y as f32);
+                let disc = (xf - 120.0).powi(2) + (yf - 40.0).powi(2) <= 100.0;
+                let half = 10.0 * (1.0 - (yf - 40.0) / 90.0);
+                if disc || (yf >= 40.0 && (xf - 120.0).abs() <= half) {
+                    basins[y * w + x] = 1;
+                    signed[y * w + x] = -3.0;
+                }
+            }
+        }
+        let before = basins.clone();
+        cut_shadow_tails(&mut basins, &signed, w, 1.2, &mut Vec::new());
+        assert_eq!(basins.iter().filter(|&&b| b == 0).count(), 64, "the cut rock keeps every pixel");
+        let ys: Vec<usize> = (0..w * h).filter(|&i| basins[i] == 1).map(|i| i / w).collect();
+        assert_eq!(ys.iter().min().copied(), Some(30), "the rock's far edge stays");
+        let y1 = ys.iter().max().copied().unwrap_or(0);
+        assert!((50..=60).contains(&y1), "the shadow cut about 1.2 widths from the wide end, at {y1}");
+        assert!(before.iter().filter(|&&b| b == 1).count() > ys.len());
     }
 
     #[test]
