@@ -2,7 +2,8 @@
 //! (and world) frame, rock size from the box (from its height when the frame's left or right
 //! edge cuts it: `Hazard::widen_if_cut`) and Golombek's height/diameter ratio, and the filters
 //! that decide which are hazards to the rover (size, with `size_margin_px` pixels allowed for
-//! the box's measurement; range; and height: `min_height_m`).
+//! the box's measurement; range, with `range_margin_px` of disparity allowed for a stereo rock's;
+//! and height: `min_height_m`).
 //! With the ground stage (`crate::ground`) the pipeline replaces the Golombek height and the
 //! face-plus-dome position with the measured ones, and places rocks without disparity on the
 //! fitted ground. `ground.rs` here places a blob by its ground contact: one camera's CAHVOR ray onto

@@ -110,8 +110,9 @@ impl Range {
     }
 }
 
-/// The verdict on a rock of this diameter and height at this range, `metres_per_px` the size of
-/// a pixel at the rock (for `size_margin_px`).
+/// The verdict on a rock of this diameter and height at this range (with the disparity behind
+/// it, for `range_margin_px`), `metres_per_px` the size of a pixel at the rock (for
+/// `size_margin_px`).
 #[must_use]
 pub fn judge(
     diameter_m: f64,
