@@ -4,7 +4,8 @@
 //! per-image mean F1), ROC AUC of the saliency map per image, and its mean absolute error.
 //!
 //! Object level: ground-truth rocks are the 8-connected components of the mask and predicted
-//! objects those of the binary map, both ignoring specks under 0.02 % of the image. Rocks and
+//! objects those of the binary map (with the instance stage's id map beside it, one object per
+//! instance even where rocks touch), both ignoring specks under 0.02 % of the image. Rocks and
 //! blobs are matched one to one, greedily in decreasing order of box IoU, a pair qualifying at
 //! IoU >= 0.3; an unmatched blob is a false positive, an unmatched rock a miss. The same is
 //! scored for hazard-sized objects alone (over 1 % of the image area, on both sides).
