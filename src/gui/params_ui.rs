@@ -272,6 +272,15 @@ impl Workbench {
             );
             slider(
                 ui,
+                "sign split",
+                &mut ins.sign_split,
+                0.0..=0.5,
+                " share",
+                s.sign_split,
+                "A region with at least this share of strongly lit and as much of strongly dark pixels is cut into its lit and dark parts before the shade join, which gives each dark part to the nearest lit face (0: off)",
+            );
+            slider(
+                ui,
                 "min area",
                 &mut ins.min_area_px,
                 1..=5000,

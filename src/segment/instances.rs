@@ -19,7 +19,9 @@
 //!    elongated rock stays one. With `shadow_cut`, a dark basin that tapers away from a wide end
 //!    (a rock backlit or lit from the side, run into its cast shadow) keeps its wide end, about
 //!    as long as it is wide (`cut_shadow_tails`), unless it lies along the frame's bottom edge
-//!    (the top of a rock leaving the view, whose taper is the edge's doing). With `shade_join`, a lit basin then claims the
+//!    (the top of a rock leaving the view, whose taper is the edge's doing). With `sign_split`,
+//!    a basin with both strongly lit and strongly dark parts is first cut into its lit and its
+//!    dark pixels (`split_by_sign`), for the join to share them out. With `shade_join`, a lit basin then claims the
 //!    shaded face beyond its terminator (a low sun splits a rock into a bright and a dark half),
 //!    and the rest of that dark region, the rock's cast shadow, is dropped; with `shade_band` it
 //!    also crosses a rounded rock's smooth terminator, the band of its region the edge trim left
@@ -132,6 +134,13 @@ pub struct InstanceParams {
     /// away from its brightest part): its shaded face, not the cast shadow of a neighbour that
     /// reaches its sunlit side.
     pub shade_side: bool,
+    /// A region with both a strongly lit and a strongly dark part (at least this share of its
+    /// pixels at `shade_lit_z` or more, and as many at −`shade_lit_z` or less) is cut into its
+    /// lit and its dark pixels before the shade join, which then gives each dark part to the
+    /// lit face nearest it (0: off). Under a low sun a rock's lit face grows into the cast
+    /// shadow it borders and on into whatever that shadow touches: the flank of a smaller rock
+    /// standing in it, which the smaller rock then lacks.
+    pub sign_split: f32,
     /// A dark candidate shaped like a rock and its cast shadow (elongated, wide at one end and
     /// tapering to the other) keeps its wide end only, this many times its greatest width long
     /// along its axis (0: off). A rock backlit or lit from the side runs into its own shadow as
@@ -169,6 +178,7 @@ impl Default for InstanceParams {
             shade_lit_z: 5.0,
             shade_band: 0.0,
             shade_side: false,
+            sign_split: 0.0,
             shadow_cut: 0.0,
             min_area_px: 30,
             max_area_frac: 0.1,
@@ -198,6 +208,7 @@ impl InstanceParams {
         unit("shade_join", self.shade_join, 0.0, 4.0)?;
         unit("shade_lit_z", self.shade_lit_z, 0.0, 100.0)?;
         unit("shade_band", self.shade_band, 0.0, 4.0)?;
+        unit("sign_split", self.sign_split, 0.0, 0.5)?;
         unit("shadow_cut", self.shadow_cut, 0.0, 4.0)?;
         unit("max_area_frac", self.max_area_frac, 0.0, 1.0)?;
         unit("min_score", self.min_score, 0.0, 1.0)?;
@@ -518,9 +529,10 @@ impl InstanceFinder {
         self.salient_split = Some(basins);
     }
 
-    /// `fg` split into one basin per rock, each dark basin cut from the shadow it runs into
-    /// (`shadow_cut`), and with contrast regions each lit basin joined to its shaded face
-    /// (`shade_join`, across the terminator bands of `band`, the regions before their trim).
+    /// `fg` split into one basin per rock (with the join, each cut by sign first: `sign_split`),
+    /// each dark basin cut from the shadow it runs into (`shadow_cut`), and with contrast
+    /// regions each lit basin joined to its shaded face (`shade_join`, across the terminator
+    /// bands of `band`, the regions before their trim).
     fn split_regions(
         &mut self,
         fg: &[bool],
@@ -537,12 +549,16 @@ impl InstanceFinder {
             self.join.slot.clear();
         }
         self.join.slot_clean = false;
+        let joins = params.shade_join > 0.0
+            && matches!(params.regions, RegionSource::Contrast | RegionSource::Both | RegionSource::SaliencyFirst);
+        // Only where the join shares the parts out again.
+        if joins && params.sign_split > 0.0 {
+            split_by_sign(&mut basins, maps.signed.data(), params.shade_lit_z, params.sign_split, &mut self.join.slot);
+        }
         if params.shadow_cut > 0.0 {
             cut_shadow_tails(&mut basins, maps.signed.data(), w, params.shadow_cut, &mut self.join.slot);
         }
-        if params.shade_join > 0.0
-            && matches!(params.regions, RegionSource::Contrast | RegionSource::Both | RegionSource::SaliencyFirst)
-        {
+        if joins {
             join_shaded(
                 &mut basins,
                 &dist,
@@ -616,7 +632,7 @@ fn contrast_foreground(maps: &InstanceMaps, params: &InstanceParams) -> (Vec<boo
 #[derive(Clone, Debug, PartialEq)]
 struct ContrastKey {
     planes: [(usize, usize); 2],
-    params: [u32; 9],
+    params: [u32; 10],
     regions: RegionSource,
 }
 
@@ -635,6 +651,7 @@ impl ContrastKey {
                 p.shade_lit_z,
                 p.shade_band,
                 f32::from(u8::from(p.shade_side)),
+                p.sign_split,
             ]
             .map(f32::to_bits),
             regions: p.regions,
@@ -972,6 +989,55 @@ fn cut_shadow_tails(basins: &mut [u32], signed: &[f32], w: usize, length: f32, s
             }
         }
     }
+}
+
+/// Splits each basin with both a strongly lit and a strongly dark part (at least `share` of its
+/// pixels at `lit_z` or more, and as many at −`lit_z` or less) into its lit pixels (signed
+/// contrast ≥ 0) and its dark ones, so that the shade join gives the dark part to the nearest
+/// lit face instead of keeping it with the one it grew from. `slot` as for `cut_shadow_tails`.
+fn split_by_sign(basins: &mut [u32], signed: &[f32], lit_z: f32, share: f32, slot: &mut Vec<u32>) {
+    const NONE: u32 = u32::MAX;
+    let n = basins.len();
+    if slot.len() != n {
+        slot.clear();
+        slot.resize(n, NONE);
+    }
+    let mut counts: Vec<[usize; 3]> = Vec::new();
+    let mut labels: Vec<u32> = Vec::new();
+    dense_ids(basins, slot, &mut labels, |xs, xe, k| {
+        if k == counts.len() {
+            counts.push([0; 3]);
+        }
+        let c = &mut counts[k];
+        c[0] += xe - xs;
+        for &v in &signed[xs..xe] {
+            c[1] += usize::from(v >= lit_z);
+            c[2] += usize::from(v <= -lit_z);
+        }
+    });
+    let split: Vec<bool> =
+        counts.iter().map(|c| c[1] as f32 >= share * c[0] as f32 && c[2] as f32 >= share * c[0] as f32).collect();
+    if split.iter().any(|&s| s) {
+        // The part without the label's own pixel takes its first pixel as its label.
+        let mut new_label: Vec<u32> = vec![NONE; labels.len()];
+        let own_dark: Vec<bool> =
+            labels.iter().map(|&b| (b as usize) < n && basins[b as usize] == b && signed[b as usize] < 0.0).collect();
+        for i in 0..n {
+            let b = basins[i];
+            if b == NONE {
+                continue;
+            }
+            let k = slot[b as usize] as usize;
+            if !split[k] || (signed[i] < 0.0) == own_dark[k] {
+                continue;
+            }
+            if new_label[k] == NONE {
+                new_label[k] = i as u32;
+            }
+            basins[i] = new_label[k];
+        }
+    }
+    forget_dense_ids(slot, &labels);
 }
 
 /// Gives the basins of `basins` (labels are pixel indices) dense ids 0, 1, … in the order their
@@ -2334,6 +2400,57 @@ mod tests {
         let one = run(true);
         assert_eq!(one[10 * w + 33], lit, "the shaded face joins the lit face");
         assert_eq!(one[10 * w + 16], (5 * w + 8) as u32, "the neighbour's shadow on the sunlit side stays");
+    }
+
+    #[test]
+    fn a_region_lit_and_dark_is_cut_by_sign_and_the_join_gives_the_dark_to_the_nearest_lit_face() {
+        // Basin A: a big rock's lit face (x 10-29) grown together with its cast shadow (x 30-69),
+        // rows 10-29, lit on the whole (a bright basin: no other lit face may take from it). Basin B: a small rock's lit face (x 72-81, rows 18-27) two pixels beyond
+        // the shadow's end, where its own shaded flank lies in the shadow. Basin C: a dark rock
+        // with a few lit pixels (under the share), and basin D: a dark rock.
+        let (w, h) = (120usize, 60usize);
+        let (mut basins, mut signed) = (vec![u32::MAX; w * h], vec![0.0f32; w * h]);
+        let (a, b, c, d) = (10 * w + 10, 18 * w + 72, 40 * w + 10, 40 * w + 40);
+        for y in 0..h {
+            for x in 0..w {
+                let i = y * w + x;
+                let (label, v) = match (x, y) {
+                    (10..30, 10..30) => (a, 12.0),
+                    (30..70, 10..30) => (a, -5.0),
+                    (72..82, 18..28) => (b, 8.0),
+                    (10..20, 40..50) => (c, if x == 10 && y < 42 { 8.0 } else { -8.0 }),
+                    (40..50, 40..50) => (d, -8.0),
+                    _ => continue,
+                };
+                basins[i] = label as u32;
+                signed[i] = v;
+            }
+        }
+        let fg: Vec<bool> = basins.iter().map(|&l| l != u32::MAX).collect();
+        let dist = chamfer_distance(&fg, w, h);
+        let mut cut = basins.clone();
+        split_by_sign(&mut cut, &signed, 5.0, 0.1, &mut Vec::new());
+        let shadow = cut[20 * w + 40];
+        assert_eq!(cut[20 * w + 15], a as u32, "the lit face keeps the label");
+        assert!(shadow != a as u32 && shadow != u32::MAX, "the shadow is a basin of its own");
+        assert!((30..70).all(|x| cut[20 * w + x] == shadow));
+        for (i, (&before, &after)) in basins.iter().zip(&cut).enumerate() {
+            if before != a as u32 {
+                assert_eq!(after, before, "the others keep every pixel as they were ({i})");
+            }
+        }
+        let reach = ShadeReach { join: 1.0, lit_z: 5.0, band: 0.0, side: false };
+        let join = |mut b: Vec<u32>| {
+            join_shaded(&mut b, &dist, &signed, w, h, reach, None, &mut JoinScratch::default());
+            b
+        };
+        let (whole, parted) = (join(basins.clone()), join(cut));
+        let count = |v: &[u32], l: usize| v.iter().filter(|&&x| x == l as u32).count();
+        assert_eq!(count(&whole, b), 100, "uncut, the small rock gets nothing of the shadow");
+        assert_eq!(parted[22 * w + 68], b as u32, "cut, the shadow's end beside it is its flank");
+        assert_eq!(parted[22 * w + 35], a as u32, "and the part beside the big rock is the big rock's");
+        assert!(count(&parted, b) > 100);
+        assert_eq!(parted[20 * w + 56], u32::MAX, "what neither reaches is the cast shadow, dropped");
     }
 
     #[test]
