@@ -1018,23 +1018,24 @@ fn split_by_sign(basins: &mut [u32], signed: &[f32], lit_z: f32, share: f32, slo
     let split: Vec<bool> =
         counts.iter().map(|c| c[1] as f32 >= share * c[0] as f32 && c[2] as f32 >= share * c[0] as f32).collect();
     if split.iter().any(|&s| s) {
-        // The part without the label's own pixel takes its first pixel as its label.
+        // The runs of the basins to cut (taken first: the labels change under them), then the
+        // part without the label's own pixel takes its first pixel, in raster order, as its label.
+        let runs: Vec<(usize, usize, usize)> = basin_runs(basins)
+            .map(|(xs, xe, b)| (xs, xe, slot[b as usize] as usize))
+            .filter(|&(_, _, k)| split[k])
+            .collect();
         let mut new_label: Vec<u32> = vec![NONE; labels.len()];
         let own_dark: Vec<bool> =
             labels.iter().map(|&b| (b as usize) < n && basins[b as usize] == b && signed[b as usize] < 0.0).collect();
-        for i in 0..n {
-            let b = basins[i];
-            if b == NONE {
-                continue;
+        for (xs, xe, k) in runs {
+            for i in xs..xe {
+                if (signed[i] < 0.0) != own_dark[k] {
+                    if new_label[k] == NONE {
+                        new_label[k] = i as u32;
+                    }
+                    basins[i] = new_label[k];
+                }
             }
-            let k = slot[b as usize] as usize;
-            if !split[k] || (signed[i] < 0.0) == own_dark[k] {
-                continue;
-            }
-            if new_label[k] == NONE {
-                new_label[k] = i as u32;
-            }
-            basins[i] = new_label[k];
         }
     }
     forget_dense_ids(slot, &labels);
