@@ -21,11 +21,12 @@
 //!    as long as it is wide (`cut_shadow_tails`), unless it lies along the frame's bottom edge
 //!    (the top of a rock leaving the view, whose taper is the edge's doing). With `sign_split`,
 //!    a basin with both strongly lit and strongly dark parts is first cut into its lit and its
-//!    dark pixels (`split_by_sign`), for the join to share them out. With `shade_join`, a lit basin then claims the
-//!    shaded face beyond its terminator (a low sun splits a rock into a bright and a dark half),
-//!    and the rest of that dark region, the rock's cast shadow, is dropped; with `shade_band` it
-//!    also crosses a rounded rock's smooth terminator, the band of its region the edge trim left
-//!    out, and with `shade_side` it claims only on the side it darkens towards.
+//!    dark pixels (`split_by_sign`), for the join to share them out. With `shade_join`, a lit
+//!    basin then claims the shaded face beyond its terminator (a low sun splits a rock into a
+//!    bright and a dark half), and the rest of that dark region, the rock's cast shadow, is
+//!    dropped; with `shade_band` it also crosses a rounded rock's smooth terminator, the band of
+//!    its region the edge trim left out, and with `shade_side` it claims only on the side it
+//!    darkens towards.
 //! 4. **Candidates.** Each piece gets its box, area, outline (the convex hull of its pixels) and
 //!    the features the candidate score reads (see [`super::score::FEATURE_NAMES`]); two of them
 //!    read the frame's sun side, which the other candidates' shading sets.
@@ -718,10 +719,7 @@ fn join_shaded(
     let JoinScratch { slot, owner, d, t, queue, claimed, .. } = scratch;
     // Dense ids of the basins (labels are pixel indices), with their signed sum and peak and
     // their largest chamfer distance; taken a run of one basin at a time, in raster order.
-    if slot.len() != n {
-        slot.clear();
-        slot.resize(n, NONE);
-    }
+    fit_slot(slot, n);
     let mut all: Vec<Basin> = Vec::new();
     let mut labels: Vec<u32> = Vec::new();
     dense_ids(basins, slot, &mut labels, |xs, xe, k| {
@@ -880,10 +878,7 @@ const SHADOW_CUT_MIN_TAPER: f32 = 1.5;
 /// not the frame's size), and again on return.
 fn cut_shadow_tails(basins: &mut [u32], signed: &[f32], w: usize, length: f32, slot: &mut Vec<u32>) {
     const NONE: u32 = u32::MAX;
-    if slot.len() != basins.len() {
-        slot.clear();
-        slot.resize(basins.len(), NONE);
-    }
+    fit_slot(slot, basins.len());
     // Each basin's pixels and dark pixels, a run of one basin at a time; only those large and
     // dark enough to be a rock and its shadow have their pixels listed (in raster order) and are
     // looked at further.
@@ -998,10 +993,7 @@ fn cut_shadow_tails(basins: &mut [u32], signed: &[f32], w: usize, length: f32, s
 fn split_by_sign(basins: &mut [u32], signed: &[f32], lit_z: f32, share: f32, slot: &mut Vec<u32>) {
     const NONE: u32 = u32::MAX;
     let n = basins.len();
-    if slot.len() != n {
-        slot.clear();
-        slot.resize(n, NONE);
-    }
+    fit_slot(slot, n);
     let mut counts: Vec<[usize; 3]> = Vec::new();
     let mut labels: Vec<u32> = Vec::new();
     dense_ids(basins, slot, &mut labels, |xs, xe, k| {
@@ -1039,6 +1031,15 @@ fn split_by_sign(basins: &mut [u32], signed: &[f32], lit_z: f32, share: f32, slo
         }
     }
     forget_dense_ids(slot, &labels);
+}
+
+/// Makes `slot` a table of `n` entries, all `u32::MAX`, unless it already has `n` (then its
+/// entries are all `u32::MAX` already: [`dense_ids`] users leave it so on return).
+fn fit_slot(slot: &mut Vec<u32>, n: usize) {
+    if slot.len() != n {
+        slot.clear();
+        slot.resize(n, u32::MAX);
+    }
 }
 
 /// Gives the basins of `basins` (labels are pixel indices) dense ids 0, 1, … in the order their
@@ -2406,8 +2407,9 @@ mod tests {
     #[test]
     fn a_region_lit_and_dark_is_cut_by_sign_and_the_join_gives_the_dark_to_the_nearest_lit_face() {
         // Basin A: a big rock's lit face (x 10-29) grown together with its cast shadow (x 30-69),
-        // rows 10-29, lit on the whole (a bright basin: no other lit face may take from it). Basin B: a small rock's lit face (x 72-81, rows 18-27) two pixels beyond
-        // the shadow's end, where its own shaded flank lies in the shadow. Basin C: a dark rock
+        // rows 10-29, lit on the whole (a bright basin: no other lit face may take from it).
+        // Basin B: a small rock's lit face (x 72-81, rows 18-27) two pixels beyond the shadow's
+        // end, where its own shaded flank lies in the shadow. Basin C: a dark rock
         // with a few lit pixels (under the share), and basin D: a dark rock.
         let (w, h) = (120usize, 60usize);
         let (mut basins, mut signed) = (vec![u32::MAX; w * h], vec![0.0f32; w * h]);
